@@ -1,0 +1,42 @@
+"""The error types of mavplan. Every error a user can cause derives from MavplanError.
+
+The CLI turns a MavplanError into a one-line message and exit code 2 (usage and input
+errors) or 1 (link and runtime failures), never a traceback.
+"""
+
+from __future__ import annotations
+
+
+class MavplanError(Exception):
+    """Base of every error mavplan raises on purpose."""
+
+    exit_code = 1
+
+
+class InputError(MavplanError):
+    """Bad input from the user: a file, a field or a command-line value.
+
+    ``field`` names where the problem is (``threats[3].sigma_km``, ``line 7``) and
+    ``value`` is the offending value (or None when there is none to show).
+    """
+
+    exit_code = 2
+
+    def __init__(self, field: str, value: object, problem: str):
+        self.field = field
+        self.value = value
+        self.problem = problem
+        shown = "" if value is None else f" (got {value!r})"
+        super().__init__(f"{field}: {problem}{shown}")
+
+
+class ScenarioError(InputError):
+    """A scenario file that cannot be used as given."""
+
+
+class MissionFileError(InputError):
+    """A mission file (.waypoints, .plan, .geojson) that cannot be read."""
+
+
+class GeodesyError(InputError):
+    """An invalid geodetic origin or coordinate."""

@@ -1,0 +1,297 @@
+"""Scenario files: the threat field, the area and the route to plan, read from TOML or JSON.
+
+The schema is documented in ``docs/scenario.md``. Every field is checked; a bad one raises
+:class:`mavplan.errors.ScenarioError` naming the field (``threats[3].sigma_km``) and its value.
+Unknown keys are rejected so that a typo never silently falls back to a default.
+
+Units: positions and sigma in km in the local ENU frame of ``origin``; altitudes in m;
+speed in m/s; angles in degrees.
+
+>>> s = scenario_from_dict({"origin": {"lat_deg": 36.0, "lon_deg": 127.0},
+...     "area": {"x_km": [0, 30], "y_km": [0, 30]},
+...     "route": {"start_km": [1, 1], "goal_km": [29, 29], "altitude_m": 500},
+...     "threats": [{"x_km": 15, "y_km": 15, "sigma_km": 2}]}, name="demo")
+>>> s.threat_xy_km.shape, s.route.final_action
+((1, 2), 'RTL')
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import ScenarioError
+
+try:  # Python 3.11+
+    import tomllib as _toml
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as _toml
+
+AGGREGATIONS = ("independent", "worst")
+FINAL_ACTIONS = ("RTL", "LAND", "LOITER")
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Origin of the local ENU frame: WGS84 latitude and longitude in degrees, altitude in m."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class Area:
+    """The rectangle waypoints must stay in, in km of the ENU frame: (min, max) on each axis."""
+
+    x_km: tuple[float, float]
+    y_km: tuple[float, float]
+
+    @property
+    def lower_km(self) -> np.ndarray:
+        return np.array([self.x_km[0], self.y_km[0]], dtype=float)
+
+    @property
+    def upper_km(self) -> np.ndarray:
+        return np.array([self.x_km[1], self.y_km[1]], dtype=float)
+
+    def contains(self, p_km) -> bool:
+        x, y = float(p_km[0]), float(p_km[1])
+        return self.x_km[0] <= x <= self.x_km[1] and self.y_km[0] <= y <= self.y_km[1]
+
+
+@dataclass(frozen=True)
+class Route:
+    """What to fly: start and goal in km (ENU), cruise altitude above home in m, and options.
+
+    ``takeoff_alt_m``: add a NAV_TAKEOFF to this altitude (m above home) when set.
+    ``acceptance_radius_m``: NAV_WAYPOINT acceptance radius (param2), m.
+    ``final_action``: what the mission ends with after the goal: RTL, LAND or LOITER.
+    """
+
+    start_km: tuple[float, float]
+    goal_km: tuple[float, float]
+    altitude_m: float
+    speed_m_s: float | None = None
+    takeoff_alt_m: float | None = None
+    acceptance_radius_m: float = 50.0
+    final_action: str = "RTL"
+
+
+@dataclass(frozen=True)
+class Threat:
+    """A threat site at (x_km, y_km) with kill probability pk_max * exp(-d^2 / (2 sigma_km^2))."""
+
+    x_km: float
+    y_km: float
+    sigma_km: float
+    pk_max: float = 1.0
+    id: int | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    origin: Origin
+    area: Area
+    route: Route
+    threats: tuple[Threat, ...] = field(default_factory=tuple)
+    aggregation: str = "independent"
+
+    @property
+    def threat_xy_km(self) -> np.ndarray:
+        """Threat sites as an (M, 2) array in km."""
+        if not self.threats:
+            return np.zeros((0, 2))
+        return np.array([(t.x_km, t.y_km) for t in self.threats], dtype=float)
+
+    @property
+    def threat_sigma_km(self) -> np.ndarray:
+        return np.array([t.sigma_km for t in self.threats], dtype=float)
+
+    @property
+    def threat_pk_max(self) -> np.ndarray:
+        return np.array([t.pk_max for t in self.threats], dtype=float)
+
+    def with_threats(self, threats) -> "Scenario":
+        return replace(self, threats=tuple(threats))
+
+    def with_start(self, start_km) -> "Scenario":
+        return replace(self, route=replace(self.route, start_km=(float(start_km[0]), float(start_km[1]))))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as the dict a scenario file holds (JSON-ready, round-trips)."""
+        route = {
+            "start_km": list(self.route.start_km),
+            "goal_km": list(self.route.goal_km),
+            "altitude_m": self.route.altitude_m,
+            "acceptance_radius_m": self.route.acceptance_radius_m,
+            "final_action": self.route.final_action,
+        }
+        if self.route.speed_m_s is not None:
+            route["speed_m_s"] = self.route.speed_m_s
+        if self.route.takeoff_alt_m is not None:
+            route["takeoff_alt_m"] = self.route.takeoff_alt_m
+        threats = []
+        for t in self.threats:
+            d = {"x_km": t.x_km, "y_km": t.y_km, "sigma_km": t.sigma_km, "pk_max": t.pk_max}
+            if t.id is not None:
+                d["id"] = t.id
+            threats.append(d)
+        return {
+            "name": self.name,
+            "aggregation": self.aggregation,
+            "origin": {"lat_deg": self.origin.lat_deg, "lon_deg": self.origin.lon_deg, "alt_m": self.origin.alt_m},
+            "area": {"x_km": list(self.area.x_km), "y_km": list(self.area.y_km)},
+            "route": route,
+            "threats": threats,
+        }
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario from a ``.toml`` or ``.json`` file (by suffix; TOML otherwise)."""
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as e:
+        raise ScenarioError("scenario", str(p), f"cannot read file: {e.strerror or e}") from None
+    try:
+        if p.suffix.lower() == ".json":
+            data = json.loads(raw.decode("utf-8"))
+        else:
+            data = _toml.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise ScenarioError(str(p), None, f"not UTF-8 text ({e})") from None
+    except json.JSONDecodeError as e:
+        raise ScenarioError(f"{p}: line {e.lineno} column {e.colno}", None, f"malformed JSON: {e.msg}") from None
+    except _toml.TOMLDecodeError as e:
+        raise ScenarioError(str(p), None, f"malformed TOML: {e}") from None
+    return scenario_from_dict(data, name=p.stem)
+
+
+def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
+    """Validate a parsed scenario mapping and build a :class:`Scenario`."""
+    top = _table(data, "scenario", required=("origin", "area", "route"),
+                 optional=("name", "aggregation", "threats"))
+    sc_name = top.get("name", name)
+    if not isinstance(sc_name, str) or not sc_name:
+        raise ScenarioError("name", sc_name, "must be a non-empty string")
+    aggregation = top.get("aggregation", "independent")
+    if aggregation not in AGGREGATIONS:
+        raise ScenarioError("aggregation", aggregation, f"must be one of {', '.join(AGGREGATIONS)}")
+
+    o = _table(top["origin"], "origin", required=("lat_deg", "lon_deg"), optional=("alt_m",))
+    origin = Origin(
+        lat_deg=_num(o, "lat_deg", "origin", lo=-90.0, hi=90.0),
+        lon_deg=_num(o, "lon_deg", "origin", lo=-180.0, hi=180.0),
+        alt_m=_num(o, "alt_m", "origin", default=0.0),
+    )
+
+    a = _table(top["area"], "area", required=("x_km", "y_km"))
+    area = Area(x_km=_interval(a, "x_km", "area"), y_km=_interval(a, "y_km", "area"))
+
+    r = _table(top["route"], "route", required=("start_km", "goal_km", "altitude_m"),
+               optional=("speed_m_s", "takeoff_alt_m", "acceptance_radius_m", "final_action"))
+    start = _point(r, "start_km", "route")
+    goal = _point(r, "goal_km", "route")
+    for key, p in (("start_km", start), ("goal_km", goal)):
+        if not area.contains(p):
+            raise ScenarioError(f"route.{key}", list(p), "lies outside the area "
+                                f"x_km={list(area.x_km)}, y_km={list(area.y_km)}")
+    final_action = r.get("final_action", "RTL")
+    if not isinstance(final_action, str) or final_action.upper() not in FINAL_ACTIONS:
+        raise ScenarioError("route.final_action", final_action, f"must be one of {', '.join(FINAL_ACTIONS)}")
+    route = Route(
+        start_km=start,
+        goal_km=goal,
+        altitude_m=_num(r, "altitude_m", "route", lo=-1000.0, hi=100_000.0),
+        speed_m_s=_num(r, "speed_m_s", "route", default=None, lo=0.0, lo_open=True, hi=1000.0),
+        takeoff_alt_m=_num(r, "takeoff_alt_m", "route", default=None, lo=0.0, lo_open=True, hi=100_000.0),
+        acceptance_radius_m=_num(r, "acceptance_radius_m", "route", default=50.0, lo=0.0, hi=100_000.0),
+        final_action=final_action.upper(),
+    )
+
+    raw_threats = top.get("threats", [])
+    if not isinstance(raw_threats, list):
+        raise ScenarioError("threats", type(raw_threats).__name__, "must be a list of tables ([[threats]])")
+    threats = []
+    for i, t in enumerate(raw_threats):
+        where = f"threats[{i}]"
+        tt = _table(t, where, required=("x_km", "y_km", "sigma_km"), optional=("pk_max", "id"))
+        tid = tt.get("id")
+        if tid is not None and (isinstance(tid, bool) or not isinstance(tid, int)):
+            raise ScenarioError(f"{where}.id", tid, "must be an integer")
+        threats.append(Threat(
+            x_km=_num(tt, "x_km", where),
+            y_km=_num(tt, "y_km", where),
+            sigma_km=_num(tt, "sigma_km", where, lo=0.0, lo_open=True),
+            pk_max=_num(tt, "pk_max", where, default=1.0, lo=0.0, lo_open=True, hi=1.0),
+            id=tid,
+        ))
+    return Scenario(name=sc_name, origin=origin, area=area, route=route,
+                    threats=tuple(threats), aggregation=aggregation)
+
+
+def _table(value: Any, where: str, required: tuple = (), optional: tuple = ()) -> Mapping:
+    if not isinstance(value, Mapping):
+        raise ScenarioError(where, type(value).__name__, "must be a table of keys")
+    unknown = sorted(set(value) - set(required) - set(optional))
+    if unknown:
+        raise ScenarioError(f"{where}.{unknown[0]}" if where != "scenario" else unknown[0], None,
+                            f"unknown key (allowed: {', '.join(required + optional)})")
+    for k in required:
+        if k not in value:
+            raise ScenarioError(f"{where}.{k}" if where != "scenario" else k, None, "is required")
+    return value
+
+
+_MISSING = object()
+
+
+def _num(t: Mapping, key: str, where: str, default: Any = _MISSING, lo: float | None = None,
+         hi: float | None = None, lo_open: bool = False) -> Any:
+    name = f"{where}.{key}"
+    if key not in t:
+        if default is _MISSING:
+            raise ScenarioError(name, None, "is required")
+        return default
+    v = t[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ScenarioError(name, v, "must be a number")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ScenarioError(name, v, "must be finite")
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise ScenarioError(name, v, f"must be {'>' if lo_open else '>='} {lo:g}"
+                            + (f" and <= {hi:g}" if hi is not None else ""))
+    if hi is not None and v > hi:
+        raise ScenarioError(name, v, f"must be <= {hi:g}")
+    return v
+
+
+def _point(t: Mapping, key: str, where: str) -> tuple[float, float]:
+    name = f"{where}.{key}"
+    v = t[key]
+    if not isinstance(v, (list, tuple)) or len(v) != 2:
+        raise ScenarioError(name, v, "must be a pair of numbers [x, y]")
+    out = []
+    for i, c in enumerate(v):
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(float(c)):
+            raise ScenarioError(f"{name}[{i}]", c, "must be a finite number")
+        out.append(float(c))
+    return (out[0], out[1])
+
+
+def _interval(t: Mapping, key: str, where: str) -> tuple[float, float]:
+    lo, hi = _point(t, key, where)
+    if not hi > lo:
+        raise ScenarioError(f"{where}.{key}", [lo, hi], "must be [min, max] with max > min")
+    return (lo, hi)
