@@ -41,3 +41,255 @@ def sigma_from_exclusion_radius_km(radius_km, pk_max=1.0, level=DEFAULT_FENCE_PK
     if np.any(pk_max <= level):
         raise ValueError(f"pk_max must exceed the fence level {level}")
     return radius_km / np.sqrt(2.0 * np.log(pk_max / level))
+
+
+# --------------------------------------------------------------------------- threat field
+
+from dataclasses import dataclass  # noqa: E402
+
+import numba  # noqa: E402
+from scipy.spatial import cKDTree  # noqa: E402
+
+#: Pairs whose kill probability is below this at closest approach are culled: each culled pair
+#: changes J = -ln S by less than this, so J is exact to (number of threats) * PK_CUTOFF.
+PK_CUTOFF = 1e-12
+#: Kill probabilities are capped below 1 so that J stays finite on a threat centre with pk_max = 1.
+_PK_CAP = 1.0 - 1e-12
+
+
+@dataclass(frozen=True)
+class ThreatField:
+    """Threats as arrays (km) with their culling radii and a k-d tree of the sites.
+
+    ``kappa = 1 / (2 sigma^2)`` (1/km^2); ``qcut = ln(pk_max / PK_CUTOFF)``: a pair with
+    ``kappa d^2 > qcut`` is culled; ``rcut_km = sqrt(qcut / kappa)`` is that distance.
+    """
+
+    xy_km: np.ndarray
+    sigma_km: np.ndarray
+    pk_max: np.ndarray
+    kappa: np.ndarray
+    qcut: np.ndarray
+    rcut_km: np.ndarray
+    tree: cKDTree | None
+
+    @classmethod
+    def from_arrays(cls, xy_km, sigma_km, pk_max=None) -> "ThreatField":
+        xy = np.ascontiguousarray(np.asarray(xy_km, dtype=float).reshape(-1, 2))
+        sigma = np.ascontiguousarray(np.asarray(sigma_km, dtype=float).reshape(-1))
+        pk = np.ones_like(sigma) if pk_max is None else np.ascontiguousarray(
+            np.broadcast_to(np.asarray(pk_max, dtype=float), sigma.shape).copy())
+        if xy.shape[0] != sigma.shape[0]:
+            raise ValueError("xy_km and sigma_km must describe the same number of threats")
+        if np.any(~np.isfinite(xy)) or np.any(~(sigma > 0)) or np.any(~((pk > 0) & (pk <= 1))):
+            raise ValueError("threats need finite positions, sigma_km > 0 and 0 < pk_max <= 1")
+        kappa = 1.0 / (2.0 * sigma**2)
+        qcut = np.log(np.maximum(pk / PK_CUTOFF, 1.0))
+        rcut = np.sqrt(qcut / kappa)
+        tree = cKDTree(xy) if len(xy) else None
+        return cls(xy, sigma, pk, kappa, qcut, rcut, tree)
+
+    @classmethod
+    def from_scenario(cls, scenario) -> "ThreatField":
+        return cls.from_arrays(scenario.threat_xy_km, scenario.threat_sigma_km, scenario.threat_pk_max)
+
+    def __len__(self) -> int:
+        return int(self.xy_km.shape[0])
+
+    @property
+    def rcut_max_km(self) -> float:
+        return float(self.rcut_km.max()) if len(self) else 0.0
+
+
+def kill_probability(d_km, sigma_km, pk_max=1.0):
+    """Pk(d) = pk_max * exp(-d^2 / (2 sigma^2)) for a distance d (km) from a threat of size sigma (km).
+
+    >>> round(float(kill_probability(10.0, 10.0, 0.9)), 6)
+    0.545878
+    """
+    d_km = np.asarray(d_km, dtype=float)
+    return np.asarray(pk_max, dtype=float) * np.exp(-(d_km**2) / (2.0 * np.asarray(sigma_km, dtype=float) ** 2))
+
+
+# --------------------------------------------------------------------------- kernels (numba)
+#
+# One implementation, compiled once and cached on disk. A "pair" is one segment against one
+# threat; segments are given by their end points (ax, ay) -> (bx, by).
+
+
+@numba.njit(cache=True, fastmath=False)
+def _pair_cost(ax, ay, bx, by, cx, cy, kappa, pk, qcut):
+    """J_ij = -ln(1 - Pk(d)) of segment a->b against one threat, and dJ/da, dJ/db (km^-1)."""
+    ex = bx - ax
+    ey = by - ay
+    rx = cx - ax
+    ry = cy - ay
+    L2 = ex * ex + ey * ey
+    t = 0.0
+    if L2 > 0.0:
+        t = (rx * ex + ry * ey) / L2
+        if t < 0.0:
+            t = 0.0
+        elif t > 1.0:
+            t = 1.0
+    # vector from the closest point p to the threat c
+    vx = rx - t * ex
+    vy = ry - t * ey
+    d2 = vx * vx + vy * vy
+    q = kappa * d2
+    if q > qcut:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    u = pk * np.exp(-q)
+    if u > 1.0 - 1e-12:
+        u = 1.0 - 1e-12
+    J = -np.log1p(-u)
+    # dJ/d(d2) = -kappa u / (1 - u); d(d2)/da = -2 v (1 - t), d(d2)/db = -2 v t (envelope theorem)
+    f = 2.0 * kappa * u / (1.0 - u)
+    return J, f * vx * (1.0 - t), f * vy * (1.0 - t), f * vx * t, f * vy * t
+
+
+@numba.njit(cache=True)
+def _segment_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst):
+    """Cost J_i of one segment over the candidate threats idx[lo:hi], with its gradient."""
+    J = 0.0
+    gax = 0.0
+    gay = 0.0
+    gbx = 0.0
+    gby = 0.0
+    for m in range(lo, hi):
+        j = idx[m]
+        c, a1, a2, b1, b2 = _pair_cost(ax, ay, bx, by, tx[j], ty[j], kappa[j], pk[j], qcut[j])
+        if worst:
+            if c > J:
+                J, gax, gay, gbx, gby = c, a1, a2, b1, b2
+        else:
+            J += c
+            gax += a1
+            gay += a2
+            gbx += b1
+            gby += b2
+    return J, gax, gay, gbx, gby
+
+
+@numba.njit(cache=True)
+def _segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, ptr, idx, worst):
+    """J of each segment k (a[k] -> b[k]) over its candidates idx[ptr[k]:ptr[k+1]]; grads (n, 4)."""
+    n = ax.shape[0]
+    J = np.zeros(n)
+    G = np.zeros((n, 4))
+    for k in range(n):
+        c, a1, a2, b1, b2 = _segment_cost(ax[k], ay[k], bx[k], by[k], tx, ty, kappa, pk, qcut,
+                                          idx, ptr[k], ptr[k + 1], worst)
+        J[k] = c
+        G[k, 0] = a1
+        G[k, 1] = a2
+        G[k, 2] = b1
+        G[k, 3] = b2
+    return J, G
+
+
+@numba.njit(cache=True)
+def _near_pairs(ax, ay, bx, by, cand_seg, cand_thr, tx, ty, rcut, margin):
+    """Keep candidate (segment, threat) pairs whose true distance is within rcut + margin."""
+    keep = np.zeros(cand_seg.shape[0], dtype=np.bool_)
+    for m in range(cand_seg.shape[0]):
+        k = cand_seg[m]
+        j = cand_thr[m]
+        ex = bx[k] - ax[k]
+        ey = by[k] - ay[k]
+        rx = tx[j] - ax[k]
+        ry = ty[j] - ay[k]
+        L2 = ex * ex + ey * ey
+        t = 0.0
+        if L2 > 0.0:
+            t = min(1.0, max(0.0, (rx * ex + ry * ey) / L2))
+        vx = rx - t * ex
+        vy = ry - t * ey
+        r = rcut[j] + margin
+        keep[m] = vx * vx + vy * vy <= r * r
+    return keep
+
+
+# --------------------------------------------------------------------------- public functions
+
+
+def candidate_pairs(a_km: np.ndarray, b_km: np.ndarray, field: ThreatField, margin_km: float = 0.0):
+    """CSR lists of the threats that can matter to each segment a[k] -> b[k].
+
+    A threat is a candidate when the segment passes within its culling radius plus
+    ``margin_km``; a segment whose end points each move by at most ``margin_km`` keeps every
+    threat that can matter to it. Returns ``(ptr, idx)``: the candidates of segment k are
+    ``idx[ptr[k]:ptr[k+1]]``, in increasing threat order (so sums are deterministic).
+    """
+    a = np.ascontiguousarray(a_km, dtype=float).reshape(-1, 2)
+    b = np.ascontiguousarray(b_km, dtype=float).reshape(-1, 2)
+    n = a.shape[0]
+    if len(field) == 0 or n == 0:
+        return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    mid = 0.5 * (a + b)
+    radius = 0.5 * float(np.hypot(*(b - a).T).max()) + field.rcut_max_km + margin_km
+    near = cKDTree(mid).sparse_distance_matrix(field.tree, radius, output_type="ndarray")
+    order = np.lexsort((near["j"], near["i"]))
+    cand_seg = near["i"][order].astype(np.int64)
+    cand_thr = near["j"][order].astype(np.int64)
+    keep = _near_pairs(a[:, 0], a[:, 1], b[:, 0], b[:, 1], cand_seg, cand_thr,
+                       field.xy_km[:, 0], field.xy_km[:, 1], field.rcut_km, float(margin_km))
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cand_seg[keep], minlength=n), out=ptr[1:])
+    return ptr, cand_thr[keep]
+
+
+def segments_cost(a_km, b_km, field: ThreatField, worst: bool = False, pairs=None):
+    """J = -ln S of each straight segment a[k] -> b[k] (arrays (n, 2), km) and its gradient.
+
+    Returns ``(J (n,), G (n, 4))`` with G[k] = (dJ/dax, dJ/day, dJ/dbx, dJ/dby) in 1/km.
+    ``worst``: a segment's survivability is its worst single threat (eq. 2 read literally)
+    instead of the product over threats.
+    """
+    a = np.ascontiguousarray(a_km, dtype=float).reshape(-1, 2)
+    b = np.ascontiguousarray(b_km, dtype=float).reshape(-1, 2)
+    ptr, idx = candidate_pairs(a, b, field) if pairs is None else pairs
+    if len(field) == 0:
+        return np.zeros(a.shape[0]), np.zeros((a.shape[0], 4))
+    return _segments_cost(a[:, 0], a[:, 1], b[:, 0], b[:, 1], field.xy_km[:, 0], field.xy_km[:, 1],
+                          field.kappa, field.pk_max, field.qcut, ptr, idx, bool(worst))
+
+
+def path_segment_costs(path_km, field: ThreatField, worst: bool = False) -> np.ndarray:
+    """J_i = -ln S_i of each segment of a path (waypoints (n, 2) in km, start and goal included)."""
+    p = np.asarray(path_km, dtype=float).reshape(-1, 2)
+    return segments_cost(p[:-1], p[1:], field, worst)[0]
+
+
+def path_cost(path_km, field: ThreatField, worst: bool = False, length_weight: float = 0.0) -> float:
+    """Total J = -ln S of a path plus ``length_weight`` (1/km) times its length in km (eq. 4)."""
+    p = np.asarray(path_km, dtype=float).reshape(-1, 2)
+    J = float(path_segment_costs(p, field, worst).sum())
+    if length_weight:
+        J += length_weight * float(np.hypot(*np.diff(p, axis=0).T).sum())
+    return J
+
+
+def path_cost_grad(path_km, field: ThreatField, worst: bool = False, length_weight: float = 0.0,
+                   pairs=None):
+    """Total J of a path and its gradient with respect to every waypoint ((n, 2), 1/km)."""
+    p = np.asarray(path_km, dtype=float).reshape(-1, 2)
+    J, G = segments_cost(p[:-1], p[1:], field, worst, pairs)
+    grad = np.zeros_like(p)
+    grad[:-1] += G[:, :2]
+    grad[1:] += G[:, 2:]
+    total = float(J.sum())
+    if length_weight:
+        d = np.diff(p, axis=0)
+        L = np.hypot(*d.T)
+        total += length_weight * float(L.sum())
+        u = np.divide(d, L[:, None], out=np.zeros_like(d), where=L[:, None] > 0)
+        grad[:-1] -= length_weight * u
+        grad[1:] += length_weight * u
+    return total, grad
+
+
+def path_survivability(path_km, field: ThreatField, worst: bool = False):
+    """Survivability of a path: (total S, per-segment S_i), eq. 4; S = exp(-J)."""
+    J = path_segment_costs(path_km, field, worst)
+    return float(np.exp(-J.sum())), np.exp(-J)

@@ -1,0 +1,312 @@
+"""Step 2 of the paper: Voronoi Vertex Circulation Optimisation (VVCO), section 2.4.
+
+Each interior waypoint in turn is moved, with its two neighbours fixed, to the local minimum of
+the cost of its two adjacent segments nearest its position (section 2.4.3), inside the area
+bounds; a move is taken only when it lowers that cost, so the path's J = -ln S never rises
+(eq. 5-6). Sweeps repeat until a sweep lowers J by less than ``rel_tol * max(1, J)`` (the
+paper stops on the gain in S, which means nothing when S is 1e-8), or ``max_sweeps``.
+
+The per-waypoint solver is a projected Newton method with the analytic gradient and Hessian of
+J and a backtracking (Armijo) line search, compiled with numba. Units: km.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .survivability import ThreatField, _segment_cost, candidate_pairs
+
+
+@numba.njit(cache=True)
+def _end_terms(ax, ay, wx, wy, tx, ty, kappa, pk, qcut, idx, lo, hi, worst):
+    """J of segment a -> w over candidates, with gradient (2) and Hessian (3: xx, xy, yy) in w."""
+    ex = wx - ax
+    ey = wy - ay
+    L2 = ex * ex + ey * ey
+    J = 0.0
+    gx = 0.0
+    gy = 0.0
+    hxx = 0.0
+    hxy = 0.0
+    hyy = 0.0
+    for m in range(lo, hi):
+        j = idx[m]
+        rx = tx[j] - ax
+        ry = ty[j] - ay
+        t = 0.0
+        if L2 > 0.0:
+            t = (rx * ex + ry * ey) / L2
+        interior = 0.0 < t < 1.0
+        if t <= 0.0:
+            t = 0.0
+        elif t >= 1.0:
+            t = 1.0
+        vx = rx - t * ex
+        vy = ry - t * ey
+        d2 = vx * vx + vy * vy
+        k = kappa[j]
+        q = k * d2
+        if q > qcut[j] or t == 0.0:
+            if worst or t != 0.0:
+                continue
+            # t == 0: the closest point is a; J does not depend on w
+            if q <= qcut[j]:
+                u = min(pk[j] * np.exp(-q), 1.0 - 1e-12)
+                J += -np.log1p(-u)
+            continue
+        u = pk[j] * np.exp(-q)
+        if u > 1.0 - 1e-12:
+            u = 1.0 - 1e-12
+        c = -np.log1p(-u)
+        dphi = -k * u / (1.0 - u)
+        ddphi = k * k * u / ((1.0 - u) * (1.0 - u))
+        # gradient of d2 in w and its Hessian
+        g2x = -2.0 * t * vx
+        g2y = -2.0 * t * vy
+        if interior:
+            sx = rx - 2.0 * t * ex
+            sy = ry - 2.0 * t * ey
+            h2xx = -2.0 * sx * sx / L2 + 2.0 * t * t
+            h2xy = -2.0 * sx * sy / L2
+            h2yy = -2.0 * sy * sy / L2 + 2.0 * t * t
+        else:
+            h2xx = 2.0
+            h2xy = 0.0
+            h2yy = 2.0
+        pgx = dphi * g2x
+        pgy = dphi * g2y
+        pxx = ddphi * g2x * g2x + dphi * h2xx
+        pxy = ddphi * g2x * g2y + dphi * h2xy
+        pyy = ddphi * g2y * g2y + dphi * h2yy
+        if worst:
+            if c > J:
+                J, gx, gy, hxx, hxy, hyy = c, pgx, pgy, pxx, pxy, pyy
+        else:
+            J += c
+            gx += pgx
+            gy += pgy
+            hxx += pxx
+            hxy += pxy
+            hyy += pyy
+    return J, gx, gy, hxx, hxy, hyy
+
+
+@numba.njit(cache=True)
+def _local_cost(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1, lo2, hi2, worst, lam):
+    c1 = _segment_cost(ax, ay, wx, wy, tx, ty, kappa, pk, qcut, idx, lo1, hi1, worst)[0]
+    c2 = _segment_cost(wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo2, hi2, worst)[0]
+    f = c1 + c2
+    if lam > 0.0:
+        f += lam * (np.hypot(wx - ax, wy - ay) + np.hypot(bx - wx, by - wy))
+    return f, c1, c2
+
+
+@numba.njit(cache=True)
+def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1, lo2, hi2,
+                    worst, lam, xlo, xhi, ylo, yhi, ox0, oy0, trust, xtol, max_iter):
+    """Move w (a and b fixed) towards the nearest local minimum of its two segments' cost,
+    inside the box and the disc of radius ``trust`` about (ox0, oy0)."""
+    wx = wx0
+    wy = wy0
+    f, c1, c2 = _local_cost(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1, lo2, hi2,
+                            worst, lam)
+    f0 = f
+    step_cap = trust
+    for _ in range(max_iter):
+        # segment b -> w has the same closest approach as w -> b, so both are "ends at w"
+        J1, g1x, g1y, h1xx, h1xy, h1yy = _end_terms(ax, ay, wx, wy, tx, ty, kappa, pk, qcut, idx, lo1, hi1, worst)
+        J2, g2x, g2y, h2xx, h2xy, h2yy = _end_terms(bx, by, wx, wy, tx, ty, kappa, pk, qcut, idx, lo2, hi2, worst)
+        gx = g1x + g2x
+        gy = g1y + g2y
+        hxx = h1xx + h2xx
+        hxy = h1xy + h2xy
+        hyy = h1yy + h2yy
+        if lam > 0.0:
+            for px, py in ((ax, ay), (bx, by)):
+                dx = wx - px
+                dy = wy - py
+                L = np.hypot(dx, dy)
+                if L > 1e-12:
+                    ux = dx / L
+                    uy = dy / L
+                    gx += lam * ux
+                    gy += lam * uy
+                    hxx += lam * (1.0 - ux * ux) / L
+                    hxy += lam * (-ux * uy) / L
+                    hyy += lam * (1.0 - uy * uy) / L
+        gn = np.hypot(gx, gy)
+        if gn < 1e-14:
+            break
+        # modified Newton: shift the Hessian to be positive definite
+        tr = hxx + hyy
+        det = hxx * hyy - hxy * hxy
+        disc = np.sqrt(max(0.25 * tr * tr - det, 0.0))
+        lmin = 0.5 * tr - disc
+        lmax = 0.5 * tr + disc
+        floor = 1e-6 * max(abs(lmax), gn, 1e-12)
+        shift = 0.0
+        if lmin < floor:
+            shift = floor - lmin
+        axx = hxx + shift
+        ayy = hyy + shift
+        d = axx * ayy - hxy * hxy
+        sx = -(ayy * gx - hxy * gy) / d
+        sy = -(axx * gy - hxy * gx) / d
+        sn = np.hypot(sx, sy)
+        if sn > step_cap:
+            sx *= step_cap / sn
+            sy *= step_cap / sn
+        # backtracking line search on the projected point
+        alpha = 1.0
+        moved = False
+        for _ls in range(40):
+            nx = min(max(wx + alpha * sx, xlo), xhi)
+            ny = min(max(wy + alpha * sy, ylo), yhi)
+            # stay within the trust disc: the candidate threat lists hold there
+            ox = nx - ox0
+            oy = ny - oy0
+            on = np.hypot(ox, oy)
+            if on > trust:
+                nx = ox0 + ox * trust / on
+                ny = oy0 + oy * trust / on
+            fn, n1, n2 = _local_cost(ax, ay, nx, ny, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1,
+                                     lo2, hi2, worst, lam)
+            dec = gx * (nx - wx) + gy * (ny - wy)
+            if fn < f and fn <= f + 1e-4 * dec:
+                moved = True
+                break
+            alpha *= 0.5
+            if alpha * sn < 1e-3 * xtol:
+                break
+        if not moved:
+            break
+        dxm = np.hypot(nx - wx, ny - wy)
+        wx = nx
+        wy = ny
+        f, c1, c2 = fn, n1, n2
+        if dxm < xtol or f0 - f < 0.0:
+            break
+    return wx, wy, f, c1, c2
+
+
+@numba.njit(cache=True)
+def _sweep(P, seg_J, dirty, anchor, tx, ty, kappa, pk, qcut, ptr, idx, worst, lam, xlo, xhi, ylo, yhi,
+           trust, xtol, max_iter, order, gain_tol):
+    """One VVCO sweep over the interior waypoints in ``order``; P, seg_J and dirty updated in place.
+
+    A waypoint is solved only when it is ``dirty``: a neighbour's move since its last solve
+    lowered the cost by more than ``gain_tol`` (a solve from its own optimum with unchanged
+    neighbours would return the same point). Each
+    waypoint stays within ``trust`` of its ``anchor`` (where the candidate lists were built).
+    Returns the number of waypoints moved.
+    """
+    moved = 0
+    for k in order:
+        if not dirty[k]:
+            continue
+        dirty[k] = False
+        ax = P[k - 1, 0]
+        ay = P[k - 1, 1]
+        bx = P[k + 1, 0]
+        by = P[k + 1, 1]
+        wx0 = P[k, 0]
+        wy0 = P[k, 1]
+        f_old = seg_J[k - 1] + seg_J[k]
+        if lam > 0.0:
+            f_old += lam * (np.hypot(wx0 - ax, wy0 - ay) + np.hypot(bx - wx0, by - wy0))
+        wx, wy, f, c1, c2 = _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx,
+                                            ptr[k - 1], ptr[k], ptr[k], ptr[k + 1], worst, lam,
+                                            xlo, xhi, ylo, yhi, anchor[k, 0], anchor[k, 1], trust,
+                                            xtol, max_iter)
+        if f < f_old:  # accept only improving moves: S never decreases
+            P[k, 0] = wx
+            P[k, 1] = wy
+            seg_J[k - 1] = c1
+            seg_J[k] = c2
+            moved += 1
+            if f_old - f > gain_tol:
+                dirty[k - 1] = True
+                dirty[k + 1] = True
+    return moved
+
+
+@dataclass(frozen=True)
+class VVCOResult:
+    """Result of :func:`vvco`: the optimised path (km), its cost J (= -ln S + length term), and
+    ``history``: J before the first sweep and after each sweep (non-increasing)."""
+
+    path_km: np.ndarray
+    cost: float
+    sweeps: int
+    history: tuple[float, ...]
+
+
+def default_trust_km(field: ThreatField, lower_km, upper_km) -> float:
+    """How far a waypoint may move in one sweep: twice the largest sigma (at most the area size)."""
+    span = float(np.max(np.asarray(upper_km) - np.asarray(lower_km)))
+    if len(field) == 0:
+        return span
+    return float(min(span, 2.0 * field.sigma_km.max()))
+
+
+def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False,
+         length_weight: float = 0.0, rel_tol: float = 1e-6, max_sweeps: int = 200,
+         trust_km: float | None = None, xtol_km: float = 1e-6, max_newton: int = 30,
+         waypoints=None) -> VVCOResult:
+    """Optimise the interior waypoints of ``path_km`` ((n, 2), km; the first and last points,
+    start and goal, never move) one at a time inside the box ``lower_km``..``upper_km``.
+
+    ``waypoints``: optional indices of the interior points to optimise (default: all of them),
+    visited in that order. ``length_weight`` (1/km) adds that weight times the path length to J.
+    """
+    P = np.array(path_km, dtype=float).reshape(-1, 2)
+    lo = np.asarray(lower_km, dtype=float)
+    hi = np.asarray(upper_km, dtype=float)
+    trust = default_trust_km(field, lo, hi) if trust_km is None else float(trust_km)
+    order = (np.arange(1, len(P) - 1, dtype=np.int64) if waypoints is None
+             else np.asarray(waypoints, dtype=np.int64))
+    lam = float(length_weight)
+
+    def total(seg_J):
+        J = float(seg_J.sum())
+        if lam:
+            J += lam * float(np.hypot(*np.diff(P, axis=0).T).sum())
+        return J
+
+    ptr, idx = candidate_pairs(P[:-1], P[1:], field, margin_km=trust)
+    anchor = P.copy()
+    seg_J = _seg_J(P, field, ptr, idx, worst)
+    history = [total(seg_J)]
+    sweeps = 0
+    if len(order) == 0 or (len(field) == 0 and lam == 0.0):
+        return VVCOResult(P, history[0], 0, tuple(history))
+    dirty = np.zeros(len(P), dtype=np.bool_)
+    dirty[order] = True
+    interior = np.zeros(len(P), dtype=np.bool_)
+    interior[order] = True
+    tx, ty = field.xy_km[:, 0].copy(), field.xy_km[:, 1].copy()
+    for sweeps in range(1, max_sweeps + 1):
+        if np.max(np.hypot(*(P - anchor).T)) > 0.5 * trust:
+            # rebuild the candidate lists about where the waypoints are now
+            ptr, idx = candidate_pairs(P[:-1], P[1:], field, margin_km=trust)
+            anchor = P.copy()
+            dirty |= interior
+        moved = _sweep(P, seg_J, dirty, anchor, tx, ty, field.kappa, field.pk_max, field.qcut, ptr, idx,
+                       bool(worst), lam, lo[0], hi[0], lo[1], hi[1], trust, xtol_km, max_newton, order,
+                       0.1 * rel_tol * max(1.0, history[-1]) / len(order))
+        dirty &= interior
+        J = total(seg_J)
+        gain = history[-1] - J
+        history.append(J)
+        if moved == 0 or not dirty.any() or gain <= rel_tol * max(1.0, history[-2]):
+            break
+    return VVCOResult(P, history[-1], sweeps, tuple(history))
+
+
+def _seg_J(P, field, ptr, idx, worst):
+    from .survivability import segments_cost
+
+    return segments_cost(P[:-1], P[1:], field, worst, pairs=(ptr, idx))[0].copy()
