@@ -137,6 +137,17 @@ def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1,
                     hxx += lam * (1.0 - ux * ux) / L
                     hxy += lam * (-ux * uy) / L
                     hyy += lam * (1.0 - uy * uy) / L
+        # projected Newton: a coordinate at a bound the descent direction pushes against is held
+        fix_x = (wx <= xlo and gx > 0.0) or (wx >= xhi and gx < 0.0)
+        fix_y = (wy <= ylo and gy > 0.0) or (wy >= yhi and gy < 0.0)
+        if fix_x:
+            gx = 0.0
+            hxy = 0.0
+            hxx = 1.0
+        if fix_y:
+            gy = 0.0
+            hxy = 0.0
+            hyy = 1.0
         gn = np.hypot(gx, gy)
         if gn < 1e-14:
             break
@@ -155,14 +166,26 @@ def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1,
         d = axx * ayy - hxy * hxy
         sx = -(ayy * gx - hxy * gy) / d
         sy = -(axx * gy - hxy * gx) / d
+        # on the trust circle, drop the outward part of the step
+        ox = wx - ox0
+        oy = wy - oy0
+        on = np.hypot(ox, oy)
+        if on >= trust * (1.0 - 1e-9) and on > 0.0:
+            radial = (sx * ox + sy * oy) / on
+            if radial > 0.0:
+                sx -= radial * ox / on
+                sy -= radial * oy / on
         sn = np.hypot(sx, sy)
+        if sn < 1e-3 * xtol:
+            break
         if sn > step_cap:
             sx *= step_cap / sn
             sy *= step_cap / sn
+            sn = step_cap
         # backtracking line search on the projected point
         alpha = 1.0
         moved = False
-        for _ls in range(40):
+        for _ls in range(12):
             nx = min(max(wx + alpha * sx, xlo), xhi)
             ny = min(max(wy + alpha * sy, ylo), yhi)
             # stay within the trust disc: the candidate threat lists hold there
@@ -179,7 +202,7 @@ def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1,
                 moved = True
                 break
             alpha *= 0.5
-            if alpha * sn < 1e-3 * xtol:
+            if alpha * sn < 1e-3 * xtol or (nx == wx and ny == wy):
                 break
         if not moved:
             break
@@ -253,7 +276,7 @@ def default_trust_km(field: ThreatField, lower_km, upper_km) -> float:
 
 
 def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False,
-         length_weight: float = 0.0, rel_tol: float = 1e-6, max_sweeps: int = 200,
+         length_weight: float = 0.0, rel_tol: float = 1e-5, max_sweeps: int = 200,
          trust_km: float | None = None, xtol_km: float = 1e-6, max_newton: int = 30,
          waypoints=None) -> VVCOResult:
     """Optimise the interior waypoints of ``path_km`` ((n, 2), km; the first and last points,

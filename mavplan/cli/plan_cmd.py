@@ -1,0 +1,60 @@
+"""``mavplan plan SCENARIO``: plan a route and print it as a table or JSON, optionally plot or export it."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from ..planner import METHODS, PlanOptions, plan
+from ..report import plan_table
+from ..scenario import load_scenario
+
+
+def register(sub) -> None:
+    p = sub.add_parser("plan", help="plan a survivable route through a scenario's threats",
+                       description="Plan a route: Voronoi + Dijkstra (step 1), VVCO (step 2), pruning.")
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (.toml or .json)")
+    p.add_argument("--method", choices=METHODS, default="vvco",
+                   help="vvco (one waypoint at a time, default) or simultaneous (SLSQP on all at once)")
+    p.add_argument("--paper", action="store_true",
+                   help="the paper's own procedure: length-weighted Dijkstra, no pruning")
+    p.add_argument("--json", action="store_true", help="print the plan as one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the threat field, roadmap and routes")
+    p.add_argument("--length-weight", type=float, default=0.0, metavar="PER_KM",
+                   help="weight (1/km) of path length added to -ln S (default 0)")
+    p.add_argument("--no-prune", action="store_true", help="keep every waypoint")
+    p.add_argument("-o", "--output", action="append", default=[], metavar="FILE",
+                   help="write the mission; the format follows the suffix (.waypoints, .plan, .geojson); repeatable")
+    p.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="mission layout for -o files (ArduPilot keeps home at seq 0)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..errors import InputError
+
+    if not (args.length_weight >= 0.0):
+        raise InputError("--length-weight", args.length_weight, "must be a number >= 0")
+    scenario = load_scenario(args.scenario)
+    result = plan(scenario, PlanOptions(method=args.method, paper=args.paper,
+                                        length_weight=args.length_weight,
+                                        prune=False if args.no_prune else None))
+    if args.output:
+        from ..missionfiles import export_route
+
+        for path in args.output:
+            export_route(path, scenario, result.optimized.waypoints_km, flavour=args.flavour)
+    if args.plot:
+        from ..plot import plot_plan
+
+        plot_plan(args.plot, scenario, result)
+    if args.json:
+        json.dump(result.to_dict(), sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(plan_table(result))
+        for path in args.output:
+            print(f"wrote {path}")
+        if args.plot:
+            print(f"wrote {args.plot}")
+    return 0

@@ -1,0 +1,140 @@
+"""The planning pipeline: roadmap (step 1) -> optimiser (step 2) -> pruning, timed.
+
+Pure: a :class:`~mavplan.scenario.Scenario` (or arrays) in, a :class:`PlanResult` out; no I/O.
+Units: km in the scenario's local ENU frame.
+
+>>> from mavplan.scenario import scenario_from_dict
+>>> s = scenario_from_dict({"origin": {"lat_deg": 36.0, "lon_deg": 127.0},
+...     "area": {"x_km": [0, 30], "y_km": [0, 30]},
+...     "route": {"start_km": [2, 2], "goal_km": [28, 28], "altitude_m": 500},
+...     "threats": [{"x_km": 15, "y_km": 15, "sigma_km": 2}, {"x_km": 10, "y_km": 20, "sigma_km": 3}]})
+>>> r = plan(s)
+>>> r.optimized.survivability >= r.initial.survivability
+True
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field as dc_field
+
+import numpy as np
+
+from .prune import DEFAULT_TOL, prune
+from .roadmap import Roadmap, build_roadmap, edge_costs, shortest_route
+from .scenario import Scenario
+from .simultaneous import simultaneous
+from .survivability import ThreatField, path_cost, path_segment_costs
+from .vvco import vvco
+
+METHODS = ("vvco", "simultaneous")
+
+
+@dataclass(frozen=True)
+class RouteEval:
+    """A route (km, start and goal included) with its survivability, total and per segment."""
+
+    waypoints_km: np.ndarray
+    survivability: float
+    segments: np.ndarray
+    cost: float  # J = -ln S (plus the length term when its weight is set)
+
+    @classmethod
+    def of(cls, path_km, field: ThreatField, worst: bool, length_weight: float = 0.0) -> "RouteEval":
+        P = np.asarray(path_km, dtype=float).reshape(-1, 2)
+        J = path_segment_costs(P, field, worst)
+        return cls(P, float(np.exp(-J.sum())), np.exp(-J), path_cost(P, field, worst, length_weight))
+
+    def to_dict(self) -> dict:
+        return {"waypoints_km": self.waypoints_km.tolist(), "survivability": self.survivability,
+                "segments": self.segments.tolist()}
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """How to plan. ``edge_cost``: Dijkstra weights, "exposure" (default) or "length" (paper);
+    ``length_weight``: 1/km times path length added to J (the paper's flight-time term, default 0);
+    ``rel_tol``: VVCO stops when a sweep lowers J by less than rel_tol * max(1, J)."""
+
+    method: str = "vvco"
+    paper: bool = False
+    edge_cost: str | None = None
+    prune: bool | None = None
+    length_weight: float = 0.0
+    rel_tol: float = 1e-5
+    prune_tol: float = DEFAULT_TOL
+    slsqp_jac: bool | str = True
+
+    def resolved(self) -> "PlanOptions":
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        edge = self.edge_cost or ("length" if self.paper else "exposure")
+        pr = (not self.paper) if self.prune is None else self.prune
+        return PlanOptions(self.method, self.paper, edge, pr, self.length_weight, self.rel_tol,
+                           self.prune_tol, self.slsqp_jac)
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    scenario: str
+    method: str
+    paper: bool
+    initial: RouteEval
+    optimized: RouteEval
+    sweeps: int
+    pruned: int
+    timing_s: dict
+    roadmap: Roadmap | None = None
+    history: tuple = dc_field(default_factory=tuple)
+
+    def to_dict(self) -> dict:
+        """The report object of ``mavplan plan --json``."""
+        return {"scenario": self.scenario, "method": self.method, "paper": self.paper,
+                "initial": self.initial.to_dict(), "optimized": self.optimized.to_dict(),
+                "sweeps": self.sweeps, "pruned": self.pruned, "timing_s": dict(self.timing_s)}
+
+
+def plan(scenario: Scenario, options: PlanOptions | None = None, **kw) -> PlanResult:
+    """Plan the scenario's route: Voronoi + Dijkstra, then VVCO (or SLSQP), then pruning."""
+    opts = (options or PlanOptions(**kw)).resolved()
+    field = ThreatField.from_scenario(scenario)
+    return plan_route(field, scenario.area.lower_km, scenario.area.upper_km, scenario.route.start_km,
+                      scenario.route.goal_km, worst=scenario.aggregation == "worst", options=opts,
+                      name=scenario.name)
+
+
+def plan_route(field: ThreatField, lower_km, upper_km, start_km, goal_km, *, worst: bool = False,
+               options: PlanOptions | None = None, name: str = "route") -> PlanResult:
+    """The array-level pipeline (used by :func:`plan` and by replanning from a new start)."""
+    opts = (options or PlanOptions()).resolved()
+    lo = np.asarray(lower_km, dtype=float)
+    hi = np.asarray(upper_km, dtype=float)
+    lam = float(opts.length_weight)
+    t0 = time.perf_counter()
+    rm = build_roadmap(field.xy_km, lo, hi, start_km, goal_km)
+    initial_path = shortest_route(rm, edge_costs(rm, field, opts.edge_cost, worst))
+    t1 = time.perf_counter()
+    if opts.method == "vvco":
+        res = vvco(initial_path, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol)
+        path, sweeps, history = res.path_km, res.sweeps, res.history
+    else:
+        res = simultaneous(initial_path, field, lo, hi, worst=worst, length_weight=lam, jac=opts.slsqp_jac)
+        path, sweeps, history = res.path_km, res.iterations, ()
+    pruned = 0
+    if opts.prune:
+        pr = prune(path, field, lo, hi, worst=worst, length_weight=lam, tol=opts.prune_tol,
+                   rel_tol=opts.rel_tol)
+        if pr.removed:
+            polished = vvco(pr.path_km, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol)
+            initial_cost = path_cost(initial_path, field, worst, lam)
+            if polished.cost <= initial_cost:  # pruning never makes the plan worse than step 1
+                path, pruned = polished.path_km, pr.removed
+    t2 = time.perf_counter()
+    return PlanResult(
+        scenario=name, method=opts.method, paper=opts.paper,
+        initial=RouteEval.of(initial_path, field, worst, lam),
+        optimized=RouteEval.of(path, field, worst, lam),
+        sweeps=int(sweeps), pruned=int(pruned),
+        timing_s={"roadmap": t1 - t0, "optimize": t2 - t1, "total": t2 - t0},
+        roadmap=rm, history=tuple(history),
+    )
