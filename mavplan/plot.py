@@ -1,0 +1,78 @@
+"""Figures in the style of the paper's Fig. 15-16: kill-probability field, Voronoi roadmap,
+initial and optimised routes. Needs matplotlib (``pip install mavplan[plot]``). Units: km."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+from .survivability import ThreatField
+
+
+def _pyplot():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise InputError("--plot", None, "needs matplotlib: pip install 'mavplan[plot]'") from None
+    return plt
+
+
+def kill_probability_grid(field: ThreatField, lower_km, upper_km, n: int = 300, worst: bool = False):
+    """Combined kill probability on an n x n grid: 1 - prod(1 - Pk_j) (or max_j Pk_j when worst)."""
+    xs = np.linspace(lower_km[0], upper_km[0], n)
+    ys = np.linspace(lower_km[1], upper_km[1], n)
+    X, Y = np.meshgrid(xs, ys)
+    logS = np.zeros_like(X)
+    worst_pk = np.zeros_like(X)
+    for (cx, cy), k, pk in zip(field.xy_km, field.kappa, field.pk_max):
+        p = pk * np.exp(-k * ((X - cx) ** 2 + (Y - cy) ** 2))
+        logS += np.log1p(-np.minimum(p, 1 - 1e-12))
+        worst_pk = np.maximum(worst_pk, p)
+    return X, Y, (worst_pk if worst else 1.0 - np.exp(logS))
+
+
+def plot_plan(path, scenario, result, extra_routes=(), title: str | None = None):
+    """Draw the scenario's threat field, the roadmap, and the initial and optimised routes to ``path``."""
+    plt = _pyplot()
+    from .atomic import write_atomic
+    import io
+
+    field = ThreatField.from_scenario(scenario)
+    lo, hi = scenario.area.lower_km, scenario.area.upper_km
+    fig, ax = plt.subplots(figsize=(8, 8), dpi=100)
+    X, Y, P = kill_probability_grid(field, lo, hi, worst=scenario.aggregation == "worst")
+    im = ax.pcolormesh(X, Y, P, shading="auto", cmap="Greys", vmin=0, vmax=1)
+    fig.colorbar(im, ax=ax, shrink=0.8, label="kill probability")
+    rm = result.roadmap
+    if rm is not None and len(rm.edges):
+        segs = rm.nodes_km[rm.edges[rm.ridge_mask]]
+        for s in segs:
+            ax.plot(s[:, 0], s[:, 1], color="tab:blue", lw=0.5, alpha=0.6)
+    if len(field):
+        ax.plot(field.xy_km[:, 0], field.xy_km[:, 1], "k+", ms=5)
+    a = result.initial.waypoints_km
+    b = result.optimized.waypoints_km
+    ax.plot(a[:, 0], a[:, 1], "-o", color="magenta", lw=2.5, ms=3,
+            label=f"initial (S = {result.initial.survivability:.4f})")
+    ax.plot(b[:, 0], b[:, 1], "-o", color="red", lw=2, ms=4,
+            label=f"optimised (S = {result.optimized.survivability:.4f})")
+    for label, r, style in extra_routes:
+        r = np.asarray(r)
+        ax.plot(r[:, 0], r[:, 1], style, lw=1.5, label=label)
+    ax.plot(*scenario.route.start_km, "r*", ms=14)
+    ax.plot(*scenario.route.goal_km, "r*", ms=14)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("east (km)")
+    ax.set_ylabel("north (km)")
+    ax.set_title(title or f"{scenario.name}: {result.method}{' (paper)' if result.paper else ''}")
+    ax.legend(loc="upper left", fontsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())
+    return path

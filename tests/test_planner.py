@@ -1,0 +1,134 @@
+"""The planning pipeline: roadmap geometry, VVCO monotonicity and bounds, determinism, pruning."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mavplan.planner import PlanOptions, plan, plan_route
+from mavplan.prune import prune
+from mavplan.roadmap import build_roadmap, edge_costs, shortest_route
+from mavplan.scenario import load_scenario, scenario_from_dict
+from mavplan.simultaneous import simultaneous
+from mavplan.survivability import ThreatField, path_cost
+from mavplan.vvco import vvco
+
+MISSIONS = Path(__file__).resolve().parent.parent / "missions"
+
+
+def field_scenario(m, seed=0, size=100.0):
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(0, size, (m, 2))
+    return scenario_from_dict({
+        "origin": {"lat_deg": 36.0, "lon_deg": 127.0},
+        "area": {"x_km": [0, size], "y_km": [0, size]},
+        "route": {"start_km": [5, 5], "goal_km": [size - 5, size - 5], "altitude_m": 500},
+        "threats": [{"x_km": float(x), "y_km": float(y), "sigma_km": float(s), "pk_max": float(p)}
+                    for (x, y), s, p in zip(xy, rng.uniform(2, 8, m), rng.uniform(0.3, 1.0, m))],
+    })
+
+
+def test_every_ridge_lies_on_the_bisector_of_its_sites():
+    s = field_scenario(40)
+    rm = build_roadmap(s.threat_xy_km, s.area.lower_km, s.area.upper_km, s.route.start_km, s.route.goal_km)
+    ridges = rm.edges[rm.ridge_mask]
+    sites = rm.edge_sites[rm.ridge_mask]
+    assert len(ridges) > 50
+    for (i, j), (p, q) in zip(ridges, sites):
+        for t in (0.0, 0.37, 1.0):
+            x = rm.nodes_km[i] + t * (rm.nodes_km[j] - rm.nodes_km[i])
+            dp = np.hypot(*(x - rm.sites_km[p]))
+            dq = np.hypot(*(x - rm.sites_km[q]))
+            assert dp == pytest.approx(dq, rel=1e-7, abs=1e-7)
+            # and no other site is closer: the point is on the Voronoi diagram
+            assert np.hypot(*(rm.sites_km - x).T).min() >= dp - 1e-7
+    assert np.all(rm.nodes_km >= s.area.lower_km - 1e-9) and np.all(rm.nodes_km <= s.area.upper_km + 1e-9)
+
+
+@pytest.mark.parametrize("m", [0, 1, 2, 3])
+def test_few_threats_give_a_route(m):
+    s = field_scenario(m, seed=3)
+    r = plan(s)
+    P = r.optimized.waypoints_km
+    assert np.allclose(P[0], s.route.start_km) and np.allclose(P[-1], s.route.goal_km)
+    assert r.optimized.survivability >= r.initial.survivability - 1e-12
+    if m == 0:
+        assert len(P) == 2  # the straight line
+
+
+def test_vvco_monotone_bounded_and_endpoints_fixed():
+    s = field_scenario(60, seed=4)
+    f = ThreatField.from_scenario(s)
+    rm = build_roadmap(f.xy_km, s.area.lower_km, s.area.upper_km, s.route.start_km, s.route.goal_km)
+    P0 = shortest_route(rm, edge_costs(rm, f, "length"))
+    res = vvco(P0, f, s.area.lower_km, s.area.upper_km, rel_tol=1e-9)
+    h = np.array(res.history)
+    assert np.all(np.diff(h) <= 1e-12), "J rose during a sweep"
+    assert h[-1] < h[0]
+    assert np.all(res.path_km >= s.area.lower_km) and np.all(res.path_km <= s.area.upper_km)
+    assert np.array_equal(res.path_km[0], P0[0]) and np.array_equal(res.path_km[-1], P0[-1])
+    assert res.cost == pytest.approx(path_cost(res.path_km, f), rel=1e-9)
+
+
+def test_vvco_respects_tight_bounds():
+    f = ThreatField.from_arrays([[50.0, 55.0]], [10.0], [0.9])
+    P0 = np.array([[10.0, 50.0], [50.0, 50.0], [90.0, 50.0]])
+    res = vvco(P0, f, [0, 40], [100, 52])
+    assert res.path_km[1, 1] == pytest.approx(40.0)  # pushed away from the threat to the bound
+
+
+def test_plan_is_deterministic():
+    s = load_scenario(MISSIONS / "paper-400km.toml")
+    a, b = plan(s), plan(s)
+    assert np.array_equal(a.initial.waypoints_km, b.initial.waypoints_km)
+    assert np.array_equal(a.optimized.waypoints_km, b.optimized.waypoints_km)
+
+
+@pytest.mark.parametrize("name", ["paper-30km", "paper-400km"])
+def test_paper_scenarios_improve(name):
+    s = load_scenario(MISSIONS / f"{name}.toml")
+    for opts in (PlanOptions(), PlanOptions(paper=True)):
+        r = plan(s, opts)
+        assert r.optimized.survivability >= r.initial.survivability
+        assert r.optimized.cost <= r.initial.cost
+
+
+def test_exposure_roadmap_beats_length_roadmap():
+    s = load_scenario(MISSIONS / "paper-400km.toml")
+    assert plan(s).optimized.cost < plan(s, paper=True).optimized.cost
+
+
+def test_simultaneous_baseline_reaches_a_similar_optimum():
+    s = load_scenario(MISSIONS / "paper-30km.toml")
+    f = ThreatField.from_scenario(s)
+    rm = build_roadmap(f.xy_km, s.area.lower_km, s.area.upper_km, s.route.start_km, s.route.goal_km)
+    P0 = shortest_route(rm, edge_costs(rm, f, "length"))
+    a = vvco(P0, f, s.area.lower_km, s.area.upper_km)
+    b = simultaneous(P0, f, s.area.lower_km, s.area.upper_km)
+    J0 = path_cost(P0, f)
+    assert a.cost < J0 and b.cost < J0
+    assert abs(a.cost - b.cost) <= 0.05 * max(a.cost, b.cost)
+
+
+def test_pruning_removes_collinear_and_coincident_waypoints():
+    f = ThreatField.from_arrays([[50.0, 80.0]], [5.0], [0.9])
+    P = np.array([[0, 0], [10, 0], [10, 0], [20, 0], [30, 0], [100, 0]], dtype=float)
+    r = prune(P, f, [0, -10], [100, 100])
+    assert r.removed == 4
+    assert np.array_equal(r.path_km, [[0, 0], [100, 0]])
+
+
+def test_pruning_cuts_a_loop():
+    f = ThreatField.from_arrays(np.zeros((0, 2)), np.zeros(0))
+    # a route that crosses itself: (0,0)->(10,10)->(10,0)->(0,10)->(20,20)
+    P = np.array([[0, 0], [10, 10], [10, 0], [0, 10], [20, 20]], dtype=float)
+    r = prune(P, f, [0, 0], [20, 20])
+    assert r.removed >= 2
+    assert len(r.path_km) < len(P)
+
+
+def test_plan_route_from_a_new_start():
+    s = load_scenario(MISSIONS / "paper-400km.toml")
+    f = ThreatField.from_scenario(s)
+    r = plan_route(f, s.area.lower_km, s.area.upper_km, (200.0, 100.0), s.route.goal_km)
+    assert np.allclose(r.optimized.waypoints_km[0], (200.0, 100.0))
