@@ -57,72 +57,75 @@ def build_roadmap(sites_km, lower_km, upper_km, start_km, goal_km) -> Roadmap:
     goal = np.asarray(goal_km, dtype=float)
     sites = np.unique(np.asarray(sites_km, dtype=float).reshape(-1, 2), axis=0)
     m = len(sites)
-    nodes = _NodeSet()
-    edges: list[tuple[int, int]] = []
-    edge_sites: list[tuple[int, int]] = []
-    node_cells: dict[int, set[int]] = {}
-
-    def add_edge(i, j, s1, s2, cells):
-        if i == j:
-            return
-        edges.append((i, j))
-        edge_sites.append((s1, s2))
-        for n in (i, j):
-            node_cells.setdefault(n, set()).update(cells)
-
-    border_points = [lo.copy(), np.array([hi[0], lo[1]]), hi.copy(), np.array([lo[0], hi[1]])]
+    corners = np.array([lo, [hi[0], lo[1]], hi, [lo[0], hi[1]]], dtype=float)
+    # ridge segments clipped to the area, with the two cells each separates
+    seg_a = np.zeros((0, 2))
+    seg_b = np.zeros((0, 2))
+    seg_cells = np.zeros((0, 2), dtype=np.int64)
     if m >= 1:
         center = 0.5 * (lo + hi)
-        span = float(np.max(hi - lo))
-        extent = max(span, float(np.max(np.abs(sites - center))) * 2.0)
+        extent = max(float(np.max(hi - lo)), 2.0 * float(np.max(np.abs(sites - center))))
         ang = np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False)
         ghosts = center + 10.0 * extent * np.c_[np.cos(ang), np.sin(ang)]
         vor = Voronoi(np.vstack([sites, ghosts]))
-        verts = vor.vertices
-        for (p, q), rv in zip(vor.ridge_points, vor.ridge_vertices):
-            if p >= m and q >= m:
-                continue  # between two ghosts
-            if rv[0] < 0 or rv[1] < 0:
-                continue  # only ghost-ghost ridges are infinite, by construction
-            seg = _clip_segment(verts[rv[0]], verts[rv[1]], lo, hi)
-            if seg is None:
-                continue
-            a, b = seg
-            cells = {c for c in (p, q) if c < m}
-            ia, ib = nodes.add(a), nodes.add(b)
-            s1, s2 = (p, q) if (p < m and q < m) else (-1, -1)
-            add_edge(ia, ib, s1, s2, cells)
-            for pt in (a, b):
-                if _on_border(pt, lo, hi):
-                    border_points.append(pt)
-    # border stretches between consecutive border points, each in the cell of its midpoint
+        rp = vor.ridge_points
+        rv = np.array(vor.ridge_vertices, dtype=np.int64)
+        keep = ((rp[:, 0] < m) | (rp[:, 1] < m)) & (rv[:, 0] >= 0) & (rv[:, 1] >= 0)
+        rp, rv = rp[keep], rv[keep]
+        a, b, inside = _clip_segments(vor.vertices[rv[:, 0]], vor.vertices[rv[:, 1]], lo, hi)
+        seg_a, seg_b = a[inside], b[inside]
+        # a ghost cell is no threat's cell: mark it -1
+        seg_cells = np.where(rp[inside] < m, rp[inside], -1)
+    # border stretches between the points where ridges meet the border, and the corners
+    ends = np.vstack([seg_a, seg_b])
+    on_border = _on_border(ends, lo, hi)
+    ring = np.vstack([corners, ends[on_border]])
+    s_ring = _perimeter_param(ring, lo, hi)
+    order = np.argsort(s_ring, kind="stable")
+    ring, s_ring = ring[order], s_ring[order]
+    nxt = np.roll(np.arange(len(ring)), -1)
+    total = 2.0 * float(np.sum(hi - lo))
+    s_next = np.where(nxt == 0, s_ring[0] + total, s_ring[nxt])
+    long_enough = s_next - s_ring > _MERGE_KM
+    border_a, border_b = ring[long_enough], ring[nxt][long_enough]
     tree = cKDTree(sites) if m else None
-    perim = np.array([_perimeter_param(p, lo, hi) for p in border_points])
-    order = np.argsort(perim, kind="stable")
-    ring = [border_points[i] for i in order]
-    for k in range(len(ring)):
-        a, b = ring[k], ring[(k + 1) % len(ring)]
-        if np.allclose(a, b, atol=_MERGE_KM):
-            continue
-        mid = _border_midpoint(perim[order[k]], perim[order[(k + 1) % len(ring)]], lo, hi)
-        cell = int(tree.query(mid)[1]) if tree is not None else 0
-        # the corners are on the ring, so consecutive points share a side
-        add_edge(nodes.add(a), nodes.add(b), -1, -1, {cell})
-    # join start and goal to their cells
-    n_before = nodes.count
-    i_start = nodes.add(start)
-    i_goal = nodes.add(goal)
+    mids = _point_at(0.5 * (s_ring + s_next)[long_enough], lo, hi)
+    border_cell = tree.query(mids)[1].astype(np.int64) if tree is not None else np.zeros(len(mids), np.int64)
+    # nodes: all end points, near-duplicates merged
+    all_a = np.vstack([seg_a, border_a])
+    all_b = np.vstack([seg_b, border_b])
+    pts = np.vstack([all_a, all_b, start[None], goal[None]])
+    key = np.round(pts / _MERGE_KM).astype(np.int64)
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    # renumber nodes in order of first appearance (deterministic, independent of key order)
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+    node_of = rank[inv]
+    nodes = np.empty((len(first), 2))
+    nodes[node_of] = pts
+    ne = len(all_a)
+    ia, ib = node_of[:ne], node_of[ne:2 * ne]
+    i_start, i_goal = int(node_of[2 * ne]), int(node_of[2 * ne + 1])
+    cells_ab = np.vstack([seg_cells, np.c_[border_cell, border_cell]])
+    # which node bounds which cell: (node, cell) pairs
+    nc_node = np.r_[ia, ia, ib, ib]
+    nc_cell = np.r_[cells_ab[:, 0], cells_ab[:, 1], cells_ab[:, 0], cells_ab[:, 1]]
     cell_s = int(tree.query(start)[1]) if tree is not None else 0
     cell_g = int(tree.query(goal)[1]) if tree is not None else 0
-    for ip, cell in ((i_start, cell_s), (i_goal, cell_g)):
-        for n in range(n_before):
-            if cell in node_cells.get(n, ()):
-                add_edge(ip, n, -1, -1, set())
+    join_s = np.unique(nc_node[nc_cell == cell_s])
+    join_g = np.unique(nc_node[nc_cell == cell_g])
+    edges = [np.c_[ia, ib], np.c_[np.full(len(join_s), i_start), join_s],
+             np.c_[np.full(len(join_g), i_goal), join_g]]
+    sites_of = [np.where((seg_cells >= 0).all(axis=1)[:, None], seg_cells, -1),
+                np.full((len(border_a) + len(join_s) + len(join_g), 2), -1)]
     if cell_s == cell_g:
-        add_edge(i_start, i_goal, -1, -1, set())
-    E = np.array(edges, dtype=np.int64).reshape(-1, 2)
-    return Roadmap(nodes.array(), E, np.array(edge_sites, dtype=np.int64).reshape(-1, 2), sites,
-                   i_start, i_goal)
+        edges.append(np.array([[i_start, i_goal]]))
+        sites_of.append(np.array([[-1, -1]]))
+    E = np.vstack(edges).astype(np.int64)
+    ES = np.vstack(sites_of).astype(np.int64)
+    ok = E[:, 0] != E[:, 1]
+    return Roadmap(nodes, E[ok], ES[ok], sites, i_start, i_goal)
 
 
 def edge_costs(roadmap: Roadmap, field: ThreatField, cost: str = "exposure", worst: bool = False,
@@ -159,83 +162,42 @@ def shortest_route(roadmap: Roadmap, weights: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- geometry helpers
 
 
-class _NodeSet:
-    """Points with near-duplicates merged (ridges meet at shared Voronoi vertices)."""
-
-    def __init__(self):
-        self._pts: list[np.ndarray] = []
-        self._index: dict[tuple[int, int], int] = {}
-
-    def add(self, p) -> int:
-        key = (round(float(p[0]) / _MERGE_KM), round(float(p[1]) / _MERGE_KM))
-        i = self._index.get(key)
-        if i is None:
-            i = len(self._pts)
-            self._index[key] = i
-            self._pts.append(np.array(p, dtype=float))
-        return i
-
-    @property
-    def count(self) -> int:
-        return len(self._pts)
-
-    def array(self) -> np.ndarray:
-        return np.array(self._pts, dtype=float).reshape(-1, 2)
-
-
-def _clip_segment(a, b, lo, hi):
-    """Liang-Barsky clip of segment a-b to the box; None when nothing of it is inside."""
+def _clip_segments(a, b, lo, hi):
+    """Liang-Barsky clip of segments a[k]-b[k] to the box, vectorised: (a', b', inside)."""
     d = b - a
-    t0, t1 = 0.0, 1.0
-    for p, q in ((-d[0], a[0] - lo[0]), (d[0], hi[0] - a[0]), (-d[1], a[1] - lo[1]), (d[1], hi[1] - a[1])):
-        if p == 0.0:
-            if q < 0.0:
-                return None
-            continue
-        r = q / p
-        if p < 0.0:
-            t0 = max(t0, r)
-        else:
-            t1 = min(t1, r)
-        if t0 > t1:
-            return None
-    if t1 - t0 <= 0.0:
-        return None
-    pa, pb = a + t0 * d, a + t1 * d
-    return np.clip(pa, lo, hi), np.clip(pb, lo, hi)
+    t0 = np.zeros(len(a))
+    t1 = np.ones(len(a))
+    inside = np.ones(len(a), dtype=bool)
+    for p, q in ((-d[:, 0], a[:, 0] - lo[0]), (d[:, 0], hi[0] - a[:, 0]),
+                 (-d[:, 1], a[:, 1] - lo[1]), (d[:, 1], hi[1] - a[:, 1])):
+        par = p == 0.0
+        inside &= ~(par & (q < 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(par, 0.0, q / np.where(par, 1.0, p))
+        t0 = np.where(~par & (p < 0.0), np.maximum(t0, r), t0)
+        t1 = np.where(~par & (p > 0.0), np.minimum(t1, r), t1)
+    inside &= t1 - t0 > 0.0
+    ca = np.clip(a + t0[:, None] * d, lo, hi)
+    cb = np.clip(a + t1[:, None] * d, lo, hi)
+    return ca, cb, inside
 
 
-def _on_border(p, lo, hi, tol=1e-9) -> bool:
-    return bool(np.any(np.abs(p - lo) <= tol) or np.any(np.abs(p - hi) <= tol))
+def _on_border(p, lo, hi, tol=1e-9):
+    return (np.abs(p - lo) <= tol).any(axis=1) | (np.abs(p - hi) <= tol).any(axis=1)
 
 
-def _perimeter_param(p, lo, hi, tol=1e-9) -> float:
-    """Position along the border, counter-clockwise from the lower-left corner, in km."""
+def _perimeter_param(p, lo, hi, tol=1e-9):
+    """Position along the border (km), counter-clockwise from the lower-left corner."""
     w, h = hi - lo
-    x, y = p - lo
-    if abs(y) <= tol:
-        return float(x)
-    if abs(x - w) <= tol:
-        return float(w + y)
-    if abs(y - h) <= tol:
-        return float(2 * w + h - x)
-    return float(2 * w + 2 * h - y)
+    x, y = (p - lo).T
+    return np.select([np.abs(y) <= tol, np.abs(x - w) <= tol, np.abs(y - h) <= tol],
+                     [x, w + y, 2 * w + h - x], 2 * w + 2 * h - y)
 
 
 def _point_at(s, lo, hi):
+    """The border point at perimeter positions s (km), inverse of :func:`_perimeter_param`."""
     w, h = hi - lo
-    s = s % (2 * (w + h))
-    if s <= w:
-        return lo + np.array([s, 0.0])
-    if s <= w + h:
-        return lo + np.array([w, s - w])
-    if s <= 2 * w + h:
-        return lo + np.array([2 * w + h - s, h])
-    return lo + np.array([0.0, 2 * w + 2 * h - s])
-
-
-def _border_midpoint(s0, s1, lo, hi):
-    total = 2 * float(np.sum(hi - lo))
-    if s1 < s0:
-        s1 += total
-    return _point_at(0.5 * (s0 + s1), lo, hi)
+    s = np.mod(s, 2 * (w + h))
+    x = np.select([s <= w, s <= w + h, s <= 2 * w + h], [s, w, 2 * w + h - s], 0.0)
+    y = np.select([s <= w, s <= w + h, s <= 2 * w + h], [0.0, s - w, h], 2 * w + 2 * h - s)
+    return lo + np.c_[x, y]
