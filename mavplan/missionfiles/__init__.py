@@ -58,8 +58,9 @@ def write_mission(path: str | Path, mission: Mission, scenario=None, **context) 
 
     ``context`` takes the other :class:`MissionFile` fields (``flavour``, ``circles``,
     ``polygons``, ``rally``, ``cruise_speed_m_s``, ``hover_speed_m_s``, ``vehicle_type``,
-    ``name``). With ``scenario``, its threats become the fence's exclusion circles (unless
-    ``circles`` is given), its name the file's name and its route speed the cruise speed.
+    ``name``, ``origin``). With ``scenario``, its threats become the fence's exclusion circles
+    (unless ``circles`` is given), its name the file's name, its route speed the cruise speed
+    and its origin the frame the GeoJSON threat circles are drawn in.
     """
     allowed = {f.name for f in fields(MissionFile)} - {"mission"}
     unknown = sorted(set(context) - allowed)
@@ -69,6 +70,7 @@ def write_mission(path: str | Path, mission: Mission, scenario=None, **context) 
         context.setdefault("circles", circles_from_scenario(scenario, DEFAULT_FENCE_PK))
         context.setdefault("name", scenario.name)
         context.setdefault("cruise_speed_m_s", scenario.route.speed_m_s)
+        context.setdefault("origin", (scenario.origin.lat_deg, scenario.origin.lon_deg, scenario.origin.alt_m))
     return write_mission_file(path, MissionFile(mission=mission, **context))
 
 

@@ -10,9 +10,10 @@ told apart by ``properties.kind``:
   their raw ``x``/``y`` in the properties. Properties: ``seq``, ``command``/``command_name``,
   ``frame``/``frame_name``, ``current``, ``autocontinue``, ``param1``..``param4`` (null for
   NaN), ``altitude_m`` (the item's z, in its frame);
-* ``"threat"``: a Polygon approximating the threat's exclusion circle (72 vertices on the
-  tangent plane at its centre, counter-clockwise), properties ``radius_m``, ``center_lat_deg``,
-  ``center_lon_deg``, ``sigma_km``, ``pk_max``, ``id`` (null when unknown) and ``pk_level``
+* ``"threat"``: a Polygon approximating the threat's exclusion circle (72 vertices,
+  counter-clockwise, drawn in the scenario's ENU frame when the origin is known, as
+  ``mavplan.origin``, else in the tangent plane at the circle's centre), properties
+  ``radius_m``, ``center_lat_deg``, ``center_lon_deg``, ``sigma_km``, ``pk_max``, ``id`` (null when unknown) and ``pk_level``
   (the kill probability at the circle's edge, 0.05 unless the file says otherwise);
 * ``"fence_polygon"``: a Polygon fence zone read from a .plan, property ``inclusion``.
 
@@ -34,7 +35,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..atomic import write_atomic
 from ..errors import MissionFileError
-from ..geo import enu_km_to_geodetic
+from ..geo import enu_km_to_geodetic, geodetic_to_enu_km
 from ..mission import MISSION, Mission, MissionItem, command_name, frame_name
 from ..survivability import DEFAULT_FENCE_PK
 from .model import FenceCircle, FencePolygon, MissionFile, check_item_numbers, position_from_file
@@ -48,10 +49,16 @@ def _j(v):
     return v if math.isfinite(v) else None
 
 
-def _circle_ring(lat: float, lon: float, radius_m: float) -> list[list[float]]:
+def _circle_ring(lat: float, lon: float, radius_m: float, origin=None) -> list[list[float]]:
+    """The circle as a closed counter-clockwise ring of [lon, lat]: drawn in the ENU frame of
+    ``origin`` (the planner's frame) when given, else in the tangent plane at its centre."""
     theta = np.linspace(0.0, 2.0 * np.pi, CIRCLE_VERTICES, endpoint=False)
     r_km = radius_m / 1000.0
-    la, lo = enu_km_to_geodetic(r_km * np.cos(theta), r_km * np.sin(theta), (lat, lon, 0.0))
+    if origin is None:
+        origin, ce, cn = (lat, lon, 0.0), 0.0, 0.0
+    else:
+        ce, cn = geodetic_to_enu_km(lat, lon, origin)
+    la, lo = enu_km_to_geodetic(ce + r_km * np.cos(theta), cn + r_km * np.sin(theta), origin)
     ring = [[float(b), float(a)] for a, b in zip(la, lo)]
     ring.append(ring[0])
     return ring
@@ -85,7 +92,7 @@ def geojson_dict(mf: MissionFile, pk_level: float = DEFAULT_FENCE_PK) -> dict[st
         props = {"kind": "threat", "radius_m": float(c.radius_m), "center_lat_deg": c.lat_deg,
                  "center_lon_deg": c.lon_deg, "sigma_km": c.sigma_km, "pk_max": c.pk_max, "id": c.threat_id,
                  "inclusion": bool(c.inclusion), "pk_level": pk_level}
-        geometry = ({"type": "Polygon", "coordinates": [_circle_ring(c.lat_deg, c.lon_deg, c.radius_m)]}
+        geometry = ({"type": "Polygon", "coordinates": [_circle_ring(c.lat_deg, c.lon_deg, c.radius_m, mf.origin)]}
                     if c.radius_m > 0 else {"type": "Point", "coordinates": [c.lon_deg, c.lat_deg]})
         features.append({"type": "Feature", "geometry": geometry, "properties": props})
     for p in mf.polygons:
@@ -96,7 +103,8 @@ def geojson_dict(mf: MissionFile, pk_level: float = DEFAULT_FENCE_PK) -> dict[st
                          "properties": {"kind": "fence_polygon", "inclusion": bool(p.inclusion)}})
     return {"type": "FeatureCollection",
             "mavplan": {"format": FORMAT_VERSION, "name": mf.name, "flavour": mf.flavour,
-                        "cruise_speed_m_s": mf.cruise_speed_m_s},
+                        "cruise_speed_m_s": mf.cruise_speed_m_s,
+                        "origin": list(mf.origin) if mf.origin is not None else None},
             "features": features}
 
 
@@ -206,10 +214,15 @@ def geojson_from_dict(root: Any, source: str = "<geojson>") -> MissionFile:
         raise MissionFileError("features", missing[0], "mission item seq missing (seq must run 0, 1, 2, ...)")
     flavour = meta.get("flavour") if meta.get("flavour") in ("ardupilot", "px4") else None
     cruise = meta.get("cruise_speed_m_s")
+    origin = meta.get("origin")
+    if not (isinstance(origin, list) and len(origin) == 3
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in origin)):
+        origin = None
     return MissionFile(mission=Mission(tuple(by_seq[i] for i in range(len(by_seq))), MISSION),
                        flavour=flavour, circles=tuple(circles), polygons=tuple(polygons),
                        cruise_speed_m_s=float(cruise) if isinstance(cruise, (int, float)) else None,
-                       name=meta.get("name") if isinstance(meta.get("name"), str) else None)
+                       name=meta.get("name") if isinstance(meta.get("name"), str) else None,
+                       origin=tuple(float(v) for v in origin) if origin is not None else None)
 
 
 def parse_geojson(text: str, source: str = "<geojson>") -> MissionFile:

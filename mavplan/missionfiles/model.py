@@ -65,6 +65,8 @@ class MissionFile:
     None when the format does not say (.waypoints). ``circles``/``polygons``: the fence
     (threats as exclusion circles). ``rally``: rally points (lat_deg, lon_deg, alt_m above home).
     ``cruise_speed_m_s``/``hover_speed_m_s``/``vehicle_type`` (MAV_TYPE): .plan settings.
+    ``origin``: (lat_deg, lon_deg, alt_m) of the scenario's ENU frame when known; the GeoJSON
+    threat circles are then drawn in that frame, where the planner's threat model lives.
     """
 
     mission: Mission
@@ -76,6 +78,7 @@ class MissionFile:
     hover_speed_m_s: float | None = None
     vehicle_type: int | None = None
     name: str | None = None
+    origin: tuple[float, float, float] | None = None
 
     def home(self) -> MissionItem:
         """The home item (seq 0); MissionFileError when the mission is empty or item 0 has no position."""
