@@ -6,6 +6,7 @@ A reader (or a crash) sees either the old file or the whole new one, never a par
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 from pathlib import Path
 
@@ -16,6 +17,7 @@ def write_atomic(path: str | Path, data: str | bytes, encoding: str = "utf-8") -
     payload = data.encode(encoding) if isinstance(data, str) else data
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent if str(p.parent) else ".")
     try:
+        os.fchmod(fd, _mode_for(p))  # mkstemp makes 0600; give the file the mode a plain open() would
         with os.fdopen(fd, "wb") as f:
             f.write(payload)
             f.flush()
@@ -28,3 +30,13 @@ def write_atomic(path: str | Path, data: str | bytes, encoding: str = "utf-8") -
             pass
         raise
     return p
+
+
+def _mode_for(p: Path) -> int:
+    """The replaced file's permission bits, or 0666 less the umask for a new file."""
+    try:
+        return stat.S_IMODE(os.stat(p).st_mode)
+    except OSError:
+        mask = os.umask(0o022)
+        os.umask(mask)
+        return 0o666 & ~mask

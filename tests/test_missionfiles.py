@@ -387,7 +387,7 @@ def test_geojson_contents(tmp_path, sc):
         e, n = geo.geodetic_to_enu_km(ring[:, 1], ring[:, 0], sc.origin)
         d_km = np.hypot(e - t.x_km, n - t.y_km)
         r_km = float(exclusion_radius_km(t.sigma_km, t.pk_max))
-        assert np.allclose(d_km, r_km, rtol=1e-6)  # the planner's circle, in the scenario's frame
+        assert np.allclose(d_km, r_km, rtol=3e-6)  # the planner's circle, in the scenario's frame
         assert np.sum(np.diff(e) * (n[:-1] + n[1:])) < 0  # counter-clockwise (RFC 7946 right-hand rule)
     # without the scenario's origin (a fence read from a .plan) the circle is drawn around its centre
     mf = read_mission_file(export_route(tmp_path / "m.plan", sc, ROUTE))
@@ -397,7 +397,7 @@ def test_geojson_contents(tmp_path, sc):
          if f["properties"]["kind"] == "threat"][1]
     ring = np.array(f["geometry"]["coordinates"][0])
     e, n = geo.geodetic_to_enu_km(ring[:, 1], ring[:, 0], (c.lat_deg, c.lon_deg, 0.0))
-    assert np.allclose(np.hypot(e, n) * 1000.0, c.radius_m, rtol=1e-6)
+    assert np.allclose(np.hypot(e, n) * 1000.0, c.radius_m, rtol=3e-6)
 
 
 def test_foreign_geojson_is_refused(tmp_path):
@@ -469,3 +469,34 @@ def test_cli_subprocess_exit_codes(tmp_path, sc):
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert read_mission(tmp_path / "m.plan") == read_mission(good)
+
+
+def test_exported_files_get_ordinary_permissions(tmp_path, sc):
+    import os
+    import stat
+
+    mask = os.umask(0o022)
+    os.umask(mask)
+    for suffix in SUFFIXES:
+        p = export_route(tmp_path / f"perm{suffix}", sc, ROUTE)
+        assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~mask  # not mkstemp's 0600
+    os.chmod(p, 0o640)
+    export_route(p, sc, ROUTE)  # replacing a file keeps its mode
+    assert stat.S_IMODE(p.stat().st_mode) == 0o640
+
+
+@pytest.mark.parametrize("toml", sorted((Path(__file__).resolve().parent.parent / "missions").glob("*.toml")),
+                         ids=lambda p: p.stem)
+def test_shipped_examples_match_their_scenario(toml):
+    from mavplan.scenario import load_scenario
+
+    s = load_scenario(toml)
+    files = [toml.with_suffix(x) for x in SUFFIXES]
+    assert all(f.exists() for f in files), "run: python tools/make_examples.py"
+    contents = [read_mission_file(f) for f in files]
+    assert contents[0].mission == contents[1].mission == contents[2].mission
+    route = route_from_mission(contents[0].mission, s.origin)
+    assert np.hypot(*(route[0] - s.route.start_km)) * 1e5 < 1.0
+    assert np.hypot(*(route[-1] - s.route.goal_km)) * 1e5 < 1.0
+    assert contents[1].circles == contents[2].circles == circles_from_scenario(s)
+    assert contents[0].mission == build_mission(route, s)  # the layout of the scenario's route options

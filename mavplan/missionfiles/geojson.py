@@ -59,7 +59,7 @@ def _circle_ring(lat: float, lon: float, radius_m: float, origin=None) -> list[l
     else:
         ce, cn = geodetic_to_enu_km(lat, lon, origin)
     la, lo = enu_km_to_geodetic(ce + r_km * np.cos(theta), cn + r_km * np.sin(theta), origin)
-    ring = [[float(b), float(a)] for a, b in zip(la, lo)]
+    ring = [[round(float(b), 7), round(float(a), 7)] for a, b in zip(la, lo)]  # 1e-7 deg: ~1 cm
     ring.append(ring[0])
     return ring
 
@@ -109,7 +109,11 @@ def geojson_dict(mf: MissionFile, pk_level: float = DEFAULT_FENCE_PK) -> dict[st
 
 
 def format_geojson(mf: MissionFile) -> str:
-    return json.dumps(geojson_dict(mf), indent=1, allow_nan=False) + "\n"
+    """The GeoJSON text: one feature a line (compact, and diff-friendly)."""
+    d = geojson_dict(mf)
+    head = json.dumps({"type": d["type"], "mavplan": d["mavplan"]}, allow_nan=False)[:-1]
+    feats = ",\n".join(json.dumps(f, allow_nan=False) for f in d["features"])
+    return f'{head}, "features": [\n{feats}\n]}}\n'
 
 
 def write_geojson(path: str | Path, mf: MissionFile) -> Path:
