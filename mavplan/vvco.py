@@ -106,14 +106,15 @@ def _local_cost(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1, 
 
 @numba.njit(cache=True)
 def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1, lo2, hi2,
-                    worst, lam, xlo, xhi, ylo, yhi, ox0, oy0, trust, xtol, max_iter):
+                    worst, lam, xlo, xhi, ylo, yhi, ox0, oy0, trust, xtol, max_iter, ftol):
     """Move w (a and b fixed) towards the nearest local minimum of its two segments' cost,
-    inside the box and the disc of radius ``trust`` about (ox0, oy0)."""
+    inside the box and the disc of radius ``trust`` about (ox0, oy0). Stops when a step is
+    shorter than ``xtol`` or the Newton model predicts a decrease below ``ftol``."""
     wx = wx0
     wy = wy0
     f, c1, c2 = _local_cost(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1, lo2, hi2,
                             worst, lam)
-    f0 = f
+
     step_cap = trust
     for _ in range(max_iter):
         # segment b -> w has the same closest approach as w -> b, so both are "ends at w"
@@ -176,7 +177,7 @@ def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1,
                 sx -= radial * ox / on
                 sy -= radial * oy / on
         sn = np.hypot(sx, sy)
-        if sn < 1e-3 * xtol:
+        if sn < 1e-3 * xtol or -0.5 * (gx * sx + gy * sy) < ftol:
             break
         if sn > step_cap:
             sx *= step_cap / sn
@@ -185,7 +186,7 @@ def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1,
         # backtracking line search on the projected point
         alpha = 1.0
         moved = False
-        for _ls in range(12):
+        for _ls in range(10):
             nx = min(max(wx + alpha * sx, xlo), xhi)
             ny = min(max(wy + alpha * sy, ylo), yhi)
             # stay within the trust disc: the candidate threat lists hold there
@@ -207,10 +208,12 @@ def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1,
         if not moved:
             break
         dxm = np.hypot(nx - wx, ny - wy)
+        # the next step starts from about the scale this one succeeded at
+        step_cap = min(trust, max(4.0 * alpha * sn, 10.0 * xtol))
         wx = nx
         wy = ny
         f, c1, c2 = fn, n1, n2
-        if dxm < xtol or f0 - f < 0.0:
+        if dxm < xtol:
             break
     return wx, wy, f, c1, c2
 
@@ -243,7 +246,7 @@ def _sweep(P, seg_J, dirty, anchor, tx, ty, kappa, pk, qcut, ptr, idx, worst, la
         wx, wy, f, c1, c2 = _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx,
                                             ptr[k - 1], ptr[k], ptr[k], ptr[k + 1], worst, lam,
                                             xlo, xhi, ylo, yhi, anchor[k, 0], anchor[k, 1], trust,
-                                            xtol, max_iter)
+                                            xtol, max_iter, 0.01 * gain_tol)
         if f < f_old:  # accept only improving moves: S never decreases
             P[k, 0] = wx
             P[k, 1] = wy
