@@ -192,6 +192,22 @@ def test_other_fence_items_and_bad_circles_are_rejected(validator):
     assert rejected[7].field == "fence[7].lat/lon"
 
 
+def test_mavplans_own_fence_export_sent_back_adds_no_threat():
+    builder = pytest.importorskip("mavplan.mission_builder")
+    fence = builder.fence_from_scenario(SCENARIO)
+    assert len(fence) == 2
+    f = ThreatFeed(SCENARIO, clock=lambda: 0.0)  # mavplan.geo, as in flight
+    verdicts = f.offer_fence(fence.items, (255, 190), now_s=1.0)
+    assert [v.outcome.kind for v in verdicts] == ["matched", "matched"]
+    assert f.threats == SCENARIO.threats and f.time_until_due(1.0) is None and f.poll(9.0) is None
+    # one more circle drawn by the operator is one new threat
+    extra = fence_item(len(fence), 1500.0, 25.0, 5.0)
+    verdicts = f.offer_fence(list(fence.items) + [extra], (255, 190), now_s=2.0)
+    assert [v.outcome.kind for v in verdicts] == ["matched", "matched", "added"]
+    b = f.poll(3.0)
+    assert b is not None and len(b.threats) == 3 and b.threats[-1].pk_max == 1.0
+
+
 # --------------------------------------------------------------------------- the threat set
 
 
