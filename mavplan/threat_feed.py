@@ -127,10 +127,11 @@ class Coalescer:
 
 @dataclass(frozen=True)
 class Verdict:
-    """What became of one report. ``accepted``: it passed the rate limit and the checks (it may
-    still have changed nothing: ``outcome.kind`` ``unchanged``, ``stale`` or ``full``).
-    ``reason``: for a refused report, ``rate_limited`` or a code of
-    :data:`mavplan.threat_intake.REASONS`; ``rejected`` has the details.
+    """What became of one report. ``accepted``: it passed the rate limit and the checks and the
+    threat set took it (``outcome.kind``: ``added``, ``replaced``, ``removed``, ``cleared``,
+    ``matched`` or, for a repeat, ``unchanged``). ``reason`` of a refused report:
+    ``rate_limited``, ``stale`` or ``full`` (then ``outcome`` says what the set did), or a code of
+    :data:`mavplan.threat_intake.REASONS` (then ``rejected`` has the field and the details).
     ``received_s``: when it was offered (monotonic s)."""
 
     accepted: bool
@@ -153,8 +154,10 @@ class Verdict:
                    "threat_id": self.threat_id}
         if self.action:
             d["action"] = self.action
-        if self.accepted and self.outcome is not None:
+        if self.outcome is not None:
             d["outcome"] = self.outcome.kind
+            if self.outcome.key is not None:
+                d["key"] = key_name(self.outcome.key)
             t = self.outcome.after
             if t is not None:
                 d["threat"] = _threat_dict(t)
@@ -166,6 +169,23 @@ class Verdict:
                 d["field"] = self.rejected.field
                 d["detail"] = str(self.rejected)
         return d
+
+
+def key_name(key) -> int | str:
+    """A threat-set key for logs: the id, or ``fence[3]`` / ``scenario[1]``."""
+    if isinstance(key, tuple) and len(key) == 2:
+        return f"{key[0]}[{key[1]}]"
+    return key
+
+
+def _verdict(now, source, tid, action, outcome: Outcome) -> Verdict:
+    if outcome.kind in REFUSING:
+        return Verdict(False, now, source, tid, action, outcome, reason=outcome.kind)
+    return Verdict(True, now, source, tid, action, outcome)
+
+
+#: Threat-set outcomes that refuse a report.
+REFUSING = ("stale", "full")
 
 
 def _threat_dict(t: Threat) -> dict:
@@ -261,6 +281,8 @@ class ThreatFeed:
 
     def offer(self, msg, now_s: float | None = None) -> Verdict:
         """Take one received THREAT message (decoded by the mavplan dialect)."""
+        if msg.get_type() != "THREAT":
+            raise ValueError(f"ThreatFeed.offer takes THREAT messages, not {msg.get_type()}")
         now = self._now(now_s)
         self.stats.offered += 1
         try:
@@ -276,24 +298,22 @@ class ThreatFeed:
             return Verdict(False, now, source, checked.threat_id, reason=checked.reason, rejected=checked)
         outcome = self.store.apply(checked)
         self._record(outcome, now)
-        return Verdict(True, now, source, checked.threat_id, checked.action, outcome)
+        return _verdict(now, source, checked.threat_id, checked.action, outcome)
 
     def offer_fence(self, items: Iterable, source: tuple[int, int] | None = None,
                     now_s: float | None = None) -> list[Verdict]:
         """Take the items of a completed FENCE upload (the whole new fence): one Verdict per
-        exclusion circle (``added``/``replaced``/``unchanged``/``matched``/``full``), one per
-        refused item, one per fence threat the new fence no longer has (``removed``)."""
+        fence threat the new fence no longer has (``removed``), one per exclusion circle
+        (``added``, ``replaced``, ``unchanged``, ``matched``; refused if ``full``), one per
+        refused item."""
         now = self._now(now_s)
         self.stats.fence_uploads += 1
         circles, rejected = self.validator.fence_items(items, source)
         result = self.store.set_fence(circles)
         verdicts = []
-        for o in result.removed:
+        for o in result.removed + result.circles:
             self._record(o, now)
-            verdicts.append(Verdict(True, now, source, None, "fence", o))
-        for o in result.circles:
-            self._record(o, now)
-            verdicts.append(Verdict(True, now, source, None, "fence", o))
+            verdicts.append(_verdict(now, source, None, "fence", o))
         for r in rejected:
             self.stats.rejected[r.reason] += 1
             verdicts.append(Verdict(False, now, source, None, "fence", reason=r.reason, rejected=r))

@@ -357,8 +357,16 @@ def test_rejections_show_in_verdicts_and_stats():
     vs = f.offer_fence([fence_item(0, 2000.0, 5, 5), fence_item(1, 1.0, 5, 5, command=5001)], (255, 190), now_s=6.0)
     assert [(v.accepted, v.outcome.kind if v.outcome else v.reason) for v in vs] == [
         (True, "added"), (False, "not_exclusion_circle")]
+    assert vs[0].as_event()["key"] == "fence[0]"
     b = f.poll(7.0)
     assert b is not None and len(b.threats) == 3 and f.stats.fence_uploads == 1
+    # a stale message is refused with its reason, and shows what the set kept
+    f.offer(threat_msg(7, ADD, 15, 14, time_usec=50), now_s=8.0)
+    v = f.offer(threat_msg(7, UPDATE, 16, 14, time_usec=40), now_s=8.1)
+    assert not v.accepted and v.reason == "stale" and v.outcome.kind == "stale"
+    assert v.as_event()["reason"] == "stale" and v.as_event()["key"] == 7
+    with pytest.raises(ValueError, match="HEARTBEAT"):
+        f.offer(mod.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
 
 
 @pytest.fixture(scope="module")
