@@ -41,7 +41,6 @@ import importlib.util
 import io
 import os
 import re
-import shutil
 import sys
 import tempfile
 import threading
