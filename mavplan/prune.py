@@ -1,16 +1,17 @@
 """Pruning redundant waypoints (the paper's conclusion, its future work).
 
 Optimised waypoints collapse onto their neighbours or line up between them, since every
-segment is one more factor in the product. Three rules, each taken only when the path's J
+segment is one more factor in the product. Two rules, each taken only when the path's J
 (= -ln S, plus the length term) rises by at most ``tol``:
 
-1. loops: where the route crosses itself, the loop between the crossing is cut out and the
-   crossing point becomes a waypoint;
-2. near-coincident waypoints (closer than ``merge_km``) are merged;
-3. a waypoint is dropped when dropping it, with its two neighbours re-optimised (VVCO on them
+1. loops: where the route crosses itself, the loop is cut out and the crossing point becomes
+   a waypoint (its neighbours re-optimised);
+2. drops: a waypoint is dropped when that, with its two neighbours re-optimised (VVCO on them
    alone), raises J by at most ``tol``; the cheapest drop first, again until none qualifies.
+   Near-coincident waypoints are merged by this rule: dropping a waypoint that sits on its
+   neighbour removes a zero-length segment and never raises J.
 
-Units: km.
+Work is local: a drop re-evaluates only the segments it changes. Units: km.
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ from .survivability import ThreatField, path_cost, segments_cost
 from .vvco import vvco
 
 DEFAULT_TOL = 1e-3
-DEFAULT_MERGE_KM = 1e-3
 
 
 @dataclass(frozen=True)
@@ -33,71 +33,105 @@ class PruneResult:
     removed: int
 
 
+class _Path:
+    """A path with its segment costs, updated locally as waypoints are dropped or moved."""
+
+    def __init__(self, P, field, worst, lam):
+        self.field, self.worst, self.lam = field, worst, lam
+        self.P = np.array(P, dtype=float)
+        self.seg = self._seg_cost(self.P[:-1], self.P[1:])
+        self.skip = self._seg_cost(self.P[:-2], self.P[2:])
+
+    def _seg_cost(self, a, b):
+        if len(a) == 0:
+            return np.zeros(0)
+        J = segments_cost(a, b, self.field, self.worst)[0]
+        if self.lam:
+            J = J + self.lam * np.hypot(*(b - a).T)
+        return J
+
+    @property
+    def cost(self) -> float:
+        return float(self.seg.sum())
+
+    def rise(self) -> np.ndarray:
+        """J change from dropping each interior waypoint (index i + 1), neighbours unmoved."""
+        return self.skip - self.seg[:-1] - self.seg[1:]
+
+    def replace(self, Q, lo_pt, hi_pt):
+        """Take path Q, equal to the current one outside points lo_pt..hi_pt of Q; update costs."""
+        n_old = len(self.P)
+        seg = np.empty(len(Q) - 1)
+        skip = np.empty(max(len(Q) - 2, 0))
+        shift = len(Q) - n_old
+        # segments i of Q: unchanged before lo_pt - 1 and after hi_pt (shifted)
+        s0, s1 = max(lo_pt - 1, 0), min(hi_pt, len(Q) - 2)
+        seg[:s0] = self.seg[:s0]
+        seg[s1 + 1:] = self.seg[s1 + 1 - shift:]
+        seg[s0:s1 + 1] = self._seg_cost(Q[s0:s1 + 1], Q[s0 + 1:s1 + 2])
+        k0, k1 = max(lo_pt - 2, 0), min(hi_pt, len(Q) - 3)
+        if len(skip):
+            skip[:k0] = self.skip[:k0]
+            skip[k1 + 1:] = self.skip[k1 + 1 - shift:]
+            if k1 >= k0:
+                skip[k0:k1 + 1] = self._seg_cost(Q[k0:k1 + 1], Q[k0 + 2:k1 + 3])
+        self.P, self.seg, self.skip = Q, seg, skip
+
+
 def prune(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False,
-          length_weight: float = 0.0, tol: float = DEFAULT_TOL, merge_km: float = DEFAULT_MERGE_KM,
-          rel_tol: float = 1e-5) -> PruneResult:
+          length_weight: float = 0.0, tol: float = DEFAULT_TOL, rel_tol: float = 1e-5) -> PruneResult:
     """Remove redundant waypoints of ``path_km`` ((n, 2) km; start and goal stay)."""
-    P = np.array(path_km, dtype=float).reshape(-1, 2)
-    n0 = len(P)
+    n0 = len(path_km)
 
-    def cost(Q):
-        return path_cost(Q, field, worst, length_weight)
-
-    def local(Q, ks):
-        ks = [k for k in ks if 0 < k < len(Q) - 1]
+    def reopt(Q, ks):
+        """Q with waypoints ks re-optimised (VVCO on a window around them), and the J change."""
+        ks = sorted(k for k in set(ks) if 0 < k < len(Q) - 1)
         if not ks:
-            return Q, cost(Q)
-        r = vvco(Q, field, lower_km, upper_km, worst=worst, length_weight=length_weight,
-                 rel_tol=rel_tol, waypoints=ks, max_sweeps=20)
-        return r.path_km, r.cost
+            return Q, 0.0
+        a, b = ks[0] - 1, ks[-1] + 1
+        W = Q[a:b + 1]
+        before = path_cost(W, field, worst, length_weight)
+        r = vvco(W, field, lower_km, upper_km, worst=worst, length_weight=length_weight,
+                 rel_tol=rel_tol, waypoints=[k - a for k in ks], max_sweeps=20)
+        Q = Q.copy()
+        Q[a:b + 1] = r.path_km
+        return Q, r.cost - before
 
-    J = cost(P)
+    path = _Path(path_km, field, worst, length_weight)
     # 1. loops
     while True:
-        cut = _first_crossing(P)
+        cut = _first_crossing(path.P)
         if cut is None:
             break
         i, j, x = cut
-        Q = np.vstack([P[: i + 1], x[None, :], P[j + 1:]])
-        Q, JQ = local(Q, [i, i + 1, i + 2])
-        if JQ > J + tol:
+        Q = np.vstack([path.P[: i + 1], x[None, :], path.P[j + 1:]])
+        Q, _ = reopt(Q, [i, i + 1, i + 2])
+        JQ = path_cost(Q, field, worst, length_weight)
+        if JQ > path.cost + tol:
             break
-        P, J = Q, JQ
-    # 2. near-coincident neighbours
-    k = 1
-    while k < len(P) - 1 and len(P) > 2:
-        if np.hypot(*(P[k] - P[k - 1])) < merge_km or np.hypot(*(P[k + 1] - P[k])) < merge_km:
-            Q = np.delete(P, k, axis=0)
-            JQ = cost(Q)
-            if JQ <= J + tol:
-                P, J = Q, JQ
-                continue
-        k += 1
-    # 3. drops, cheapest first
-    while len(P) > 2:
-        a, b = P[:-2], P[2:]
-        J_skip = segments_cost(a, b, field, worst)[0]
-        J_seg = segments_cost(P[:-1], P[1:], field, worst)[0]
-        rise = J_skip - J_seg[:-1] - J_seg[1:]
-        if length_weight:
-            rise += length_weight * (np.hypot(*(b - a).T) - np.hypot(*(P[1:-1] - a).T)
-                                     - np.hypot(*(b - P[1:-1]).T))
+        path = _Path(Q, field, worst, length_weight)
+    # 2. drops, cheapest first
+    while len(path.P) > 2:
+        rise = path.rise()
         accepted = False
         for m in np.argsort(rise, kind="stable"):
             k = int(m) + 1
-            Q = np.delete(P, k, axis=0)
-            JQ = J + float(rise[m])
-            if JQ > J + tol:
-                Q, JQ = local(Q, [k - 1, k])
-            if JQ <= J + tol:
-                P, J = Q, JQ
+            Q = np.delete(path.P, k, axis=0)
+            delta = float(rise[m])
+            lo_pt, hi_pt = k - 1, k - 1
+            if delta > tol:
+                Q, d = reopt(Q, [k - 1, k])
+                delta += d
+                lo_pt, hi_pt = k - 1, k
+            if delta <= tol:
+                path.replace(Q, lo_pt, hi_pt)
                 accepted = True
                 break
             if rise[m] > tol:
-                break  # the rest are costlier still
+                break  # the rest are costlier still before re-optimisation
         if not accepted:
             break
-    return PruneResult(P, J, n0 - len(P))
+    return PruneResult(path.P, path.cost, n0 - len(path.P))
 
 
 def _first_crossing(P):
@@ -105,8 +139,7 @@ def _first_crossing(P):
     n = len(P) - 1
     if n < 3:
         return None
-    a, b = P[:-1], P[1:]
-    d = b - a
+    a, d = P[:-1], np.diff(P, axis=0)
     for i in range(n - 2):
         js = np.arange(i + 2, n)
         e = d[js]
@@ -117,6 +150,6 @@ def _first_crossing(P):
             t = (w[:, 0] * d[i, 1] - w[:, 1] * d[i, 0]) / denom
         hit = (np.abs(denom) > 1e-12) & (s > 1e-9) & (s < 1 - 1e-9) & (t > 1e-9) & (t < 1 - 1e-9)
         if hit.any():
-            j = int(js[np.argmax(hit)])
-            return i, j, a[i] + s[np.argmax(hit)] * d[i]
+            h = int(np.argmax(hit))
+            return i, int(js[h]), a[i] + s[h] * d[i]
     return None

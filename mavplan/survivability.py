@@ -227,16 +227,26 @@ def candidate_pairs(a_km: np.ndarray, b_km: np.ndarray, field: ThreatField, marg
     if len(field) == 0 or n == 0:
         return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
     mid = 0.5 * (a + b)
-    radius = 0.5 * float(np.hypot(*(b - a).T).max()) + field.rcut_max_km + margin_km
-    near = cKDTree(mid).sparse_distance_matrix(field.tree, radius, output_type="ndarray")
-    order = np.lexsort((near["j"], near["i"]))
-    cand_seg = near["i"][order].astype(np.int64)
-    cand_thr = near["j"][order].astype(np.int64)
+    radius = 0.5 * np.hypot(*(b - a).T) + field.rcut_max_km + margin_km
+    # query segments in groups of similar radius (within a factor sqrt 2), so one long segment
+    # does not widen the search of all the others
+    group = np.floor(2.0 * np.log2(np.maximum(radius, 1e-12))).astype(np.int64)
+    segs, thrs = [], []
+    for g in np.unique(group):
+        sel = np.flatnonzero(group == g)
+        near = cKDTree(mid[sel]).sparse_distance_matrix(field.tree, float(radius[sel].max()),
+                                                        output_type="ndarray")
+        segs.append(sel[near["i"]])
+        thrs.append(near["j"].astype(np.int64))
+    cand_seg = np.concatenate(segs).astype(np.int64)
+    cand_thr = np.concatenate(thrs)
     keep = _near_pairs(a[:, 0], a[:, 1], b[:, 0], b[:, 1], cand_seg, cand_thr,
                        field.xy_km[:, 0], field.xy_km[:, 1], field.rcut_km, float(margin_km))
+    cand_seg, cand_thr = cand_seg[keep], cand_thr[keep]
+    order = np.argsort(cand_seg * len(field) + cand_thr)
     ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(cand_seg[keep], minlength=n), out=ptr[1:])
-    return ptr, cand_thr[keep]
+    np.cumsum(np.bincount(cand_seg, minlength=n), out=ptr[1:])
+    return ptr, cand_thr[order]
 
 
 def segments_cost(a_km, b_km, field: ThreatField, worst: bool = False, pairs=None):
