@@ -509,3 +509,28 @@ def test_threats_over_udp_flood_is_shed_and_the_loop_keeps_up(udp_link):
     assert f.stats.rate_limited == received - n_accepted(f)
     print(f"flood over UDP: {received} received, {n_accepted(f)} accepted, {f.stats.rate_limited} rate-limited")
     assert len(f.threats) <= 4 and f.memory_items < 400
+
+
+def test_with_signing_only_signed_threats_reach_the_feed(udp_link):
+    from mavplan import signing
+
+    rx, tx = udp_link
+    key = bytes(range(7, 39))
+    signing.setup_signing(rx, key)
+    signing.setup_signing(tx, key)
+    plain = dialect.connect(f"udpout:127.0.0.1:{rx.port.getsockname()[1]}", source_system=43, source_component=1)
+    try:
+        f = ThreatFeed(SCENARIO, to_enu_km=to_enu_km)
+        la, lo = e7_of_km(15, 15)
+        plain.mav.threat_send(0, 0, 0, 66, ADD, la, lo, 900.0, 0.7)       # unsigned: dropped
+        msg = tx.mav.threat_encode(0, 0, 0, 67, ADD, la, lo, 900.0, 0.7)  # signed: taken
+        tx.mav.send(msg)
+        tx.write(bytes(msg.get_msgbuf()))                                  # replayed: dropped
+        tx.mav.threat_send(0, 0, 0, 68, REMOVE, 0, 0, 0.0, 0.0)           # signed marker
+        drain(rx, f, until_id=68)
+    finally:
+        plain.close()
+    assert f.stats.offered == 2 and f.stats.outcomes == {"added": 1, "unchanged": 1}
+    assert [t.id for t in f.threats][-1] == 67 and 66 not in {t.id for t in f.threats}
+    g = signing.guard_of(rx).counters
+    assert (g.unsigned_rejected, g.replay_rejected, g.signed_accepted) == (1, 1, 2)
