@@ -82,8 +82,8 @@ class ThreatSet:
                  fence_level: float = DEFAULT_FENCE_PK):
         self._threats: dict[Hashable, Threat] = {}
         for i, t in enumerate(threats):
-            key = t.id if t.id is not None else ("scenario", i)
-            self._threats[key] = t
+            key = t.id if t.id is not None and t.id not in self._threats else ("scenario", i)
+            self._threats[key] = t  # a repeated id keeps both threats; the first owns the id
         self.max_threats = len(self._threats) + 1000 if max_threats is None else int(max_threats)
         self.max_tombstones = int(max_tombstones)
         self.max_sources = int(max_sources)

@@ -231,6 +231,12 @@ def test_store_add_update_remove_clear(validator):
     assert s.apply(validator.threat_message(threat_msg(0, CLEAR))).kind == "unchanged"
 
 
+def test_store_keeps_scenario_threats_with_a_repeated_id():
+    a, b = Threat(1, 1, 1, 1, 5), Threat(2, 2, 1, 1, 5)
+    s = ThreatSet([a, b])
+    assert s.threats() == (a, b) and s.keys() == [5, ("scenario", 1)]
+
+
 def test_store_orders_by_timestamp_per_sender(validator):
     s = ThreatSet()
     m = lambda *a, **k: validator.threat_message(threat_msg(*a, **k))  # noqa: E731
