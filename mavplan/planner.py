@@ -94,6 +94,14 @@ class PlanResult:
                 "sweeps": self.sweeps, "pruned": self.pruned, "timing_s": dict(self.timing_s)}
 
 
+def warm_up() -> None:
+    """Load the compiled kernels (numba's on-disk cache) so that the first timed plan is not
+    charged for it; about 0.2 s once per process."""
+    f = ThreatField.from_arrays([[5.0, 5.0], [3.0, 7.0], [7.0, 2.0]], [1.0, 1.5, 2.0], [0.9, 0.5, 0.7])
+    plan_route(f, (0.0, 0.0), (10.0, 10.0), (1.0, 1.0), (9.0, 9.0))
+    plan_route(f, (0.0, 0.0), (10.0, 10.0), (1.0, 1.0), (9.0, 9.0), worst=True)
+
+
 def plan(scenario: Scenario, options: PlanOptions | None = None, **kw) -> PlanResult:
     """Plan the scenario's route: Voronoi + Dijkstra, then VVCO (or SLSQP), then pruning."""
     opts = (options or PlanOptions(**kw)).resolved()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from ..planner import METHODS, PlanOptions, plan
+from ..planner import METHODS, PlanOptions, plan, warm_up
 from ..report import plan_table
 from ..scenario import load_scenario
 
@@ -36,6 +36,7 @@ def run(args) -> int:
     if not (args.length_weight >= 0.0):
         raise InputError("--length-weight", args.length_weight, "must be a number >= 0")
     scenario = load_scenario(args.scenario)
+    warm_up()  # timings in the report are of the planning, not of loading compiled code
     result = plan(scenario, PlanOptions(method=args.method, paper=args.paper,
                                         length_weight=args.length_weight,
                                         prune=False if args.no_prune else None))
