@@ -1,0 +1,327 @@
+"""Open a MAVLink 2 connection with pymavlink and find the autopilot on it.
+
+Connection strings are pymavlink's (as MAVProxy's ``--master`` takes them):
+
+- ``udpin:HOST:PORT``  listen for UDP on HOST:PORT (PX4 SITL: ``udpin:127.0.0.1:14540``);
+- ``udpout:HOST:PORT`` send UDP to HOST:PORT and take the answers (``mavplan sitl``'s default
+  ``--listen udpin:127.0.0.1:14550`` is reached with ``udpout:127.0.0.1:14550``);
+- ``tcp:HOST:PORT``    connect to a TCP server (ArduPilot SITL: ``tcp:127.0.0.1:5760``);
+- ``tcpin:HOST:PORT``  accept one TCP client;
+- ``serial:DEVICE[:BAUD]`` or a plain device path (``/dev/ttyACM0``, ``COM3``) for a serial port.
+
+MAVLink 2 is forced: ``MAVLINK20`` is set before pymavlink's ``mavutil`` is imported (and the
+dialect reloaded if ``mavutil`` was imported earlier without it), so every message goes out as
+MAVLink 2 and the mission messages carry their ``mission_type`` extension.
+
+:func:`open_link` waits for the HEARTBEAT of an autopilot (component 1, MAV_COMP_ID_AUTOPILOT1,
+not a GCS), takes the target system and component from it, and reads the flavour from its
+``autopilot`` field: MAV_AUTOPILOT_ARDUPILOTMEGA -> ``"ardupilot"``, MAV_AUTOPILOT_PX4 -> ``"px4"``,
+anything else -> ``"generic"``. While it waits, and every second afterwards whenever the link is
+read, it sends a GCS HEARTBEAT, which also tells a ``udpin`` vehicle where to answer.
+
+A :class:`Link` is used from one thread at a time (pymavlink's encoder is not thread-safe).
+Messages the caller does not ask for still pass through pymavlink's ``message_hooks`` and its
+``messages`` table, so telemetry can be followed during a transfer.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterable
+
+from ..errors import InputError, MavplanError
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402  (must follow MAVLINK20)
+
+if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # pragma: no cover - mavutil imported earlier
+    mavutil.set_dialect(mavutil.current_dialect)
+
+mavlink = mavutil.mavlink
+
+ARDUPILOT = "ardupilot"
+PX4 = "px4"
+GENERIC = "generic"
+FLAVOURS = (ARDUPILOT, PX4, GENERIC)
+
+#: Ground-station identity: system 255, component MAV_COMP_ID_MISSIONPLANNER (190), as QGC/MAVProxy.
+GCS_SYSTEM_ID = 255
+GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
+HEARTBEAT_PERIOD_S = 1.0
+
+
+class LinkError(MavplanError):
+    """The link could not be opened, or no autopilot answered on it (exit code 1)."""
+
+
+def flavour_of(autopilot: int) -> str:
+    """``"ardupilot"`` for MAV_AUTOPILOT_ARDUPILOTMEGA, ``"px4"`` for MAV_AUTOPILOT_PX4, else ``"generic"``."""
+    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        return ARDUPILOT
+    if autopilot == mavlink.MAV_AUTOPILOT_PX4:
+        return PX4
+    return GENERIC
+
+
+def autopilot_of(flavour: str) -> int:
+    """The HEARTBEAT ``autopilot`` value a vehicle of ``flavour`` sends."""
+    return {ARDUPILOT: mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, PX4: mavlink.MAV_AUTOPILOT_PX4,
+            GENERIC: mavlink.MAV_AUTOPILOT_GENERIC}[check_flavour(flavour)]
+
+
+def check_flavour(flavour: str, field_name: str = "flavour") -> str:
+    if flavour not in FLAVOURS:
+        raise InputError(field_name, flavour, f"must be one of {', '.join(FLAVOURS)}")
+    return flavour
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A parsed connection string: ``kind`` is udpin, udpout, tcp, tcpin or serial."""
+
+    kind: str
+    host: str = ""
+    port: int = 0
+    device: str = ""
+    baud: int = 57600
+
+    @property
+    def is_loopback(self) -> bool:
+        if self.kind == "serial":
+            return False
+        try:
+            return ipaddress.ip_address(self.host).is_loopback
+        except ValueError:
+            return self.host == "localhost"
+
+    def device_string(self) -> str:
+        """The string pymavlink's ``mavlink_connection`` takes."""
+        if self.kind == "serial":
+            return self.device
+        return f"{self.kind}:{self.host}:{self.port}"
+
+
+def parse_connection(text: str, field_name: str = "connect", baud: int = 57600) -> Endpoint:
+    """Parse a connection string (see the module doc); a malformed one raises InputError."""
+    if not isinstance(text, str) or not text.strip():
+        raise InputError(field_name, text, "empty connection string")
+    text = text.strip()
+    kind, sep, rest = text.partition(":")
+    if sep and kind in ("udpin", "udpout", "udp", "tcp", "tcpin"):
+        host, sep2, port_s = rest.rpartition(":")
+        if not sep2 or not host:
+            raise InputError(field_name, text, f"expected {kind}:HOST:PORT")
+        try:
+            port = int(port_s)
+        except ValueError:
+            raise InputError(field_name, text, "the port is not a number") from None
+        if not 0 <= port <= 65535:
+            raise InputError(field_name, text, "the port must be in 0..65535")
+        if kind == "udp":  # pymavlink's legacy form: listen
+            kind = "udpin"
+        return Endpoint(kind, host, port)
+    if sep and kind == "serial":
+        dev, _, b = rest.rpartition(":")
+        if dev and b.isdigit():
+            return Endpoint("serial", device=dev, baud=int(b))
+        return Endpoint("serial", device=rest, baud=baud)
+    if text.startswith("/dev/") or text.upper().startswith("COM") or os.path.exists(text):
+        dev, _, b = text.partition(",")
+        return Endpoint("serial", device=dev, baud=int(b) if b.isdigit() else baud)
+    raise InputError(field_name, text,
+                     "unknown connection string; use udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+                     "tcpin:HOST:PORT or serial:DEVICE[:BAUD]")
+
+
+def open_mavfile(endpoint: Endpoint | str, *, source_system: int = GCS_SYSTEM_ID,
+                 source_component: int = GCS_COMPONENT_ID, dialect=None) -> "mavutil.mavfile":
+    """A pymavlink connection for ``endpoint``, MAVLink 2. ``dialect`` is an optional generated
+    dialect module (pymavlink mavgen output) to encode and decode with instead of ardupilotmega."""
+    ep = parse_connection(endpoint) if isinstance(endpoint, str) else endpoint
+    try:
+        if ep.kind == "serial":
+            conn = mavutil.mavlink_connection(ep.device, baud=ep.baud, source_system=source_system,
+                                              source_component=source_component)
+        else:
+            conn = mavutil.mavlink_connection(ep.device_string(), source_system=source_system,
+                                              source_component=source_component,
+                                              retries=3)
+    except (OSError, ValueError) as e:
+        raise LinkError(f"cannot open {ep.device_string()}: {e}") from None
+    if dialect is not None:
+        conn.mav = dialect.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
+        conn.mav.robust_parsing = True
+    conn.WIRE_PROTOCOL_VERSION = "2.0"
+    conn.first_byte = False  # no auto-switching: we speak MAVLink 2 from the first byte
+    return conn
+
+
+def bound_address(conn) -> tuple[str, int] | None:
+    """The local (host, port) a udpin/tcpin connection is bound to (useful with port 0)."""
+    sock = getattr(conn, "listen", None) or getattr(conn, "port", None)
+    try:
+        return sock.getsockname()[:2]
+    except (AttributeError, OSError):
+        return None
+
+
+@dataclass
+class Link:
+    """A connection to one autopilot: the pymavlink connection and the target found on it.
+
+    ``target_system`` / ``target_component`` come from the autopilot's HEARTBEAT; ``autopilot``
+    and ``mav_type`` are its MAV_AUTOPILOT and MAV_TYPE values.
+    """
+
+    conn: "mavutil.mavfile"
+    target_system: int
+    target_component: int
+    autopilot: int
+    mav_type: int
+    description: str = ""
+    heartbeat_period_s: float = HEARTBEAT_PERIOD_S
+    _next_heartbeat: float = field(default=0.0, repr=False)
+
+    @property
+    def flavour(self) -> str:
+        return flavour_of(self.autopilot)
+
+    @property
+    def mav(self):
+        """pymavlink's encoder (``link.mav.mission_count_send(...)``)."""
+        return self.conn.mav
+
+    @property
+    def source_system(self) -> int:
+        return self.conn.mav.srcSystem
+
+    @property
+    def source_component(self) -> int:
+        return self.conn.mav.srcComponent
+
+    def heartbeat_tick(self, now: float | None = None) -> None:
+        """Send the GCS HEARTBEAT if one is due."""
+        now = time.monotonic() if now is None else now
+        if now >= self._next_heartbeat:
+            send_gcs_heartbeat(self.conn)
+            self._next_heartbeat = now + self.heartbeat_period_s
+
+    def _from_target(self, m) -> bool:
+        return m.get_srcSystem() == self.target_system and m.get_srcComponent() == self.target_component
+
+    def _for_us(self, m) -> bool:
+        ts = getattr(m, "target_system", 0)
+        tc = getattr(m, "target_component", 0)
+        return ts in (0, self.source_system) and tc in (0, self.source_component)
+
+    def recv(self, timeout_s: float, types: Iterable[str] | None = None,
+             condition: Callable | None = None):
+        """The next message from the target addressed to us (or broadcast) of one of ``types``
+        (all when None) for which ``condition(msg)`` holds, or None after ``timeout_s`` seconds.
+        Other messages are read and dropped here (pymavlink's hooks and tables still see them)."""
+        wanted = None if types is None else set(types)
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        while True:
+            now = time.monotonic()
+            self.heartbeat_tick(now)
+            try:
+                m = self.conn.recv_msg()
+            except OSError as e:
+                raise LinkError(f"{self.description or 'link'}: {e}") from None
+            if m is None:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return None
+                self.conn.select(min(remaining, self.heartbeat_period_s))
+                continue
+            if m.get_type() == "BAD_DATA" or not self._from_target(m) or not self._for_us(m):
+                continue
+            if wanted is not None and m.get_type() not in wanted:
+                continue
+            if condition is not None and not condition(m):
+                continue
+            return m
+
+    def drain(self) -> int:
+        """Read and drop every message already waiting; returns how many."""
+        n = 0
+        while True:
+            try:
+                m = self.conn.recv_msg()
+            except OSError:
+                return n
+            if m is None:
+                return n
+            n += 1
+
+    def close(self) -> None:
+        try:
+            self.conn.close()
+        except OSError:  # pragma: no cover
+            pass
+
+    def __enter__(self) -> "Link":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def send_gcs_heartbeat(conn) -> None:
+    conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                            mavlink.MAV_STATE_ACTIVE)
+
+
+def wait_autopilot(conn, timeout_s: float, target_system: int | None = None,
+                   heartbeat_period_s: float = 0.5):
+    """Wait for an autopilot HEARTBEAT (component 1, not a GCS) and return it, or None.
+    A GCS HEARTBEAT goes out every ``heartbeat_period_s`` meanwhile."""
+    deadline = time.monotonic() + timeout_s
+    next_hb = 0.0
+    while True:
+        now = time.monotonic()
+        if now >= next_hb:
+            send_gcs_heartbeat(conn)
+            next_hb = now + heartbeat_period_s
+        m = conn.recv_msg()
+        if m is None:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return None
+            conn.select(min(remaining, max(0.0, next_hb - time.monotonic())) or 0.01)
+            continue
+        if m.get_type() != "HEARTBEAT":
+            continue
+        if m.get_srcComponent() != mavlink.MAV_COMP_ID_AUTOPILOT1:
+            continue
+        if m.type == mavlink.MAV_TYPE_GCS or m.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+            continue
+        if target_system is not None and m.get_srcSystem() != target_system:
+            continue
+        return m
+
+
+def open_link(connect: str, *, timeout_s: float = 10.0, target_system: int | None = None,
+              source_system: int = GCS_SYSTEM_ID, source_component: int = GCS_COMPONENT_ID,
+              baud: int = 57600, dialect=None) -> Link:
+    """Open ``connect`` (a connection string), wait up to ``timeout_s`` for the autopilot's
+    HEARTBEAT and return the :class:`Link`. Raises InputError for a malformed string and
+    LinkError when the port cannot be opened or no autopilot answers in time."""
+    ep = parse_connection(connect, baud=baud)
+    conn = open_mavfile(ep, source_system=source_system, source_component=source_component,
+                        dialect=dialect)
+    try:
+        hb = wait_autopilot(conn, timeout_s, target_system)
+    except BaseException:
+        conn.close()
+        raise
+    if hb is None:
+        conn.close()
+        raise LinkError(f"no autopilot HEARTBEAT (component 1) on {connect} within {timeout_s:g} s")
+    link = Link(conn, hb.get_srcSystem(), hb.get_srcComponent(), hb.autopilot, hb.type,
+                description=connect)
+    link._next_heartbeat = time.monotonic() + link.heartbeat_period_s
+    return link

@@ -1,0 +1,418 @@
+"""The vehicle side of the MAVLink mission protocol, for MISSION, FENCE and RALLY.
+
+Used by the simulated vehicle (:mod:`.vehicle`); it owns no socket: it reads messages given to
+:meth:`MissionServer.handle`, sends with a pymavlink encoder, and keeps time in :meth:`tick`.
+
+Upload: on MISSION_COUNT it requests items one by one (MISSION_REQUEST_INT, or the legacy
+MISSION_REQUEST as ArduPilot does), asks again every ``request_retry_s`` while the expected
+item has not come (duplicates and wrong items are dropped, never answered, so a duplicating
+link cannot multiply the traffic), and commits atomically: the new mission replaces the old one
+only when its last item has arrived, then MISSION_ACK ACCEPTED. A repeat of the last item after
+that repeats the final ACK (the ground station lost it). A new MISSION_COUNT restarts the upload;
+the ground station's MISSION_ACK (OPERATION_CANCELLED) abandons it. After ``upload_timeout_s``
+(5 s, PX4's limit) without a message from the sender it gives up, keeps its old mission and sends
+MISSION_ACK OPERATION_CANCELLED (as ArduPilot does). Items are checked: an unknown command
+(MAV_MISSION_UNSUPPORTED), an unknown frame (UNSUPPORTED_FRAME), a latitude or longitude out of
+range (INVALID_PARAM5_X / INVALID_PARAM6_Y), a FENCE item that is not a fence command or a RALLY
+item that is not NAV_RALLY_POINT (UNSUPPORTED), more items than ``max_items`` (NO_SPACE); a bad
+item ends the upload with that result and the old mission stays.
+
+Download: MISSION_REQUEST_LIST answers MISSION_COUNT and snapshots the mission, so the items a
+ground station then requests all come from one version even if an upload commits meanwhile;
+MISSION_REQUEST_INT is answered with MISSION_ITEM_INT, the legacy MISSION_REQUEST with
+MISSION_ITEM; a request out of range gets MISSION_ACK INVALID_SEQUENCE. An ArduPilot vehicle
+with an empty MISSION answers a one-item list, its home, as ArduPilot does.
+
+Clear: MISSION_CLEAR_ALL (MISSION, FENCE, RALLY or ALL) empties the type and ACKs ACCEPTED.
+
+Failure modes (:mod:`.faults`) bend these rules as QGroundControl's MockLink does.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from ..mission import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
+from .connection import ARDUPILOT
+from .faults import EARLY_ACCEPT_AFTER, FaultMode
+from .transfer import item_from_message
+
+MISSION_TYPES = (MISSION, FENCE, RALLY)
+FENCE_COMMANDS = frozenset({
+    mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+    mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+    mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+})
+RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
+DEFAULT_MAX_ITEMS = 10000
+
+
+class MissionStore:
+    """The committed missions of a vehicle, one per mission type; thread-safe. ``version(t)``
+    counts the commits of type ``t``."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._missions = {t: Mission((), t) for t in MISSION_TYPES}
+        self._versions = {t: 0 for t in MISSION_TYPES}
+
+    def get(self, mission_type: int) -> Mission:
+        with self._lock:
+            return self._missions[mission_type]
+
+    def version(self, mission_type: int) -> int:
+        with self._lock:
+            return self._versions[mission_type]
+
+    def set(self, mission: Mission) -> int:
+        """Replace the mission of ``mission.mission_type`` as a whole; returns the new version."""
+        with self._lock:
+            self._missions[mission.mission_type] = mission
+            self._versions[mission.mission_type] += 1
+            return self._versions[mission.mission_type]
+
+
+@dataclass
+class _Upload:
+    mission_type: int
+    count: int
+    sender: tuple[int, int]
+    started: float
+    last_rx: float
+    last_request: float = 0.0
+    expected: int = 0
+    items: list = field(default_factory=list)
+    stalled: bool = False  # a fault mode: ask for nothing more
+
+
+@dataclass
+class _Finished:
+    sender: tuple[int, int]
+    count: int
+    result: int
+    last_item: MissionItem | None
+
+
+@dataclass
+class _Download:
+    mission: Mission
+    last_rx: float
+    item1_ignored: bool = False
+
+
+@dataclass
+class ServerStats:
+    """Counters for tests and benchmarks."""
+
+    uploads_started: int = 0
+    commits: int = 0
+    rejected: int = 0
+    cancelled_by_sender: int = 0
+    timed_out: int = 0
+    requests_sent: int = 0
+    downloads: int = 0
+
+
+class MissionServer:
+    """The vehicle's mission protocol endpoint.
+
+    ``mav``: a pymavlink encoder (``conn.mav``); ``system_id``/``component_id``: the vehicle's
+    ids (only messages addressed to them or broadcast are taken); ``flavour``: ``"ardupilot"``
+    (asks with legacy MISSION_REQUEST unless ``legacy_requests=False``; answers an empty
+    MISSION with its home) or ``"px4"`` (MISSION_REQUEST_INT); ``upload_timeout_s``: give-up
+    time without a message from the sender (s); ``request_retry_s``: re-request period (s);
+    ``fail_result``: the MAV_MISSION_RESULT of a fault mode's error ACK; ``home_item``: returns
+    the home as a MissionItem (or None); ``on_commit(mission)`` runs after each commit.
+    """
+
+    def __init__(self, mav, store: MissionStore, *, system_id: int = 1, component_id: int = 1,
+                 flavour: str = ARDUPILOT, fault: FaultMode = FaultMode.NONE,
+                 upload_timeout_s: float = 5.0, request_retry_s: float = 0.25,
+                 max_items: int = DEFAULT_MAX_ITEMS, legacy_requests: bool | None = None,
+                 fail_result: int = mavlink.MAV_MISSION_ERROR,
+                 home_item: Callable[[], MissionItem | None] | None = None,
+                 on_commit: Callable[[Mission], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic):
+        self.mav = mav
+        self.store = store
+        self.system_id = system_id
+        self.component_id = component_id
+        self.flavour = flavour
+        self.fault = fault
+        self.upload_timeout_s = float(upload_timeout_s)
+        self.request_retry_s = float(request_retry_s)
+        self.max_items = int(max_items)
+        self.legacy_requests = (flavour == ARDUPILOT) if legacy_requests is None else legacy_requests
+        self.fail_result = int(fail_result)
+        self.home_item = home_item or (lambda: None)
+        self.on_commit = on_commit
+        self.clock = clock
+        self.stats = ServerStats()
+        self._uploads: dict[int, _Upload] = {}
+        self._finished: dict[int, _Finished] = {}
+        self._downloads: dict[tuple, _Download] = {}
+        self._ignore_next_count = {t: True for t in MISSION_TYPES}
+        self._ignore_next_list = {t: True for t in MISSION_TYPES}
+
+    # -- dispatch --------------------------------------------------------------------------
+    def handle(self, m) -> bool:
+        """Take one received message; True when it belonged to the mission protocol."""
+        handler = _HANDLERS.get(m.get_type())
+        if handler is None:
+            return False
+        if getattr(m, "target_system", 0) not in (0, self.system_id):
+            return True
+        if getattr(m, "target_component", 0) not in (0, self.component_id):
+            return True
+        handler(self, m, (m.get_srcSystem(), m.get_srcComponent()), self.clock())
+        return True
+
+    def tick(self, now: float | None = None) -> None:
+        """Re-request missing items and give up stale uploads and downloads."""
+        now = self.clock() if now is None else now
+        for mt, up in list(self._uploads.items()):
+            if now - up.last_rx > self.upload_timeout_s:
+                del self._uploads[mt]
+                self.stats.timed_out += 1
+                self._ack(up.sender, mavlink.MAV_MISSION_OPERATION_CANCELLED, mt)
+            elif not up.stalled and now - up.last_request >= self.request_retry_s:
+                self._request(up, up.expected, first=False, now=now)
+        for key, d in list(self._downloads.items()):
+            if now - d.last_rx > self.upload_timeout_s:
+                del self._downloads[key]
+
+    def next_deadline(self) -> float | None:
+        """When :meth:`tick` next has work (monotonic s), or None."""
+        times = []
+        for up in self._uploads.values():
+            times.append(up.last_rx + self.upload_timeout_s)
+            if not up.stalled:
+                times.append(up.last_request + self.request_retry_s)
+        return min(times) if times else None
+
+    def upload_in_progress(self, mission_type: int = MISSION) -> bool:
+        return mission_type in self._uploads
+
+    # -- sending ---------------------------------------------------------------------------
+    def _ack(self, to, result: int, mission_type: int) -> None:
+        self.mav.mission_ack_send(to[0], to[1], result, mission_type)
+
+    def _request(self, up: _Upload, seq: int, *, first: bool, now: float) -> None:
+        f = self.fault
+        if first:
+            if f is FaultMode.NO_REQUEST_1 and seq == 1:
+                up.stalled = True
+                return
+            if (f is FaultMode.ERROR_ACK_0 and seq == 0) or (f is FaultMode.ERROR_ACK_1 and seq == 1):
+                self._uploads.pop(up.mission_type, None)
+                self.stats.rejected += 1
+                self._ack(up.sender, self.fail_result, up.mission_type)
+                return
+        ask = seq
+        if first and ((f is FaultMode.WRONG_SEQ_0 and seq == 0) or (f is FaultMode.WRONG_SEQ_1 and seq == 1)):
+            ask = seq + 1
+        if self.legacy_requests:
+            self.mav.mission_request_send(up.sender[0], up.sender[1], ask, up.mission_type)
+        else:
+            self.mav.mission_request_int_send(up.sender[0], up.sender[1], ask, up.mission_type)
+        self.stats.requests_sent += 1
+        up.last_request = now
+
+    # -- upload ----------------------------------------------------------------------------
+    def _on_count(self, m, sender, now) -> None:
+        mt, n = m.mission_type, m.count
+        if mt not in MISSION_TYPES:
+            self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
+            return
+        if n == 0:
+            self._uploads.pop(mt, None)
+            self._commit(Mission((), mt))
+            self._finished[mt] = _Finished(sender, 0, mavlink.MAV_MISSION_ACCEPTED, None)
+            self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
+            return
+        if n > self.max_items:
+            self._uploads.pop(mt, None)
+            self.stats.rejected += 1
+            self._ack(sender, mavlink.MAV_MISSION_NO_SPACE, mt)
+            return
+        if self.fault is FaultMode.COUNT_NO_RESPONSE:
+            return
+        if self.fault is FaultMode.COUNT_FIRST_IGNORED and self._ignore_next_count[mt]:
+            self._ignore_next_count[mt] = False
+            return
+        self._ignore_next_count[mt] = True
+        up = _Upload(mt, n, sender, started=now, last_rx=now)
+        self._uploads[mt] = up
+        self._finished.pop(mt, None)
+        self.stats.uploads_started += 1
+        if self.fault is FaultMode.NO_REQUEST_0:
+            up.stalled = True
+            return
+        self._request(up, 0, first=True, now=now)
+
+    def _check_item(self, it: MissionItem) -> int:
+        """MAV_MISSION_ACCEPTED, or the result that rejects the item."""
+        if it.mission_type == FENCE and it.command not in FENCE_COMMANDS:
+            return mavlink.MAV_MISSION_UNSUPPORTED
+        if it.mission_type == RALLY and it.command not in RALLY_COMMANDS:
+            return mavlink.MAV_MISSION_UNSUPPORTED
+        if it.command not in mavlink.enums["MAV_CMD"]:
+            return mavlink.MAV_MISSION_UNSUPPORTED
+        if it.frame not in mavlink.enums["MAV_FRAME"] or it.frame == mavlink.MAV_FRAME_ENUM_END:
+            return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+        if it.frame in GLOBAL_FRAMES:
+            if abs(it.x) > 900_000_000:
+                return mavlink.MAV_MISSION_INVALID_PARAM5_X
+            if abs(it.y) > 1_800_000_000:
+                return mavlink.MAV_MISSION_INVALID_PARAM6_Y
+        return mavlink.MAV_MISSION_ACCEPTED
+
+    def _on_item(self, m, sender, now) -> None:
+        mt = getattr(m, "mission_type", MISSION)
+        up = self._uploads.get(mt)
+        if up is None or up.sender != sender:
+            fin = self._finished.get(mt)
+            if (fin is not None and fin.sender == sender and fin.count and m.seq == fin.count - 1
+                    and self.fault is not FaultMode.NO_FINAL_ACK):
+                self._ack(sender, fin.result, mt)  # the ground station lost our final ACK
+            return
+        up.last_rx = now
+        if up.stalled:
+            return
+        if m.seq != up.expected:
+            return  # a duplicate or a wrong item: the retry timer asks again for the expected one
+        item = item_from_message(m)
+        result = self._check_item(item)
+        if result != mavlink.MAV_MISSION_ACCEPTED:
+            del self._uploads[mt]
+            self.stats.rejected += 1
+            self._ack(sender, result, mt)
+            return
+        up.items.append(item)
+        up.expected += 1
+        if up.expected < up.count:
+            if self.fault is FaultMode.EARLY_ACCEPT and up.expected == EARLY_ACCEPT_AFTER:
+                del self._uploads[mt]
+                self.stats.rejected += 1
+                self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
+                return
+            self._request(up, up.expected, first=True, now=now)
+            return
+        del self._uploads[mt]
+        if self.fault is FaultMode.ERROR_FINAL_ACK:
+            self.stats.rejected += 1
+            self._finished[mt] = _Finished(sender, up.count, self.fail_result, item)
+            self._ack(sender, self.fail_result, mt)
+            return
+        self._commit(Mission.renumbered(up.items, mt))
+        self._finished[mt] = _Finished(sender, up.count, mavlink.MAV_MISSION_ACCEPTED, item)
+        if self.fault is not FaultMode.NO_FINAL_ACK:
+            self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
+
+    def _commit(self, mission: Mission) -> None:
+        self.store.set(mission)
+        self.stats.commits += 1
+        if self.on_commit is not None:
+            self.on_commit(mission)
+
+    def _on_ack(self, m, sender, now) -> None:
+        mt = getattr(m, "mission_type", MISSION)
+        up = self._uploads.get(mt)
+        if up is not None and up.sender == sender:
+            del self._uploads[mt]  # the ground station abandoned the upload
+            self.stats.cancelled_by_sender += 1
+        self._downloads.pop((sender, mt), None)
+
+    # -- download --------------------------------------------------------------------------
+    def _snapshot(self, mt: int) -> Mission:
+        mission = self.store.get(mt)
+        if mt == MISSION and not len(mission) and self.flavour == ARDUPILOT:
+            home = self.home_item()
+            if home is not None:
+                return Mission((home,), MISSION)
+        return mission
+
+    def _on_request_list(self, m, sender, now) -> None:
+        mt = getattr(m, "mission_type", MISSION)
+        if mt not in MISSION_TYPES:
+            self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
+            return
+        if self.fault is FaultMode.LIST_NO_RESPONSE:
+            return
+        if self.fault is FaultMode.LIST_FIRST_IGNORED and self._ignore_next_list[mt]:
+            self._ignore_next_list[mt] = False
+            return
+        self._ignore_next_list[mt] = True
+        d = _Download(self._snapshot(mt), now)
+        self._downloads[(sender, mt)] = d
+        self.stats.downloads += 1
+        self.mav.mission_count_send(sender[0], sender[1], len(d.mission), mt)
+
+    def _on_request(self, m, sender, now) -> None:
+        mt = getattr(m, "mission_type", MISSION)
+        d = self._downloads.get((sender, mt))
+        if d is None:
+            d = _Download(self._snapshot(mt), now)
+            self._downloads[(sender, mt)] = d
+        d.last_rx = now
+        seq = m.seq
+        n = len(d.mission)
+        if seq >= n:
+            self._ack(sender, mavlink.MAV_MISSION_INVALID_SEQUENCE, mt)
+            return
+        f = self.fault
+        if seq == 1:
+            if f is FaultMode.READ_NO_ITEM_1:
+                return
+            if f is FaultMode.READ_ITEM_1_FIRST_IGNORED and not d.item1_ignored:
+                d.item1_ignored = True
+                return
+            if f is FaultMode.READ_ERROR_ACK_1:
+                self._ack(sender, self.fail_result, mt)
+                return
+            if f is FaultMode.READ_WRONG_SEQ_1:
+                seq = min(seq + 1, n - 1)
+        it = d.mission[seq]
+        if m.get_type() == "MISSION_REQUEST":
+            x, y = it.x, it.y
+            if it.frame in GLOBAL_FRAMES:
+                x, y = x / 1e7, y / 1e7
+            elif it.frame != mavlink.MAV_FRAME_MISSION:
+                x, y = x / 1e4, y / 1e4
+            self.mav.mission_item_send(sender[0], sender[1], it.seq, it.frame, it.command,
+                                       it.current, it.autocontinue, it.param1, it.param2,
+                                       it.param3, it.param4, x, y, it.z, mt)
+        else:
+            self.mav.mission_item_int_send(sender[0], sender[1], it.seq, it.frame, it.command,
+                                           it.current, it.autocontinue, it.param1, it.param2,
+                                           it.param3, it.param4, int(it.x), int(it.y), it.z, mt)
+
+    # -- clear -----------------------------------------------------------------------------
+    def _on_clear(self, m, sender, now) -> None:
+        mt = getattr(m, "mission_type", MISSION)
+        types = MISSION_TYPES if mt == mavlink.MAV_MISSION_TYPE_ALL else (mt,)
+        if not set(types) <= set(MISSION_TYPES):
+            self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
+            return
+        for t in types:
+            self._uploads.pop(t, None)
+            if len(self.store.get(t)):
+                self._commit(Mission((), t))
+        self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
+
+
+_HANDLERS = {
+    "MISSION_COUNT": MissionServer._on_count,
+    "MISSION_ITEM_INT": MissionServer._on_item,
+    "MISSION_ITEM": MissionServer._on_item,
+    "MISSION_ACK": MissionServer._on_ack,
+    "MISSION_REQUEST_LIST": MissionServer._on_request_list,
+    "MISSION_REQUEST_INT": MissionServer._on_request,
+    "MISSION_REQUEST": MissionServer._on_request,
+    "MISSION_CLEAR_ALL": MissionServer._on_clear,
+}

@@ -1,0 +1,475 @@
+"""The ground-station side of the MAVLink mission protocol: upload, download, clear and
+set-current, for the MISSION, FENCE and RALLY mission types (MAVLink 2 ``mission_type``).
+
+Upload: MISSION_COUNT; the vehicle pulls each item with MISSION_REQUEST_INT or the legacy
+MISSION_REQUEST (ArduPilot asks with it), both answered with MISSION_ITEM_INT; the vehicle ends
+with MISSION_ACK. Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then MISSION_REQUEST_INT for
+each item (answered with MISSION_ITEM_INT, or MISSION_ITEM from an old vehicle), then our
+MISSION_ACK. Clear: MISSION_CLEAR_ALL -> MISSION_ACK. Set-current: MISSION_SET_CURRENT,
+confirmed by the vehicle's MISSION_CURRENT.
+
+Timeouts and retries follow the protocol guide and QGroundControl (1.5 s, 5 retries), with one
+refinement: the wait before a resend adapts to the link (RFC 6298's smoothed round-trip time
+plus four deviations, Karn's rule, between ``min_timeout_s`` = 0.1 s and ``timeout_s`` = 1.5 s),
+so a fast link recovers a lost message in a fraction of a second. What is resent is what the
+vehicle may have missed: MISSION_COUNT until item 0 is requested, then the last item sent
+(which also makes a vehicle repeat a lost final ACK); on download MISSION_REQUEST_LIST and each
+MISSION_REQUEST_INT. The transfer gives up when nothing new has come for
+``timeout_s * (retries + 1)`` (9 s by default: QGC's five retries of 1.5 s). Items are sent
+again whenever the vehicle asks for them again. The whole operation is bounded by a deadline
+(by default 30 s + 0.25 s per item). Failure raises
+:class:`~mavplan.link.results.MissionTransferError` naming the :class:`TransferResult`; an
+upload that fails is cancelled at the vehicle with MISSION_ACK OPERATION_CANCELLED, as the
+protocol allows, so it keeps its old mission.
+
+Handled on the way: messages of another mission type are ignored; a request for an item
+outside 0..count-1 is a PROTOCOL_ERROR; an ACCEPTED before every item was sent is a
+PROTOCOL_ERROR (the vehicle cannot have the whole mission); an error ACK fails with its
+MAV_MISSION_RESULT, except INVALID_SEQUENCE, which ArduPilot sends for an item it did not
+expect (a duplicate) while the transfer goes on, so it is noted and the transfer continues
+(a vehicle that really stopped then times out); a stale duplicate (an old request, a repeated MISSION_COUNT) is answered or
+dropped as the protocol implies. Requests may come in any order (a client that answers what
+is asked survives a vehicle's wrong-sequence request); an item answered with the wrong
+sequence on download is a PROTOCOL_ERROR.
+
+Read-back verification (``upload(..., verify=True)``) downloads the mission again and compares
+it on the wire (:mod:`.compare`); for an ArduPilot MISSION only the command of item 0 is
+compared, since ArduPilot answers item 0 with its own home position. If an upload gets no
+final ACK but the read-back equals what was sent, the upload counts as done, with a warning.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from ..errors import InputError
+from ..mission import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
+from .compare import mission_differences
+from .connection import ARDUPILOT, Link, LinkError
+from .results import MissionTransferError, TransferResult
+
+#: progress(phase, done, total): phase is "upload", "download" or "verify"; done/total in items.
+ProgressFn = Callable[[str, int, int], None]
+
+MISSION_TYPES = (MISSION, FENCE, RALLY)
+_REQUESTS = ("MISSION_REQUEST_INT", "MISSION_REQUEST")
+_ITEMS = ("MISSION_ITEM_INT", "MISSION_ITEM")
+MAX_ITEMS = 65535
+DEFAULT_TIMEOUT_S = 1.5
+DEFAULT_RETRIES = 5
+DEFAULT_MIN_TIMEOUT_S = 0.1
+
+
+@dataclass
+class TransferReport:
+    """What a completed operation took: ``elapsed_s`` wall time in seconds, ``sent`` messages
+    sent by us, ``resent`` of them sent again (retries and re-requests)."""
+
+    operation: str
+    mission_type: int
+    count: int
+    elapsed_s: float = 0.0
+    sent: int = 0
+    resent: int = 0
+    verified: bool = False
+    verify_s: float = 0.0
+    warnings: list[str] = field(default_factory=list)
+
+
+def item_from_message(m) -> MissionItem:
+    """A MissionItem from a MISSION_ITEM_INT (or a legacy float MISSION_ITEM, converted: degE7
+    for global frames, metres * 1e4 for local ones, as MISSION_ITEM_INT defines x/y)."""
+    x, y = m.x, m.y
+    if m.get_type() == "MISSION_ITEM":
+        if m.frame in GLOBAL_FRAMES:
+            x, y = round(x * 1e7), round(y * 1e7)
+        elif m.frame == mavlink.MAV_FRAME_MISSION:
+            x, y = round(x), round(y)
+        else:
+            x, y = round(x * 1e4), round(y * 1e4)
+    return MissionItem(seq=m.seq, frame=m.frame, command=m.command, current=m.current,
+                       autocontinue=m.autocontinue, param1=m.param1, param2=m.param2,
+                       param3=m.param3, param4=m.param4, x=int(x), y=int(y), z=m.z,
+                       mission_type=getattr(m, "mission_type", MISSION))
+
+
+def check_mission_type(mission_type: int) -> int:
+    if mission_type not in MISSION_TYPES:
+        raise InputError("mission_type", mission_type, "must be MISSION (0), FENCE (1) or RALLY (2)")
+    return mission_type
+
+
+class RttEstimator:
+    """Retry timeout from measured round trips (RFC 6298: srtt + 4 * rttvar), in seconds,
+    clamped to [min_s, max_s]; ``max_s`` until the first sample."""
+
+    def __init__(self, min_s: float, max_s: float):
+        self.min_s, self.max_s = float(min_s), float(max_s)
+        self.srtt: float | None = None
+        self.rttvar = 0.0
+
+    def sample(self, rtt_s: float) -> None:
+        if self.srtt is None:
+            self.srtt, self.rttvar = rtt_s, rtt_s / 2
+        else:
+            self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt_s)
+            self.srtt = 0.875 * self.srtt + 0.125 * rtt_s
+
+    @property
+    def rto_s(self) -> float:
+        if self.srtt is None:
+            return self.max_s
+        return min(self.max_s, max(self.min_s, self.srtt + 4 * self.rttvar))
+
+
+class _Exchange:
+    """One request that waits for an answer: when it was last sent, whether it was resent
+    (no RTT sample then: Karn's rule), and when the transfer last made progress."""
+
+    def __init__(self, now: float):
+        self.sent_at = now
+        self.resent = False
+        self.progress_at = now
+
+    def sent(self, now: float, resend: bool) -> None:
+        self.sent_at = now
+        self.resent = resend
+
+
+class MissionClient:
+    """Mission transfers with the autopilot of ``link``.
+
+    ``timeout_s``: the longest wait before a resend (s); ``min_timeout_s``: the shortest (the
+    wait adapts to the measured round trip in between); ``retries``: the transfer gives up
+    after ``timeout_s * (retries + 1)`` s without progress; ``deadline_s``: bound on one whole
+    operation (s), by default ``30 + 0.25 * count``. Tests and benchmarks scale them down.
+    """
+
+    def __init__(self, link: Link, *, timeout_s: float = DEFAULT_TIMEOUT_S,
+                 retries: int = DEFAULT_RETRIES, min_timeout_s: float = DEFAULT_MIN_TIMEOUT_S,
+                 deadline_s: float | None = None):
+        if not timeout_s > 0:
+            raise InputError("timeout_s", timeout_s, "must be > 0")
+        if not 0 < min_timeout_s <= timeout_s:
+            raise InputError("min_timeout_s", min_timeout_s, "must be in (0, timeout_s]")
+        if retries < 0:
+            raise InputError("retries", retries, "must be >= 0")
+        if deadline_s is not None and not deadline_s > 0:
+            raise InputError("deadline_s", deadline_s, "must be > 0")
+        self.link = link
+        self.timeout_s = float(timeout_s)
+        self.retries = int(retries)
+        self.deadline_s = deadline_s
+        self.rtt = RttEstimator(min_timeout_s, timeout_s)
+        self.last_report: TransferReport | None = None
+
+    @property
+    def patience_s(self) -> float:
+        """How long a transfer waits without progress before it fails (s)."""
+        return self.timeout_s * (self.retries + 1)
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _deadline(self, count: int) -> float:
+        span = self.deadline_s if self.deadline_s is not None else 30.0 + 0.25 * count
+        return time.monotonic() + span
+
+    def _recv(self, ex: _Exchange, deadline: float, types, mission_type: int):
+        """The next message of ``types`` about ``mission_type`` (another type's are dropped),
+        waiting until a resend is due (the adaptive timeout), the patience runs out, or the
+        deadline; None then."""
+        while True:
+            now = time.monotonic()
+            end = min(ex.sent_at + self.rtt.rto_s, ex.progress_at + self.patience_s, deadline)
+            if end <= now:
+                return None
+            try:
+                m = self.link.recv(end - now, types)
+            except LinkError as e:
+                raise MissionTransferError(TransferResult.LINK_ERROR, mission_type, str(e)) from None
+            if m is None:
+                return None
+            if getattr(m, "mission_type", MISSION) == mission_type or m.get_type() == "MISSION_CURRENT":
+                return m
+
+    def _answered(self, ex: _Exchange, now: float) -> None:
+        if not ex.resent:
+            self.rtt.sample(now - ex.sent_at)
+
+    def _out_of_time(self, ex: _Exchange, deadline: float) -> str | None:
+        now = time.monotonic()
+        if now >= deadline:
+            return "deadline"
+        if now - ex.progress_at >= self.patience_s:
+            return "patience"
+        return None
+
+    def _ts(self):
+        return self.link.target_system, self.link.target_component
+
+    def _send_item(self, item: MissionItem) -> None:
+        self.link.mav.mission_item_int_send(*self._ts(), item.seq, item.frame, item.command,
+                                            item.current, item.autocontinue, item.param1,
+                                            item.param2, item.param3, item.param4, int(item.x),
+                                            int(item.y), item.z, item.mission_type)
+
+    def _cancel(self, mission_type: int) -> None:
+        """Tell the vehicle we abandon the operation (MISSION_ACK OPERATION_CANCELLED)."""
+        try:
+            self.link.mav.mission_ack_send(*self._ts(), mavlink.MAV_MISSION_OPERATION_CANCELLED,
+                                           mission_type)
+        except OSError:  # pragma: no cover
+            pass
+
+    def _fail(self, result: TransferResult, mission_type: int, detail: str, cancel: bool = True):
+        if cancel:
+            self._cancel(mission_type)
+        raise MissionTransferError(result, mission_type, detail)
+
+    def _waited(self, why: str) -> str:
+        if why == "deadline":
+            return "within the deadline"
+        return f"for {self.patience_s:g} s"
+
+    # -- upload ----------------------------------------------------------------------------
+    def upload(self, mission: Mission, *, verify: bool = False,
+               progress: ProgressFn | None = None) -> TransferReport:
+        """Send ``mission`` (its items as they are, of its mission type). With ``verify``,
+        download it again and compare. Returns the report; raises MissionTransferError."""
+        mt = check_mission_type(mission.mission_type)
+        n = len(mission)
+        if n > MAX_ITEMS:
+            raise InputError("mission", n, f"at most {MAX_ITEMS} items fit the protocol")
+        t0 = time.monotonic()
+        deadline = self._deadline(n)
+        rep = TransferReport("upload", mt, n)
+        self.link.drain()
+        sent: set[int] = set()
+        last_sent: int | None = None
+        noted = ""
+        ack_missing = False
+        ex = _Exchange(t0)
+        self.link.mav.mission_count_send(*self._ts(), n, mt)
+        rep.sent += 1
+        while True:
+            m = self._recv(ex, deadline, _REQUESTS + ("MISSION_ACK",), mt)
+            if m is None:
+                why = self._out_of_time(ex, deadline)
+                if why is not None:
+                    if last_sent is None:
+                        self._fail(TransferResult.TIMEOUT, mt,
+                                   f"no MISSION_REQUEST for item 0 {self._waited(why)} after "
+                                   f"MISSION_COUNT{noted}")
+                    if len(sent) < n:
+                        self._fail(TransferResult.TIMEOUT, mt,
+                                   f"the vehicle stopped requesting items: {len(sent)} of {n} sent, "
+                                   f"no request for a new one {self._waited(why)}{noted}")
+                    ack_missing = True
+                    break
+                if last_sent is None:
+                    self.link.mav.mission_count_send(*self._ts(), n, mt)
+                else:
+                    self._send_item(mission[last_sent])
+                ex.sent(time.monotonic(), True)
+                rep.sent += 1
+                rep.resent += 1
+                continue
+            now = time.monotonic()
+            if m.get_type() == "MISSION_ACK":
+                result = TransferResult.from_mav(m.type)
+                if result is TransferResult.INVALID_SEQUENCE:
+                    noted = " (the vehicle had answered an item with MAV_MISSION_INVALID_SEQUENCE)"
+                    continue
+                if result is not TransferResult.SUCCESS:
+                    where = "before item 0" if last_sent is None else f"after item {last_sent}"
+                    self._fail(result, mt, f"the vehicle answered {result.value} {where} "
+                                           f"({result.description})", cancel=False)
+                if len(sent) < n:
+                    self._fail(TransferResult.PROTOCOL_ERROR, mt,
+                               f"the vehicle sent MISSION_ACK ACCEPTED after {len(sent)} of {n} "
+                               f"items; it cannot have the whole mission", cancel=False)
+                self._answered(ex, now)
+                break
+            seq = m.seq
+            if seq >= n:
+                self._fail(TransferResult.PROTOCOL_ERROR, mt,
+                           f"the vehicle requested item {seq} of a {n}-item mission")
+            self._answered(ex, now)
+            self._send_item(mission[seq])
+            ex.sent(time.monotonic(), False)
+            rep.sent += 1
+            if seq in sent:
+                rep.resent += 1
+            else:
+                sent.add(seq)
+                ex.progress_at = now
+                if progress is not None:
+                    progress("upload", len(sent), n)
+            last_sent = seq
+        rep.elapsed_s = time.monotonic() - t0
+        if ack_missing:
+            if not verify:
+                self._fail(TransferResult.TIMEOUT, mt,
+                           f"all {n} items sent but no final MISSION_ACK {self._waited('patience')}",
+                           cancel=False)
+            rep.warnings.append("no final MISSION_ACK; the read-back decides")
+        if verify:
+            tv = time.monotonic()
+            got = self.download(mt, progress=progress, _phase="verify")
+            diffs = mission_differences(mission, got,
+                                        ignore_home=(mt == MISSION and self.link.flavour == ARDUPILOT))
+            rep.verify_s = time.monotonic() - tv
+            if diffs:
+                extra = " (and no final MISSION_ACK)" if ack_missing else ""
+                raise MissionTransferError(TransferResult.VERIFY_FAILED, mt,
+                                           "read-back differs" + extra + ": " + "; ".join(diffs))
+            rep.verified = True
+            if ack_missing:
+                rep.warnings[-1] = "no final MISSION_ACK, but the read-back equals the mission sent"
+        self.last_report = rep
+        return rep
+
+    # -- download --------------------------------------------------------------------------
+    def download(self, mission_type: int = MISSION, *, progress: ProgressFn | None = None,
+                 _phase: str = "download") -> Mission:
+        """The vehicle's mission of ``mission_type``; raises MissionTransferError."""
+        mt = check_mission_type(mission_type)
+        t0 = time.monotonic()
+        self.link.drain()
+        rep = TransferReport("download", mt, 0)
+        deadline = self._deadline(0)
+        ex = _Exchange(t0)
+        self.link.mav.mission_request_list_send(*self._ts(), mt)
+        rep.sent += 1
+        while True:
+            m = self._recv(ex, deadline, ("MISSION_COUNT", "MISSION_ACK"), mt)
+            if m is None:
+                why = self._out_of_time(ex, deadline)
+                if why is not None:
+                    self._fail(TransferResult.TIMEOUT, mt,
+                               f"no MISSION_COUNT {self._waited(why)} after MISSION_REQUEST_LIST",
+                               cancel=False)
+                self.link.mav.mission_request_list_send(*self._ts(), mt)
+                ex.sent(time.monotonic(), True)
+                rep.sent += 1
+                rep.resent += 1
+                continue
+            if m.get_type() == "MISSION_ACK":
+                result = TransferResult.from_mav(m.type)
+                if result in (TransferResult.SUCCESS, TransferResult.INVALID_SEQUENCE):
+                    continue  # a stale ACK of something earlier
+                self._fail(result, mt, f"the vehicle answered the request for the list with "
+                                       f"{result.value} ({result.description})", cancel=False)
+            self._answered(ex, time.monotonic())
+            break
+        n = m.count
+        rep.count = n
+        deadline = self._deadline(n)
+        items: list[MissionItem] = []
+        for seq in range(n):
+            self.link.mav.mission_request_int_send(*self._ts(), seq, mt)
+            ex = _Exchange(time.monotonic())
+            rep.sent += 1
+            while True:
+                m = self._recv(ex, deadline, _ITEMS + ("MISSION_ACK",), mt)
+                if m is None:
+                    why = self._out_of_time(ex, deadline)
+                    if why is not None:
+                        self._fail(TransferResult.TIMEOUT, mt,
+                                   f"no answer to the request for item {seq} of {n} {self._waited(why)}")
+                    self.link.mav.mission_request_int_send(*self._ts(), seq, mt)
+                    ex.sent(time.monotonic(), True)
+                    rep.sent += 1
+                    rep.resent += 1
+                    continue
+                if m.get_type() == "MISSION_ACK":
+                    result = TransferResult.from_mav(m.type)
+                    if result in (TransferResult.SUCCESS, TransferResult.INVALID_SEQUENCE):
+                        continue
+                    self._fail(result, mt, f"the vehicle answered the request for item {seq} "
+                                           f"with {result.value} ({result.description})", cancel=False)
+                if m.seq < seq:
+                    continue  # a late duplicate of an item we already have
+                if m.seq > seq:
+                    self._fail(TransferResult.PROTOCOL_ERROR, mt,
+                               f"the vehicle answered the request for item {seq} with item {m.seq}")
+                self._answered(ex, time.monotonic())
+                items.append(item_from_message(m))
+                break
+            if progress is not None:
+                progress(_phase, seq + 1, n)
+        self.link.mav.mission_ack_send(*self._ts(), mavlink.MAV_MISSION_ACCEPTED, mt)
+        rep.sent += 1
+        rep.elapsed_s = time.monotonic() - t0
+        if _phase == "download":
+            self.last_report = rep
+        return Mission(tuple(items), mt)
+
+    # -- clear and set-current -------------------------------------------------------------
+    def clear(self, mission_type: int = MISSION) -> TransferReport:
+        """Clear the vehicle's mission of ``mission_type`` (MISSION_CLEAR_ALL)."""
+        mt = check_mission_type(mission_type)
+        t0 = time.monotonic()
+        self.link.drain()
+        rep = TransferReport("clear", mt, 0)
+        deadline = self._deadline(0)
+        ex = _Exchange(t0)
+        self.link.mav.mission_clear_all_send(*self._ts(), mt)
+        rep.sent += 1
+        while True:
+            m = self._recv(ex, deadline, ("MISSION_ACK",), mt)
+            if m is None:
+                why = self._out_of_time(ex, deadline)
+                if why is not None:
+                    self._fail(TransferResult.TIMEOUT, mt,
+                               f"no MISSION_ACK to MISSION_CLEAR_ALL {self._waited(why)}", cancel=False)
+                self.link.mav.mission_clear_all_send(*self._ts(), mt)
+                ex.sent(time.monotonic(), True)
+                rep.sent += 1
+                rep.resent += 1
+                continue
+            result = TransferResult.from_mav(m.type)
+            if result is TransferResult.INVALID_SEQUENCE:
+                continue
+            if result is not TransferResult.SUCCESS:
+                self._fail(result, mt, f"the vehicle answered MISSION_CLEAR_ALL with {result.value} "
+                                       f"({result.description})", cancel=False)
+            self._answered(ex, time.monotonic())
+            break
+        rep.elapsed_s = time.monotonic() - t0
+        self.last_report = rep
+        return rep
+
+    def set_current(self, seq: int) -> TransferReport:
+        """Make item ``seq`` of the MISSION the current one (MISSION_SET_CURRENT, confirmed by
+        the vehicle's MISSION_CURRENT). A vehicle that will not go there fails with TIMEOUT."""
+        if not 0 <= int(seq) <= MAX_ITEMS:
+            raise InputError("seq", seq, f"must be in 0..{MAX_ITEMS}")
+        seq = int(seq)
+        t0 = time.monotonic()
+        rep = TransferReport("set_current", MISSION, 0)
+        deadline = self._deadline(0)
+        ex = _Exchange(t0)
+        self.link.mav.mission_set_current_send(*self._ts(), seq)
+        rep.sent += 1
+        while True:
+            m = self._recv(ex, deadline, ("MISSION_CURRENT",), MISSION)
+            if m is None:
+                why = self._out_of_time(ex, deadline)
+                if why is not None:
+                    self._fail(TransferResult.TIMEOUT, MISSION,
+                               f"the vehicle did not report item {seq} as current {self._waited(why)}",
+                               cancel=False)
+                self.link.mav.mission_set_current_send(*self._ts(), seq)
+                ex.sent(time.monotonic(), True)
+                rep.sent += 1
+                rep.resent += 1
+                continue
+            if m.seq == seq:
+                break
+        rep.elapsed_s = time.monotonic() - t0
+        self.last_report = rep
+        return rep
