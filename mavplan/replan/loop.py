@@ -1,0 +1,335 @@
+"""The replan loop: the one place where planning meets the link.
+
+:class:`Replanner` flies one scenario: it plans, uploads the mission (verified by read-back),
+arms and starts it, then, until the goal is reached or time runs out, follows the vehicle
+(:class:`~.vehicle_link.Inbox`), feeds every THREAT message (vehicle link and ``--threats``
+link) and FENCE upload into a :class:`mavplan.threat_feed.ThreatFeed`, and on each batch the
+feed makes:
+
+1. takes the vehicle's present position (ENU km, clamped into the area) and current item;
+2. evaluates the remaining route against the new threat set (``survivability_before``);
+3. plans from the position to the goal with the new threats (:func:`mavplan.planner.plan_route`);
+4. skips the upload when the new route lies within ``tolerance_km`` of the remaining one, or
+   when it is not better against the new threats than the remaining one (``skipped``);
+5. else splices the new route into the mission (:mod:`.splice`), uploads it verified (the
+   vehicle commits it atomically), makes its first new waypoint current, and logs the replan
+   with its latency: from the receive time of the batch's first message to the accepted upload.
+
+A failed upload (any transfer error) is logged and retried -- replanned from the position of
+then, with the threats of then -- after ``retry_s``, doubling up to ``retry_max_s``, while the
+vehicle flies the mission it holds (a failed upload never changes it). Every event goes to the
+:class:`~.events.EventLog`. Single-threaded: the ``--threats`` link runs in its own thread and
+hands over through a bounded queue.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MavplanError
+from ..geo import geodetic_to_enu_km
+from ..link import commands
+from ..link.transfer import MissionClient
+from ..planner import PlanOptions, plan_route, warm_up
+from ..survivability import path_cost
+from ..threat_feed import ThreatFeed
+from .events import EventLog
+from .splice import FlyingPlan, initial_plan, route_distance_km, splice
+from .track import field_of, simplify_km, track_survivability
+from .vehicle_link import Inbox
+
+
+@dataclass
+class FlyOptions:
+    """How to fly. ``replan``: replan on threat changes (False: threats are taken and logged
+    but the first mission is flown as it is, for comparison). ``timeout_s``: wall-clock bound
+    on the flight. ``tolerance_km``: routes closer than this are the same (None: 0.2 % of the
+    area's longer side, at least 0.1 km). ``retry_s``/``retry_max_s``: upload retry backoff.
+    ``feed``: keyword arguments for ThreatFeed (rate limits, coalescing)."""
+
+    replan: bool = True
+    timeout_s: float = 600.0
+    tolerance_km: float | None = None
+    retry_s: float = 0.25
+    retry_max_s: float = 4.0
+    poll_s: float = 0.01
+    plan: PlanOptions = field(default_factory=PlanOptions)
+    feed: dict = field(default_factory=dict)
+    transfer: dict = field(default_factory=lambda: {"timeout_s": 0.5, "retries": 4})
+
+
+@dataclass
+class FlightResult:
+    """The outcome: ``summary`` is the summary event; ``track_km`` the flown track; ``routes``
+    (label, route_km) of every mission uploaded; ``threats`` the final threat set."""
+
+    summary: dict
+    track_km: np.ndarray
+    routes: list
+    threats: tuple
+    goal_reached: bool
+
+
+def _percentile(xs, q):
+    return float(np.percentile(np.asarray(xs, dtype=float), q)) if xs else None
+
+
+class Replanner:
+    """Flies ``scenario`` over ``link`` (see the module doc). ``threat_link``: an optional
+    started :class:`~.threat_link.ThreatLink`; ``events``: an EventLog; ``sleep_hook``:
+    called every loop turn (tests use it to check the vehicle)."""
+
+    def __init__(self, scenario, link, *, events: EventLog, threat_link=None,
+                 options: FlyOptions | None = None, clock=time.monotonic):
+        self.scenario = scenario
+        self.link = link
+        self.events = events
+        self.threat_link = threat_link
+        self.opt = options or FlyOptions()
+        self.clock = clock
+        self.flavour = "px4" if link.flavour == "px4" else "ardupilot"
+        self.worst = scenario.aggregation == "worst"
+        side = max(np.ptp(scenario.area.x_km), np.ptp(scenario.area.y_km))
+        self.tol_km = self.opt.tolerance_km if self.opt.tolerance_km is not None else max(0.1, 0.002 * side)
+        #: Douglas-Peucker tolerance of the flown track's legs (km): geodesic legs are not
+        #: quite straight in the ENU plane, and positions are rounded to degE7.
+        self.track_tol_km = max(0.05, 0.0025 * side)
+        self.feed = ThreatFeed(scenario, clock=clock, **self.opt.feed)
+        self.client = MissionClient(link, **self.opt.transfer)
+        self.inbox = Inbox(link, clock=clock)
+        self.plan: FlyingPlan | None = None
+        self.routes: list = []
+        self.latencies: list[float] = []
+        self.replans = 0
+        self.uploads = 0
+        self.upload_failures = 0
+        self._pending: tuple[str, float] | None = None
+        self._retry_at = 0.0
+        self._backoff = self.opt.retry_s
+        self._rate_limited = 0
+        self._rate_limited_reported_at = 0.0
+        self._vehicle_rejected_seen = 0
+        self._initial_route = None
+        self.goal_reached = False
+
+    # -- positions ----------------------------------------------------------------------------
+    def _position_km(self) -> np.ndarray | None:
+        p = self.inbox.position_deg
+        if p is None:
+            return None
+        e, n = geodetic_to_enu_km(p[0], p[1], self.scenario.origin)
+        a = self.scenario.area
+        return np.clip(np.array([float(e), float(n)]), a.lower_km, a.upper_km)
+
+    def _waypoint_deg(self, seq: int):
+        m = self.plan.mission if self.plan else None
+        if m is None or not 0 <= seq < len(m):
+            return None
+        it = m.items[seq]
+        return (it.lat_deg, it.lon_deg) if it.is_global and (it.x or it.y) else None
+
+    # -- upload ---------------------------------------------------------------------------------
+    def _upload(self, plan: FlyingPlan) -> float:
+        t0 = self.clock()
+        self.client.upload(plan.mission, verify=True)
+        self.plan = plan
+        self.uploads += 1
+        return self.clock() - t0
+
+    def start(self) -> None:
+        """Plan, upload (verified), arm and start the mission."""
+        warm_up()
+        s = self.scenario
+        res = plan_route(field_of(self.feed.threats), s.area.lower_km, s.area.upper_km, s.route.start_km,
+                         s.route.goal_km, worst=self.worst, options=self.opt.plan, name=s.name)
+        route = res.optimized.waypoints_km
+        plan = initial_plan(route, s, self.flavour)
+        elapsed = self._upload(plan)
+        self._initial_route = route
+        self.routes.append(("initial", route))
+        self.inbox.waypoint_deg = self._waypoint_deg
+        self.events.emit("mission_uploaded", reason="initial", items=len(plan.mission),
+                         waypoints=len(route), route_km=np.round(route, 4), survivability=res.optimized.survivability,
+                         plan_s=res.timing_s["total"], elapsed_s=elapsed, flavour=self.flavour)
+        commands.arm_and_start(self.link)
+        self.events.emit("mission_started", current_seq=plan.first_wp_seq)
+
+    # -- threats --------------------------------------------------------------------------------
+    def _offer(self, verdicts, link_name: str) -> None:
+        for v in verdicts:
+            if v.reason == "rate_limited":
+                self._rate_limited += 1
+                continue
+            d = v.as_event()
+            d["link"] = link_name
+            self.events.write(d)
+
+    def _intake(self) -> None:
+        for t, m in self.inbox.take_threats():
+            self._offer([self.feed.offer(m, now_s=t)], "vehicle")
+        if self.threat_link is not None:
+            for entry in self.threat_link.take():
+                kind, t = entry[0], entry[1]
+                if kind == "threat":
+                    self._offer([self.feed.offer(entry[2], now_s=t)], "threats")
+                elif kind == "fence":
+                    self.events.emit("fence_received", items=len(entry[2]), source=entry[3])
+                    self._offer(self.feed.offer_fence(entry[2], source=entry[3], now_s=t), "threats")
+                elif kind == "signing":
+                    self._signing_event(entry[2], "threats")
+        self._vehicle_signing()
+        now = self.clock()
+        if self._rate_limited and now - self._rate_limited_reported_at >= 1.0:
+            self.events.emit("threats_rate_limited", count=self._rate_limited)
+            self._rate_limited = 0
+            self._rate_limited_reported_at = now
+
+    def _signing_event(self, r, link_name: str) -> None:
+        self.events.emit("threat_rejected", reason=r.reason, link=link_name, source=(
+            [r.src_system, r.src_component] if r.src_system is not None else None), threat_id=None,
+            detail="refused by the signing check")
+
+    def _vehicle_signing(self) -> None:
+        from ..dialect import MSG_ID_THREAT
+        from ..signing import guard_of
+
+        g = guard_of(self.link.conn)
+        if g is None:
+            return
+        new = g.counters.rejected - self._vehicle_rejected_seen
+        self._vehicle_rejected_seen = g.counters.rejected
+        if new > 0:
+            for r in list(g.recent)[-min(new, len(g.recent)):]:
+                if r.msg_id == MSG_ID_THREAT:
+                    self._signing_event(r, "vehicle")
+
+    # -- replanning -----------------------------------------------------------------------------
+    def _replan(self, trigger: str, first_s: float, changes: dict | None = None) -> None:
+        s = self.scenario
+        pos = self._position_km()
+        cur = self.inbox.current_seq
+        if pos is None or cur is None or self.plan is None or cur > self.plan.goal_seq:
+            return
+        threats = self.feed.threats
+        fld = field_of(threats)
+        t0 = self.clock()
+        remaining = self.plan.remaining_km(pos, cur)
+        j_before = path_cost(remaining, fld, self.worst)
+        res = plan_route(fld, s.area.lower_km, s.area.upper_km, pos, s.route.goal_km, worst=self.worst,
+                         options=self.opt.plan, name=s.name)
+        new = res.optimized.waypoints_km
+        j_after = path_cost(new, fld, self.worst)
+        plan_s = self.clock() - t0
+        self.replans += 1
+        ev = dict(n=self.replans, trigger=trigger, changes=changes or {}, threats=len(threats),
+                  position_km=np.round(pos, 4), current_seq=cur, survivability_before=math.exp(-j_before),
+                  survivability_after=math.exp(-j_after), plan_s=plan_s)
+        dist = route_distance_km(remaining, new, step_km=max(self.tol_km / 2, 1e-3))
+        skipped = None
+        if dist <= self.tol_km:
+            skipped = "same route"
+        elif j_after > j_before + 1e-9 * max(1.0, j_before):
+            skipped = "not better"
+        if skipped:
+            self._pending = None
+            self.events.emit("replan", uploaded=False, skipped=skipped, route_change_km=dist, **ev)
+            return
+        new_plan, first = splice(self.plan, new, cur, s, self.flavour)
+        try:
+            up_s = self._upload(new_plan)
+        except MavplanError as e:
+            self.upload_failures += 1
+            self._pending = (trigger, first_s)
+            self._retry_at = self.clock() + self._backoff
+            self.events.emit("upload_failed", error=str(e), items=len(new_plan.mission), retry_in_s=self._backoff,
+                             n=self.replans, trigger=trigger)
+            self._backoff = min(self._backoff * 2, self.opt.retry_max_s)
+            return
+        accepted = self.clock()
+        self._pending = None
+        self._backoff = self.opt.retry_s
+        latency = accepted - first_s
+        self.latencies.append(latency)
+        self.routes.append((f"replan {self.replans}", new))
+        set_current_ok = True
+        if cur >= new_plan.first_wp_seq:
+            try:
+                self.client.set_current(first)
+            except MavplanError:
+                set_current_ok = False  # the vehicle is at that index anyway (see splice)
+        self.events.emit("replan", uploaded=True, latency_s=latency, upload_s=up_s, items=len(new_plan.mission),
+                         first_seq=first, set_current=set_current_ok, route_km=np.round(new, 4),
+                         route_change_km=dist, **ev)
+
+    # -- the loop -------------------------------------------------------------------------------
+    def _done(self) -> bool:
+        ib, plan = self.inbox, self.plan
+        if plan is None:
+            return False
+        if plan.goal_seq in ib.reached or (ib.current_seq is not None and ib.current_seq > plan.goal_seq):
+            self.goal_reached = True
+        return self.goal_reached
+
+    def step(self) -> None:
+        """One turn of the loop: read, take threats, replan when due, retry when due."""
+        wait = self.opt.poll_s
+        due = self.feed.time_until_due()
+        if due is not None:
+            wait = min(wait, due)
+        self.inbox.pump(wait)
+        self._intake()
+        batch = self.feed.poll()
+        if batch is not None:
+            self.events.write(batch.as_event())
+            if self.opt.replan:
+                first = batch.first_s if self._pending is None else min(batch.first_s, self._pending[1])
+                self._replan("threats", first, dict(batch.as_event()["changes"]))
+        elif self._pending is not None and self.clock() >= self._retry_at and self.opt.replan:
+            self._replan("retry", self._pending[1])
+
+    def run(self) -> FlightResult:
+        """Fly until the goal is reached or ``timeout_s``; returns the FlightResult."""
+        t_end = self.clock() + self.opt.timeout_s
+        self.start()
+        reason = "goal reached"
+        while not self._done():
+            if self.clock() > t_end:
+                reason = "timeout"
+                break
+            self.step()
+        if self.goal_reached:
+            self.inbox.pump(0.0)
+        return self.finish(reason)
+
+    def finish(self, reason: str) -> FlightResult:
+        s = self.scenario
+        threats = self.feed.threats
+        fld = field_of(threats)
+        track = self.inbox.track.km(s.origin)
+        if self.goal_reached and len(track):
+            track = np.vstack([track, np.asarray(s.route.goal_km, dtype=float)[None]])
+        self.events.emit("mission_complete", goal_reached=self.goal_reached, reason=reason,
+                         current_seq=self.inbox.current_seq)
+        legs = simplify_km(track, self.track_tol_km)
+        flown = track_survivability(legs, fld, self.worst, self.track_tol_km)
+        init_s = track_survivability(self._initial_route, fld, self.worst) if self._initial_route is not None else None
+        from ..signing import guard_of
+
+        g = guard_of(self.link.conn)
+        tc = self.threat_link.signing_counters if self.threat_link is not None else None
+        summary = self.events.emit(
+            "summary", goal_reached=self.goal_reached, reason=reason, flown_survivability=flown,
+            initial_route_survivability=init_s, threats_final=len(threats), track_points=len(track), track_legs=len(legs) - 1,
+            replans=self.replans, replans_uploaded=len(self.latencies), uploads=self.uploads,
+            upload_failures=self.upload_failures,
+            latency_s={"median": _percentile(self.latencies, 50), "p95": _percentile(self.latencies, 95),
+                       "max": max(self.latencies) if self.latencies else None, "n": len(self.latencies)},
+            feed=self.feed.stats.as_dict(),
+            signing={"vehicle": g.counters.as_dict() if g else None, "threats": tc.as_dict() if tc else None},
+            dropped={"vehicle": self.inbox.dropped,
+                     "threats": self.threat_link.dropped if self.threat_link is not None else 0})
+        return FlightResult(summary, track, list(self.routes), threats, self.goal_reached)

@@ -1,0 +1,99 @@
+"""Everything one flight needs, opened and closed together: the vehicle (the embedded simulated
+one when no connection string is given, on a free loopback port), the vehicle link, the
+optional ``--threats`` link, signing, the event log and the :class:`~.loop.Replanner`.
+
+>>> # with FlySession(scenario, speedup=200) as fs:   # doctest: +SKIP
+>>> #     result = fs.replanner.run()
+"""
+
+from __future__ import annotations
+
+from ..link.connection import parse_connection
+from .events import EventLog, status_line
+from .loop import FlightResult, FlyOptions, Replanner
+from .threat_link import ThreatLink
+from .vehicle_link import SignedSimVehicle, connect_vehicle
+
+
+class FlySession:
+    """Opens on ``__enter__`` (or :meth:`open`), closes everything it opened on exit.
+
+    ``connect``: the vehicle's connection string, or None for the embedded SimVehicle
+    (``speedup``, ``flavour``, ``sim_kw`` go to it). ``threats``: connection string of the
+    threats link, or None. ``signing_key``: 32 bytes or None. ``events``: an EventLog (one
+    without a file is made when None). ``status``: a callable taking a line for the operator.
+    """
+
+    def __init__(self, scenario, *, connect: str | None = None, threats: str | None = None,
+                 signing_key: bytes | None = None, events: EventLog | None = None,
+                 options: FlyOptions | None = None, speedup: float = 100.0, flavour: str = "ardupilot",
+                 sim_kw: dict | None = None, connect_timeout_s: float = 10.0, status=None):
+        if connect is not None:
+            parse_connection(connect, "--connect")
+        if threats is not None:
+            parse_connection(threats, "--threats")
+        self.scenario = scenario
+        self.connect = connect
+        self.threats = threats
+        self.signing_key = signing_key
+        self.events = events or EventLog()
+        self.options = options or FlyOptions()
+        self.speedup = speedup
+        self.flavour = flavour
+        self.sim_kw = dict(sim_kw or {})
+        self.connect_timeout_s = connect_timeout_s
+        self.status = status
+        self.sim: SignedSimVehicle | None = None
+        self.link = None
+        self.threat_link: ThreatLink | None = None
+        self.replanner: Replanner | None = None
+
+    def open(self) -> "FlySession":
+        try:
+            connect = self.connect
+            if connect is None:
+                kw = {"position_period_s": 0.05, **self.sim_kw}
+                self.sim = SignedSimVehicle("udpin:127.0.0.1:0", flavour=self.flavour, speedup=self.speedup,
+                                            signing_key=self.signing_key, **kw).start()
+                connect = self.sim.connect_string
+            self.link = connect_vehicle(connect, timeout_s=self.connect_timeout_s, signing_key=self.signing_key)
+            if self.threats is not None:
+                self.threat_link = ThreatLink(self.threats, signing_key=self.signing_key,
+                                              flavour=self.link.flavour).start()
+            if self.status is not None:
+                self.events.listen(self._status)
+            self.replanner = Replanner(self.scenario, self.link, events=self.events,
+                                       threat_link=self.threat_link, options=self.options)
+            self.events.emit("connected", vehicle=connect, flavour=self.link.flavour,
+                             embedded=self.sim is not None, threats_link=self.threats,
+                             threats_address=(self.threat_link.connect_string if self.threat_link else None),
+                             signing=self.signing_key is not None)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _status(self, e: dict) -> None:
+        line = status_line(e)
+        if line is not None:
+            self.status(line)
+
+    def fly(self) -> FlightResult:
+        return self.replanner.run()
+
+    def close(self) -> None:
+        if self.replanner is not None:
+            self.replanner.inbox.detach()
+        if self.threat_link is not None:
+            self.threat_link.stop()
+        if self.link is not None:
+            self.link.close()
+        if self.sim is not None:
+            self.sim.stop()
+        self.events.close()
+
+    def __enter__(self) -> "FlySession":
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,213 @@
+"""The ``--threats`` link: a second connection where mavplan answers as a vehicle would, so a
+ground station (MAVProxy's ``fence`` module, QGroundControl) or another source can send it
+threats.
+
+It runs in a thread of its own and owns its connection (mavplan dialect, MAVLink 2, signed
+when a key is given). It sends HEARTBEAT every second (``system_id``, component 1, a fixed-wing
+of the vehicle's flavour; at once to a new sender); speaks the vehicle side of the mission
+protocol for the FENCE type (:class:`mavplan.link.mission_server.MissionServer`: atomic commit,
+download of the fence it holds, clear); answers MISSION and RALLY uploads MAV_MISSION_UNSUPPORTED;
+answers REQUEST_MESSAGE / REQUEST_AUTOPILOT_CAPABILITIES with AUTOPILOT_VERSION (MAVLink 2,
+MISSION_INT and MISSION_FENCE capabilities), PARAM_REQUEST_LIST with one parameter
+(SYSID_THISMAV), other commands with MAV_RESULT_UNSUPPORTED.
+
+What it hands to the replan loop (:meth:`ThreatLink.take`), bounded (``max_queue``, overflow
+counted in ``dropped``): ``("threat", t_s, msg)`` for each THREAT, ``("fence", t_s, items,
+sender)`` for each committed FENCE upload (a clear is an empty fence), ``("signing", t_s,
+Rejection)`` for each THREAT refused by the signing check. ``t_s`` is the monotonic receive time.
+"""
+
+from __future__ import annotations
+
+import select
+import threading
+import time
+from collections import deque
+
+from .. import dialect
+from ..link.connection import autopilot_of, bound_address, mavlink, open_mavfile, parse_connection
+from ..link.mission_server import MissionServer, MissionStore
+from ..mission import FENCE, MISSION, Mission
+from ..signing import guard_of, setup_signing
+
+_CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+
+
+class ThreatLink:
+    """See the module doc. ``connect``: a pymavlink connection string (``udpin:127.0.0.1:14551``,
+    ``tcpin:...``, ``udpout:...``, serial). Use :meth:`start` / :meth:`stop` or ``with``."""
+
+    def __init__(self, connect: str, *, signing_key: bytes | None = None, system_id: int = 1,
+                 component_id: int = 1, flavour: str = "ardupilot", max_queue: int = 4096,
+                 heartbeat_period_s: float = 1.0, clock=time.monotonic):
+        self.endpoint = parse_connection(connect, "threats")
+        self.connect = connect
+        self.signing_key = signing_key
+        self.system_id, self.component_id = system_id, component_id
+        self.flavour = flavour if flavour in ("ardupilot", "px4") else "ardupilot"
+        self.max_queue = int(max_queue)
+        self.heartbeat_period_s = heartbeat_period_s
+        self.clock = clock
+        self.store = MissionStore()
+        self.queue: deque = deque()
+        self.dropped = 0
+        self.error: BaseException | None = None
+        self.address = None
+        self._conn = None
+        self.server: MissionServer | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._count_sender = None
+        self._known_clients = 0
+        self._rejected_seen = 0
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def start(self) -> "ThreatLink":
+        conn = open_mavfile(self.endpoint, source_system=self.system_id, source_component=self.component_id,
+                            dialect=dialect.load())
+        if self.signing_key is not None:
+            setup_signing(conn, self.signing_key)
+        self._conn = conn
+        self.address = bound_address(conn)
+        self.server = MissionServer(conn.mav, self.store, system_id=self.system_id,
+                                    component_id=self.component_id, flavour=self.flavour,
+                                    on_commit=self._on_commit)
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name=f"ThreatLink[{self.connect}]", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+            self._thread = None
+        if self._conn is not None:
+            try:
+                self._conn.close()
+            except OSError:  # pragma: no cover
+                pass
+            self._conn = None
+
+    def __enter__(self) -> "ThreatLink":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    @property
+    def connect_string(self) -> str:
+        """What a sender on this machine connects to (for udpin/tcpin with port 0 too)."""
+        host, port = self.address or (self.endpoint.host, self.endpoint.port)
+        kind = {"udpin": "udpout", "udpout": "udpin", "tcpin": "tcp"}.get(self.endpoint.kind, self.endpoint.kind)
+        return f"{kind}:{host}:{port}"
+
+    @property
+    def signing_counters(self):
+        g = guard_of(self._conn) if self._conn is not None else None
+        return g.counters if g is not None else None
+
+    def take(self) -> list:
+        out = []
+        while self.queue:
+            out.append(self.queue.popleft())
+        return out
+
+    # -- the thread ------------------------------------------------------------------------
+    def _put(self, entry) -> None:
+        if len(self.queue) >= self.max_queue:
+            self.dropped += 1
+        else:
+            self.queue.append(entry)
+
+    def _run(self) -> None:
+        conn = self._conn
+        next_hb = 0.0
+        try:
+            while not self._stop.is_set():
+                for _ in range(1000):
+                    try:
+                        m = conn.recv_msg()
+                    except OSError:
+                        m = None
+                    if m is None:
+                        break
+                    self._handle(m)
+                self._signing_rejections()
+                now = time.monotonic()
+                clients = len(getattr(conn, "clients", ()) or ())
+                if now >= next_hb or clients > self._known_clients:
+                    self._heartbeat()
+                    next_hb = now + self.heartbeat_period_s
+                self._known_clients = clients
+                self.server.tick(now)
+                try:
+                    select.select([conn.fd], [], [], 0.02)
+                except (OSError, ValueError):
+                    time.sleep(0.02)
+        except BaseException as e:  # pragma: no cover - reported through .error
+            self.error = e
+
+    def _signing_rejections(self) -> None:
+        g = guard_of(self._conn)
+        if g is None:
+            return
+        total = g.counters.rejected
+        new = total - self._rejected_seen
+        self._rejected_seen = total
+        if new > 0:
+            now = self.clock()
+            for r in list(g.recent)[-min(new, len(g.recent)):]:
+                if r.msg_id == dialect.MSG_ID_THREAT:
+                    self._put(("signing", now, r))
+
+    def _handle(self, m) -> None:
+        t = m.get_type()
+        if t == "BAD_DATA":
+            return
+        if t == "THREAT":
+            self._put(("threat", self.clock(), m))
+            return
+        if t == "MISSION_COUNT":
+            if getattr(m, "mission_type", MISSION) != FENCE:
+                if m.target_system in (0, self.system_id):
+                    self._conn.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(),
+                                                    mavlink.MAV_MISSION_UNSUPPORTED, m.mission_type)
+                return
+            self._count_sender = (m.get_srcSystem(), m.get_srcComponent())
+        if self.server.handle(m):
+            return
+        if getattr(m, "target_system", 0) not in (0, self.system_id):
+            return
+        if t in ("COMMAND_LONG", "COMMAND_INT"):
+            self._command(m)
+        elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ"):
+            self._conn.mav.param_value_send(b"SYSID_THISMAV", float(self.system_id),
+                                            mavlink.MAV_PARAM_TYPE_INT32, 1, 0)
+
+    def _command(self, m) -> None:
+        cmd = m.command
+        result = mavlink.MAV_RESULT_UNSUPPORTED
+        version = False
+        if cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            result, version = mavlink.MAV_RESULT_ACCEPTED, True
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            wanted = int(m.param1)
+            if wanted == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+                result, version = mavlink.MAV_RESULT_ACCEPTED, True
+            elif wanted == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+                result = mavlink.MAV_RESULT_ACCEPTED
+        self._conn.mav.command_ack_send(cmd, result, 0, 0, m.get_srcSystem(), m.get_srcComponent())
+        if version:
+            self._conn.mav.autopilot_version_send(_CAPABILITIES, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0)
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE and result == mavlink.MAV_RESULT_ACCEPTED:
+            self._heartbeat()
+
+    def _heartbeat(self) -> None:
+        self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, autopilot_of(self.flavour), 0, 0,
+                                      mavlink.MAV_STATE_ACTIVE)
+
+    def _on_commit(self, mission: Mission) -> None:
+        if mission.mission_type == FENCE:
+            self._put(("fence", self.clock(), tuple(mission.items), self._count_sender))

@@ -1,0 +1,119 @@
+"""The replanner's link to the vehicle: opening it (mavplan dialect, optional signing), the
+embedded simulated vehicle, and the :class:`Inbox` that follows what the vehicle reports.
+
+The Inbox is a pymavlink message hook, so it sees every message the connection decodes,
+including those read while a mission transfer owns the link (the transfer client drops what it
+did not ask for, the hook still has it): the vehicle's GLOBAL_POSITION_INT, MISSION_CURRENT and
+MISSION_ITEM_REACHED, and THREAT messages from anyone on the link, queued (bounded) with their
+receive time for the replan loop.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+
+from .. import dialect
+from ..link.connection import Link, open_link
+from ..link.vehicle import SimVehicle
+from ..signing import setup_signing
+from .track import Track
+
+
+class SignedSimVehicle(SimVehicle):
+    """The simulated vehicle, signing its link with ``signing_key`` when one is given (the
+    link package's SimVehicle has no signing option: signing is set up on its connection
+    before its loop starts)."""
+
+    def __init__(self, *args, signing_key: bytes | None = None, **kw):
+        super().__init__(*args, **kw)
+        self._signing_key = signing_key
+        self.signing_guard = None
+
+    def _run(self) -> None:  # runs in the vehicle's thread, before any traffic
+        if self._signing_key is not None:
+            self.signing_guard = setup_signing(self._conn, self._signing_key)
+        super()._run()
+
+
+def connect_vehicle(connect: str, *, timeout_s: float = 10.0, signing_key: bytes | None = None) -> Link:
+    """Open the link to the vehicle speaking the mavplan dialect; with a key, it signs what it
+    sends and refuses what is unsigned, badly signed or replayed."""
+    link = open_link(connect, timeout_s=timeout_s, dialect=dialect.load())
+    if signing_key is not None:
+        setup_signing(link.conn, signing_key)
+    return link
+
+
+class Inbox:
+    """What the vehicle reports, and THREAT messages received on its link (see module doc).
+
+    ``waypoint_deg(seq)`` gives the (lat, lon) of a mission item for the track (set by the
+    replanner as missions change). ``max_threats``: queue bound; ``dropped`` counts overflow.
+    """
+
+    def __init__(self, link: Link, *, max_threats: int = 4096, clock=time.monotonic):
+        self.link = link
+        self.clock = clock
+        self.track = Track()
+        self.position_deg: tuple[float, float] | None = None
+        self.position_s: float | None = None
+        self.current_seq: int | None = None
+        self.mission_state: int | None = None
+        self.reached: list[int] = []
+        self.threats: deque = deque()
+        self.max_threats = int(max_threats)
+        self.dropped = 0
+        self.waypoint_deg = lambda seq: None
+        link.conn.message_hooks.append(self._hook)
+
+    def detach(self) -> None:
+        try:
+            self.link.conn.message_hooks.remove(self._hook)
+        except ValueError:
+            pass
+
+    def _hook(self, conn, m) -> None:
+        t = m.get_type()
+        if t == "THREAT":
+            if len(self.threats) >= self.max_threats:
+                self.dropped += 1
+            else:
+                self.threats.append((self.clock(), m))
+            return
+        if m.get_srcSystem() != self.link.target_system or m.get_srcComponent() != self.link.target_component:
+            return
+        if t == "GLOBAL_POSITION_INT":
+            lat, lon = m.lat / 1e7, m.lon / 1e7
+            self.position_deg = (lat, lon)
+            self.position_s = self.clock()
+            self.track.add(lat, lon)
+        elif t == "MISSION_CURRENT":
+            self.current_seq = int(m.seq)
+            self.mission_state = getattr(m, "mission_state", None)
+        elif t == "MISSION_ITEM_REACHED":
+            self.reached.append(int(m.seq))
+            del self.reached[:-256]
+            p = self.waypoint_deg(int(m.seq))
+            if p is not None:
+                self.track.add(*p)
+
+    def pump(self, wait_s: float = 0.0) -> None:
+        """Read every message waiting on the link (waiting up to ``wait_s`` for the first);
+        the hook does the rest. Sends the GCS heartbeat when due."""
+        conn = self.link.conn
+        self.link.heartbeat_tick()
+        if wait_s > 0:
+            try:
+                conn.select(wait_s)
+            except (OSError, ValueError):  # pragma: no cover
+                time.sleep(wait_s)
+        for _ in range(10_000):
+            if conn.recv_msg() is None:
+                break
+
+    def take_threats(self) -> list:
+        out = []
+        while self.threats:
+            out.append(self.threats.popleft())
+        return out
