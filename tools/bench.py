@@ -187,7 +187,11 @@ def main(argv=None) -> int:
                        f"| {'yes' if rel <= 0.05 else 'no'} |")
     summary.append(f"| 10,000 threats: whole plan <= 1 s | {lres[10000] * 1e3:.0f} ms | {'yes' if lres[10000] <= 1.0 else 'no'} |")
     text = "\n\n".join([head, "### Targets", "\n".join(summary),
-                        "### (a) Fig. 14: optimisation time against the number of waypoints (paper-400km field)", t14,
+                        "### (a) Fig. 14: optimisation time against the number of waypoints (paper-400km field)",
+                        "Start and goal drawn at random in the field until each bin of 5, 10, ... 40 waypoints has a "
+                        "case: length-weighted Dijkstra routes in this 100-threat field have at most about 26 "
+                        "waypoints (1,500 random pairs: median 9, 99th percentile 22), so the bins above 25 stay "
+                        "empty.", t14,
                         "### (b) The paper scenarios", tsc, tq,
                         "### (c) Large threat fields", tl]) + "\n"
     print(text)
