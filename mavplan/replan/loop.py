@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -103,6 +104,8 @@ class Replanner:
         self.inbox = Inbox(link, clock=clock)
         self.plan: FlyingPlan | None = None
         self.routes: list = []
+        #: the last missions uploaded and accepted (the vehicle holds one of them)
+        self.missions: deque = deque(maxlen=16)
         self.latencies: list[float] = []
         self.replans = 0
         self.uploads = 0
@@ -138,6 +141,7 @@ class Replanner:
         self.client.upload(plan.mission, verify=True)
         self.plan = plan
         self.uploads += 1
+        self.missions.append(plan.mission)
         return self.clock() - t0
 
     def start(self) -> None:
@@ -250,6 +254,7 @@ class Replanner:
             self._backoff = min(self._backoff * 2, self.opt.retry_max_s)
             return
         accepted = self.clock()
+        self.inbox.reached[:] = [q for q in self.inbox.reached if q < first]  # seqs of the old mission
         self._pending = None
         self._backoff = self.opt.retry_s
         latency = accepted - first_s

@@ -14,7 +14,7 @@ import time
 from collections import deque
 
 from .. import dialect
-from ..link.connection import Link, open_link
+from ..link.connection import Link, LinkError, open_link, open_mavfile, parse_connection, wait_autopilot
 from ..link.vehicle import SimVehicle
 from ..signing import setup_signing
 from .track import Track
@@ -39,9 +39,22 @@ class SignedSimVehicle(SimVehicle):
 def connect_vehicle(connect: str, *, timeout_s: float = 10.0, signing_key: bytes | None = None) -> Link:
     """Open the link to the vehicle speaking the mavplan dialect; with a key, it signs what it
     sends and refuses what is unsigned, badly signed or replayed."""
-    link = open_link(connect, timeout_s=timeout_s, dialect=dialect.load())
-    if signing_key is not None:
-        setup_signing(link.conn, signing_key)
+    if signing_key is None:
+        return open_link(connect, timeout_s=timeout_s, dialect=dialect.load())
+    # signed from the first byte, the GCS heartbeats that find the vehicle included
+    conn = open_mavfile(parse_connection(connect, "--connect"), dialect=dialect.load())
+    try:
+        setup_signing(conn, signing_key)
+        hb = wait_autopilot(conn, timeout_s)
+    except BaseException:
+        conn.close()
+        raise
+    if hb is None:
+        conn.close()
+        raise LinkError(f"no autopilot HEARTBEAT (component 1) on {connect} within {timeout_s:g} s"
+                        " (with signing on, the vehicle must sign with the same key)")
+    link = Link(conn, hb.get_srcSystem(), hb.get_srcComponent(), hb.autopilot, hb.type, description=connect)
+    link._next_heartbeat = time.monotonic() + link.heartbeat_period_s
     return link
 
 

@@ -1,0 +1,106 @@
+"""``mavplan threat --connect STR add|update|remove|clear``: send one THREAT message (the mavplan
+dialect) to a planner, e.g. to ``mavplan fly --threats udpin:127.0.0.1:14551`` from a second
+terminal. Signed with ``--signing-key FILE`` or ``$MAVPLAN_SIGNING_KEY`` when set.
+
+It first sends a GCS HEARTBEAT (so a ``udpin`` planner learns where to answer) and waits up to
+``--wait`` seconds for the planner's HEARTBEAT; none is an error (exit 1) unless ``--wait 0``.
+Exit codes: 0 sent; 1 no planner answered; 2 bad input.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from ..errors import InputError, MavplanError
+
+ACTIONS = {"add": 1, "update": 2, "remove": 3, "clear": 4}
+
+
+def register(sub) -> None:
+    p = sub.add_parser("threat", help="send a THREAT message (add, update, remove, clear) to a planner",
+                       description="Send one THREAT message of the mavplan dialect, e.g. to the --threats link "
+                                   "of `mavplan fly`.")
+    p.add_argument("--connect", required=True, metavar="STR",
+                   help="where the planner listens, e.g. udpout:127.0.0.1:14551")
+    p.add_argument("--signing-key", metavar="FILE", help="signing key file; default $MAVPLAN_SIGNING_KEY")
+    p.add_argument("--sysid", type=int, default=255, help="our MAVLink system id (default 255, a GCS)")
+    p.add_argument("--target-system", type=int, default=0, help="the planner's system id (0: any)")
+    p.add_argument("--wait", type=float, default=3.0, metavar="S",
+                   help="seconds to wait for the planner's HEARTBEAT first (0: send without waiting)")
+    acts = p.add_subparsers(dest="action", metavar="ACTION", required=True)
+    for name in ("add", "update"):
+        a = acts.add_parser(name, help=f"{name} a threat")
+        a.add_argument("--id", type=int, required=True, help="threat id (0 .. 4294967295)")
+        a.add_argument("--lat", type=float, required=True, help="latitude, degrees WGS84")
+        a.add_argument("--lon", type=float, required=True, help="longitude, degrees WGS84")
+        a.add_argument("--sigma-m", type=float, required=True, help="threat size sigma, m (> 0)")
+        a.add_argument("--pk-max", type=float, default=1.0, help="peak kill probability, (0, 1] (default 1)")
+    r = acts.add_parser("remove", help="remove a threat")
+    r.add_argument("--id", type=int, required=True, help="threat id")
+    acts.add_parser("clear", help="remove every threat, the scenario's included")
+    p.set_defaults(func=run)
+
+
+def _check(args) -> None:
+    if hasattr(args, "id") and not 0 <= args.id <= 0xFFFFFFFF:
+        raise InputError("--id", args.id, "must be in 0 .. 4294967295")
+    if not 1 <= args.sysid <= 255:
+        raise InputError("--sysid", args.sysid, "must be in 1 .. 255")
+    if not 0 <= args.target_system <= 255:
+        raise InputError("--target-system", args.target_system, "must be in 0 .. 255")
+    if not (math.isfinite(args.wait) and args.wait >= 0):
+        raise InputError("--wait", args.wait, "must be a number >= 0")
+    if args.action in ("add", "update"):
+        if not (math.isfinite(args.lat) and -90 <= args.lat <= 90):
+            raise InputError("--lat", args.lat, "must be within [-90, 90] degrees")
+        if not (math.isfinite(args.lon) and -180 <= args.lon <= 180):
+            raise InputError("--lon", args.lon, "must be within [-180, 180] degrees")
+        if not (math.isfinite(args.sigma_m) and args.sigma_m > 0):
+            raise InputError("--sigma-m", args.sigma_m, "must be a finite number > 0")
+        if not (math.isfinite(args.pk_max) and 0 < args.pk_max <= 1):
+            raise InputError("--pk-max", args.pk_max, "must be in (0, 1]")
+
+
+def _wait_heartbeat(conn, wait_s: float) -> bool:
+    from ..link.connection import send_gcs_heartbeat
+
+    deadline = time.monotonic() + wait_s
+    next_hb = 0.0
+    while time.monotonic() < deadline:
+        if time.monotonic() >= next_hb:
+            send_gcs_heartbeat(conn)
+            next_hb = time.monotonic() + 0.5
+        m = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=min(0.5, max(0.01, deadline - time.monotonic())))
+        if m is not None and m.type != 6:  # not another GCS (MAV_TYPE_GCS)
+            return True
+    return False
+
+
+def run(args) -> int:
+    from .. import dialect
+    from ..link.connection import open_mavfile, parse_connection
+    from ..signing import load_key, setup_signing
+
+    _check(args)
+    endpoint = parse_connection(args.connect, "--connect")
+    key = load_key(args.signing_key)
+    conn = open_mavfile(endpoint, source_system=args.sysid, source_component=190, dialect=dialect.load())
+    try:
+        if key is not None:
+            setup_signing(conn, key)
+        if args.wait > 0 and not _wait_heartbeat(conn, args.wait):
+            raise MavplanError(f"no HEARTBEAT from a planner on {args.connect} within {args.wait:g} s")
+        action = ACTIONS[args.action]
+        tid = getattr(args, "id", 0)
+        if action in (1, 2):
+            lat, lon, sigma, pk = round(args.lat * 1e7), round(args.lon * 1e7), args.sigma_m, args.pk_max
+        else:
+            lat = lon = 0
+            sigma = pk = 0.0
+        conn.mav.threat_send(int(time.time() * 1e6), args.target_system, 0, tid, action, lat, lon, sigma, pk)
+    finally:
+        conn.close()
+    what = f"{args.action} id {tid}" if args.action != "clear" else "clear"
+    print(f"sent THREAT {what} to {args.connect}" + (" (signed)" if key is not None else ""))
+    return 0

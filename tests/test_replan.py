@@ -1,0 +1,273 @@
+"""Live replanning over real loopback UDP against the simulated vehicle (no mocks).
+
+Each test flies a small scenario at high time acceleration, drives the replan loop turn by turn,
+sends threats as a ground station would (THREAT messages on either link, a FENCE upload with
+the mission protocol) and checks, after every turn, that the vehicle holds a complete mission
+that mavplan uploaded.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from mavplan import dialect
+from mavplan.geo import enu_km_to_geodetic
+from mavplan.link.connection import open_link
+from mavplan.link.transfer import MissionClient
+from mavplan.mission import FENCE, MISSION, Mission, MissionItem
+from mavplan.replan import EventLog, FlyOptions, FlySession
+from mavplan.replan.splice import _point_to_polyline_km
+from mavplan.scenario import scenario_from_dict
+from mavplan.signing import guard_of, setup_signing
+
+mod = dialect.load()
+ADD, REMOVE = mod.MAVPLAN_THREAT_ACTION_ADD, mod.MAVPLAN_THREAT_ACTION_REMOVE
+KEY = bytes.fromhex("5a" * 16 + "c3" * 16)
+SITE_KM = (15.0, 15.0)
+
+SCENARIO = scenario_from_dict({
+    "name": "replan-test", "origin": {"lat_deg": 36.0, "lon_deg": 127.0},
+    "area": {"x_km": [0, 30], "y_km": [0, 30]},
+    "route": {"start_km": [3, 15], "goal_km": [27, 15], "altitude_m": 500, "speed_m_s": 30.0},
+    "threats": [{"x_km": 10, "y_km": 3, "sigma_km": 1.5, "pk_max": 0.5},
+                {"x_km": 20, "y_km": 27, "sigma_km": 1.5, "pk_max": 0.5}]})
+
+
+def e7(x_km, y_km):
+    lat, lon = enu_km_to_geodetic(x_km, y_km, SCENARIO.origin)
+    return round(float(lat) * 1e7), round(float(lon) * 1e7)
+
+
+def closest_km(route, site=SITE_KM):
+    return float(_point_to_polyline_km(np.asarray([site], dtype=float), np.asarray(route))[0])
+
+
+@pytest.fixture
+def session():
+    """Opens FlySessions (embedded vehicle, threats link on a free port); closes them and
+    checks that no thread is left behind."""
+    before = set(threading.enumerate())
+    opened = []
+
+    def make(**kw):
+        kw.setdefault("speedup", 300.0)
+        kw.setdefault("threats", "udpin:127.0.0.1:0")
+        kw.setdefault("options", FlyOptions(timeout_s=30.0))
+        fs = FlySession(SCENARIO, events=EventLog(), **kw).open()
+        opened.append(fs)
+        return fs
+
+    yield make
+    for fs in opened:
+        fs.close()
+    time.sleep(0.05)
+    left = [t for t in threading.enumerate() if t not in before and t.is_alive()]
+    assert not left, left
+
+
+def check_vehicle_mission(fs):
+    """The vehicle's committed mission is whole and is one mavplan uploaded."""
+    held = fs.sim.mission(MISSION)
+    assert len(held) > 0
+    key = [(it.command, it.x, it.y) for it in held.items]
+    assert any(key == [(it.command, it.x, it.y) for it in m.items] for m in fs.replanner.missions)
+    assert held.items[-1].command == 20  # NAV_RETURN_TO_LAUNCH, the final action
+    gx, gy = e7(*SCENARIO.route.goal_km)
+    goal = held.items[-2]
+    assert goal.command == 16 and abs(goal.x - gx) <= 1 and abs(goal.y - gy) <= 1
+
+
+def fly_until(fs, cond, timeout_s=20.0):
+    rp = fs.replanner
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        assert time.monotonic() < deadline, "timed out"
+        assert not rp._done(), "the vehicle reached the goal first"
+        rp.step()
+        check_vehicle_mission(fs)
+
+
+def x_km(fs):
+    p = fs.replanner._position_km()
+    return -1.0 if p is None else float(p[0])
+
+
+def sender(fs, key=None, sysid=42):
+    c = dialect.connect(fs.threat_link.connect_string, source_system=sysid, source_component=1)
+    if key is not None:
+        setup_signing(c, key)
+    return c
+
+
+def uploaded_replans(fs):
+    return [e for e in fs.events.of("replan") if e["uploaded"]]
+
+
+@pytest.mark.timeout(40)
+def test_a_threat_on_the_route_gives_one_replan_around_it_and_removing_it_one_back(session):
+    fs = session()
+    rp = fs.replanner
+    rp.start()
+    assert closest_km(rp.plan.route_km) < 0.5  # the first route runs over the site
+    tx = sender(fs)
+    try:
+        fly_until(fs, lambda: x_km(fs) > 5.0)
+        tx.mav.threat_send(0, 0, 0, 77, ADD, *e7(*SITE_KM), 1500.0, 0.9)
+        fly_until(fs, lambda: len(uploaded_replans(fs)) == 1)
+        for _ in range(30):  # nothing more comes of one threat
+            rp.step()
+            check_vehicle_mission(fs)
+        reps = fs.events.of("replan")
+        assert len(reps) == 1 and reps[0]["trigger"] == "threats"
+        detour = np.asarray(reps[0]["route_km"])
+        assert closest_km(detour) > 3.0  # two sigma and more from the site
+        assert reps[0]["survivability_after"] > reps[0]["survivability_before"] + 0.3
+        assert 0 < reps[0]["latency_s"] < 5.0
+        # the vehicle goes on to the new first waypoint: the current item is it
+        assert fs.sim.state().current_seq == reps[0]["first_seq"]
+
+        # the remove comes on the vehicle link (from anyone who can reach mavplan's port there)
+        port = rp.link.conn.port.getsockname()[1]
+        via_vehicle = dialect.connect(f"udpout:127.0.0.1:{port}", source_system=43, source_component=1)
+        try:
+            via_vehicle.mav.threat_send(0, 0, 0, 77, REMOVE, 0, 0, 0.0, 0.0)
+            fly_until(fs, lambda: len(uploaded_replans(fs)) == 2)
+        finally:
+            via_vehicle.close()
+    finally:
+        tx.close()
+    back = uploaded_replans(fs)[1]
+    accepted = [e for e in fs.events.of("threat_accepted") if e["threat_id"] == 77]
+    assert [(e["outcome"], e["link"]) for e in accepted] == [("added", "threats"), ("removed", "vehicle")]
+    route_back = np.asarray(back["route_km"])
+    assert closest_km(route_back) < closest_km(detour) - 1.0
+    assert sum(np.hypot(*np.diff(route_back, axis=0).T)) < sum(np.hypot(*np.diff(detour, axis=0).T))
+    while not rp._done():
+        rp.step()
+        check_vehicle_mission(fs)
+    res = rp.finish("test")
+    assert res.goal_reached and res.summary["replans_uploaded"] == 2
+    assert 77 not in {t.id for t in res.threats}
+
+
+@pytest.mark.timeout(40)
+def test_with_signing_unsigned_and_replayed_threats_are_rejected_and_change_nothing(session):
+    fs = session(signing_key=KEY)
+    rp = fs.replanner
+    rp.start()
+    good, plain = sender(fs, KEY, sysid=42), sender(fs, None, sysid=44)
+    try:
+        fly_until(fs, lambda: x_km(fs) > 4.0)
+        plain.mav.threat_send(0, 0, 0, 66, ADD, *e7(*SITE_KM), 1500.0, 0.9)       # unsigned
+        fly_until(fs, lambda: fs.events.counts["threat_rejected"] >= 1)
+        for _ in range(40):
+            rp.step()
+        assert not fs.events.of("replan") and 66 not in {t.id for t in rp.feed.threats}
+        assert fs.events.of("threat_rejected")[0]["reason"] == "unsigned"
+
+        add = good.mav.threat_encode(0, 0, 0, 67, ADD, *e7(*SITE_KM), 1500.0, 0.9)
+        good.mav.send(add)
+        fly_until(fs, lambda: len(uploaded_replans(fs)) == 1)
+        good.mav.threat_send(0, 0, 0, 67, REMOVE, 0, 0, 0.0, 0.0)
+        fly_until(fs, lambda: len(fs.events.of("replan")) == 2)
+        n_replans = len(fs.events.of("replan"))
+        good.write(bytes(add.get_msgbuf()))                                           # replayed ADD
+        fly_until(fs, lambda: fs.events.counts["threat_rejected"] >= 2)
+        for _ in range(40):
+            rp.step()
+            check_vehicle_mission(fs)
+    finally:
+        good.close()
+        plain.close()
+    rejected = fs.events.of("threat_rejected")
+    assert [e["reason"] for e in rejected] == ["unsigned", "replay"]
+    assert len(fs.events.of("replan")) == n_replans and 67 not in {t.id for t in rp.feed.threats}
+    tl = fs.threat_link.signing_counters
+    assert tl.unsigned_rejected == 1 and tl.replay_rejected == 1
+    # the vehicle link signs both ways and nothing on it was refused
+    vg, sg = guard_of(rp.link.conn).counters, fs.sim.signing_guard.counters
+    assert vg.signed_accepted > 10 and sg.signed_accepted > 10 and vg.rejected == 0 and sg.rejected == 0
+
+
+@pytest.mark.timeout(40)
+def test_a_burst_of_100_threats_gives_a_bounded_number_of_replans(session):
+    fs = session()
+    rp = fs.replanner
+    rp.start()
+    tx = sender(fs)
+    try:
+        fly_until(fs, lambda: x_km(fs) > 4.0)
+        rng = np.random.default_rng(5)
+        for i in range(100):
+            x, y = rng.uniform(8, 26), rng.uniform(2, 28)
+            tx.mav.threat_send(0, 0, 0, 1000 + i, ADD, *e7(x, y), float(rng.uniform(300, 900)), 0.6)
+        fly_until(fs, lambda: rp.feed.stats.outcomes["added"] == 100)
+        for _ in range(60):
+            rp.step()
+            check_vehicle_mission(fs)
+    finally:
+        tx.close()
+    assert rp.feed.stats.offered == 100 and len(rp.feed.threats) == 102
+    assert 1 <= len(fs.events.of("threats_changed")) <= 2
+    assert 1 <= len(fs.events.of("replan")) <= 2
+    assert fs.events.counts["threat_accepted"] == 100
+
+
+@pytest.mark.timeout(40)
+def test_exclusion_circles_uploaded_as_a_fence_like_a_ground_station_replan_around_them(session):
+    fs = session()
+    rp = fs.replanner
+    rp.start()
+    fly_until(fs, lambda: x_km(fs) > 4.0)
+    x, y = e7(*SITE_KM)
+    fence = Mission((MissionItem(seq=0, frame=0, command=5004, param1=2500.0, x=x, y=y, mission_type=FENCE),),
+                    FENCE)
+    gcs = open_link(fs.threat_link.connect_string, timeout_s=5.0)
+    try:
+        done = threading.Event()
+
+        def upload():  # the ground station's side, while the replan loop runs
+            try:
+                MissionClient(gcs).upload(fence, verify=True)
+            finally:
+                done.set()
+
+        t = threading.Thread(target=upload)
+        t.start()
+        fly_until(fs, lambda: done.is_set() and len(uploaded_replans(fs)) == 1)
+        t.join(5)
+        assert fs.threat_link.store.get(FENCE) == fence
+    finally:
+        gcs.close()
+    [rep] = uploaded_replans(fs)
+    assert fs.events.of("fence_received")[0]["items"] == 1
+    assert [e["outcome"] for e in fs.events.of("threat_accepted")] == ["added"]
+    assert closest_km(rep["route_km"]) > 2.5  # outside the circle
+
+
+@pytest.mark.timeout(40)
+def test_a_failed_upload_is_retried_while_the_vehicle_keeps_its_mission(session):
+    fs = session()
+    rp = fs.replanner
+    rp.start()
+    first = fs.sim.mission(MISSION)
+    tx = sender(fs)
+    try:
+        fly_until(fs, lambda: x_km(fs) > 4.0)
+        fs.sim.fault = "error-final-ack"
+        tx.mav.threat_send(0, 0, 0, 77, ADD, *e7(*SITE_KM), 1500.0, 0.9)
+        fly_until(fs, lambda: fs.events.counts["upload_failed"] >= 2)
+        assert fs.sim.mission(MISSION) == first and fs.sim.state().mission_state == "ACTIVE"
+        fs.sim.fault = None
+        fly_until(fs, lambda: len(uploaded_replans(fs)) == 1)
+    finally:
+        tx.close()
+    [rep] = uploaded_replans(fs)
+    assert rep["trigger"] == "retry" and closest_km(rep["route_km"]) > 3.0
+    assert fs.sim.mission(MISSION) != first
+    fails = fs.events.of("upload_failed")
+    assert fails[1]["retry_in_s"] > fails[0]["retry_in_s"]  # backoff
