@@ -34,6 +34,8 @@ def register(sub) -> None:
     p.add_argument("--plot", metavar="FILE.png", help="draw the flown track, the routes and the threats")
     p.add_argument("--timeout", type=float, default=None, metavar="S",
                    help="give up when the goal is not reached after S seconds (default: from the route)")
+    p.add_argument("--length-weight", type=float, default=0.0, metavar="PER_KM",
+                   help="weight (1/km) of path length added to -ln S, as in `mavplan plan` (default 0)")
     p.add_argument("--no-replan", action="store_true",
                    help="take and log threats but fly the first mission as it is (for comparison)")
     p.add_argument("--quiet", action="store_true", help="no status lines, only the summary")
@@ -55,6 +57,7 @@ def _default_timeout_s(scenario, speedup: float) -> float:
 
 
 def run(args) -> int:
+    from ..planner import PlanOptions
     from ..replan import EventLog, FlyOptions, FlySession
     from ..scenario import load_scenario
     from ..signing import load_key
@@ -66,6 +69,8 @@ def run(args) -> int:
     speedup = args.speedup or 100.0
     if args.timeout is not None:
         _positive("--timeout", args.timeout)
+    if not (math.isfinite(args.length_weight) and args.length_weight >= 0.0):
+        raise InputError("--length-weight", args.length_weight, "must be a number >= 0")
     scenario = load_scenario(args.scenario)
     key = load_key(args.signing_key)
     if args.plot:
@@ -75,7 +80,8 @@ def run(args) -> int:
     timeout_s = args.timeout or _default_timeout_s(scenario, 1.0 if args.connect else speedup)
     say = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     events = EventLog(args.events)
-    options = FlyOptions(replan=not args.no_replan, timeout_s=timeout_s)
+    options = FlyOptions(replan=not args.no_replan, timeout_s=timeout_s,
+                         plan=PlanOptions(length_weight=args.length_weight))
     session = FlySession(scenario, connect=args.connect, threats=args.threats, signing_key=key, events=events,
                          options=options, speedup=speedup, flavour=args.flavour, status=say)
     with session:

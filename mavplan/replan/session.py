@@ -52,7 +52,11 @@ class FlySession:
         try:
             connect = self.connect
             if connect is None:
-                kw = {"position_period_s": 0.05, **self.sim_kw}
+                from ..geo import enu_km_to_geodetic
+
+                lat, lon = enu_km_to_geodetic(*self.scenario.route.start_km, self.scenario.origin)
+                kw = {"position_period_s": 0.05, "home": (float(lat), float(lon), self.scenario.origin.alt_m),
+                      **self.sim_kw}
                 self.sim = SignedSimVehicle("udpin:127.0.0.1:0", flavour=self.flavour, speedup=self.speedup,
                                             signing_key=self.signing_key, **kw).start()
                 connect = self.sim.connect_string

@@ -1,0 +1,136 @@
+"""`mavplan fly` and `mavplan threat` end to end through the CLI (embedded vehicle, loopback)."""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+
+import pytest
+
+from mavplan.cli import main
+
+SCENARIO_TOML = """
+name = "cli-fly"
+[origin]
+lat_deg = 36.0
+lon_deg = 127.0
+[area]
+x_km = [0.0, 30.0]
+y_km = [0.0, 30.0]
+[route]
+start_km = [3.0, 15.0]
+goal_km = [27.0, 15.0]
+altitude_m = 500.0
+speed_m_s = 30.0
+[[threats]]
+x_km = 10.0
+y_km = 3.0
+sigma_km = 1.5
+pk_max = 0.5
+"""
+
+
+@pytest.fixture
+def scenario(tmp_path):
+    p = tmp_path / "cli-fly.toml"
+    p.write_text(SCENARIO_TOML)
+    return p
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.timeout(60)
+def test_fly_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits_0(scenario, tmp_path, capsys):
+    events = tmp_path / "events.jsonl"
+    plot = tmp_path / "fly.png"
+    port = free_udp_port()
+    codes = []
+
+    def operator():  # a second terminal: `mavplan threat ... add` once the flight is under way
+        time.sleep(1.5)
+        codes.append(main(["threat", "--connect", f"udpout:127.0.0.1:{port}", "--wait", "5", "add", "--id", "7",
+                           "--lat", "36.13507", "--lon", "127.16665", "--sigma-m", "1500", "--pk-max", "0.9"]))
+
+    t = threading.Thread(target=operator)
+    t.start()
+    try:
+        rc = main(["fly", str(scenario), "--threats", f"udpin:127.0.0.1:{port}", "--events", str(events),
+                   "--speedup", "150", "--plot", str(plot), "--timeout", "40",
+                   "--length-weight", "0.01"])
+    finally:
+        t.join(10)
+    assert rc == 0 and codes == [0]
+    lines = [json.loads(s) for s in events.read_text().splitlines()]
+    kinds = [e["event"] for e in lines]
+    assert kinds[0] == "connected" and kinds[-1] == "summary"
+    for k in ("mission_uploaded", "mission_started", "threat_accepted", "replan", "mission_complete"):
+        assert k in kinds, k
+    accepted = [e for e in lines if e["event"] == "threat_accepted"]
+    assert accepted[0]["threat_id"] == 7 and accepted[0]["outcome"] == "added"
+    rep = [e for e in lines if e["event"] == "replan" and e["uploaded"]]
+    assert rep and rep[0]["latency_s"] > 0 and rep[0]["survivability_after"] > rep[0]["survivability_before"]
+    summary = lines[-1]
+    assert summary["goal_reached"] and 0 < summary["flown_survivability"] <= 1
+    assert summary["flown_survivability"] > summary["initial_route_survivability"]
+    assert all(e["t_s"] >= 0 for e in lines)
+    out = capsys.readouterr()
+    assert "goal reached" in out.out and "replan #1" in out.err
+    assert plot.stat().st_size > 10_000
+
+
+@pytest.mark.timeout(30)
+def test_fly_without_threats_exits_0(scenario, tmp_path, capsys):
+    rc = main(["fly", str(scenario), "--speedup", "400", "--quiet", "--flavour", "px4"])
+    assert rc == 0
+    assert "goal reached" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--speedup", "-2"], "--speedup"),
+    (["--speedup", "nan"], "--speedup"),
+    (["--timeout", "0"], "--timeout"),
+    (["--length-weight", "-1"], "--length-weight"),
+    (["--connect", "bogus:1"], "connect"),
+    (["--threats", "udpin:127.0.0.1:notaport"], "threats"),
+    (["--signing-key", "/nonexistent/key"], "signing key file"),
+    (["--events", "/nonexistent/dir/e.jsonl"], "--events"),
+])
+@pytest.mark.timeout(20)
+def test_fly_bad_input_exits_2_naming_the_field(scenario, capsys, argv, field):
+    assert main(["fly", str(scenario), *argv]) == 2
+    err = capsys.readouterr().err
+    assert field in err and "Traceback" not in err
+
+
+@pytest.mark.timeout(20)
+def test_fly_bad_scenario_exits_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SCENARIO_TOML.replace("sigma_km = 1.5", "sigma_km = -1.5"))
+    assert main(["fly", str(bad)]) == 2
+    assert "threats[0].sigma_km" in capsys.readouterr().err
+    assert main(["fly", str(tmp_path / "absent.toml")]) == 2
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["add", "--id", "1", "--lat", "95", "--lon", "127", "--sigma-m", "100"], "--lat"),
+    (["add", "--id", "1", "--lat", "36", "--lon", "127", "--sigma-m", "0"], "--sigma-m"),
+    (["add", "--id", "1", "--lat", "36", "--lon", "127", "--sigma-m", "100", "--pk-max", "1.5"], "--pk-max"),
+    (["update", "--id", "-1", "--lat", "36", "--lon", "127", "--sigma-m", "100"], "--id"),
+])
+@pytest.mark.timeout(20)
+def test_threat_bad_input_exits_2(capsys, argv, field):
+    assert main(["threat", "--connect", "udpout:127.0.0.1:9", "--wait", "0", *argv]) == 2
+    assert field in capsys.readouterr().err
+
+
+@pytest.mark.timeout(20)
+def test_threat_without_a_planner_exits_1(capsys):
+    port = free_udp_port()
+    assert main(["threat", "--connect", f"udpout:127.0.0.1:{port}", "--wait", "0.3", "clear"]) == 1
+    assert "no HEARTBEAT" in capsys.readouterr().err
