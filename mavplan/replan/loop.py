@@ -314,6 +314,9 @@ class Replanner:
 
     def finish(self, reason: str) -> FlightResult:
         s = self.scenario
+        if self._rate_limited:
+            self.events.emit("threats_rate_limited", count=self._rate_limited)
+            self._rate_limited = 0
         threats = self.feed.threats
         fld = field_of(threats)
         track = self.inbox.track.km(s.origin)
