@@ -218,8 +218,9 @@ def test_a_burst_of_100_threats_gives_a_bounded_number_of_replans(session):
 
 
 @pytest.mark.timeout(40)
-def test_exclusion_circles_uploaded_as_a_fence_like_a_ground_station_replan_around_them(session):
-    fs = session()
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_exclusion_circles_uploaded_as_a_fence_like_a_ground_station_replan_around_them(session, flavour):
+    fs = session(flavour=flavour)
     rp = fs.replanner
     rp.start()
     fly_until(fs, lambda: x_km(fs) > 4.0)
@@ -247,6 +248,7 @@ def test_exclusion_circles_uploaded_as_a_fence_like_a_ground_station_replan_arou
     assert fs.events.of("fence_received")[0]["items"] == 1
     assert [e["outcome"] for e in fs.events.of("threat_accepted")] == ["added"]
     assert closest_km(rep["route_km"]) > 2.5  # outside the circle
+    assert fs.sim.state().current_seq == rep["first_seq"] and rp.link.flavour == flavour
 
 
 @pytest.mark.timeout(40)
@@ -271,3 +273,56 @@ def test_a_failed_upload_is_retried_while_the_vehicle_keeps_its_mission(session)
     assert fs.sim.mission(MISSION) != first
     fails = fs.events.of("upload_failed")
     assert fails[1]["retry_in_s"] > fails[0]["retry_in_s"]  # backoff
+
+
+@pytest.mark.timeout(40)
+def test_a_change_far_from_the_route_replans_but_uploads_nothing(session):
+    fs = session()
+    rp = fs.replanner
+    rp.start()
+    first = fs.sim.mission(MISSION)
+    tx = sender(fs)
+    try:
+        fly_until(fs, lambda: x_km(fs) > 4.0)
+        tx.mav.threat_send(0, 0, 0, 90, ADD, *e7(28.0, 28.5), 300.0, 0.5)  # a small threat in a corner
+        fly_until(fs, lambda: len(fs.events.of("replan")) == 1)
+    finally:
+        tx.close()
+    [rep] = fs.events.of("replan")
+    assert not rep["uploaded"] and rep["skipped"] == "same route" and rep["route_change_km"] <= 0.1
+    assert fs.sim.mission(MISSION) == first and rp.uploads == 1
+
+
+@pytest.mark.timeout(40)
+def test_bad_threats_are_rejected_with_the_field_and_a_flood_does_not_starve_the_loop(session):
+    fs = session(options=FlyOptions(timeout_s=30.0, feed={"rate_hz": 20.0, "burst": 50.0}))
+    rp = fs.replanner
+    rp.start()
+    tx = sender(fs)
+    try:
+        fly_until(fs, lambda: x_km(fs) > 4.0)
+        tx.mav.threat_send(0, 0, 0, 91, ADD, *e7(*SITE_KM), float("nan"), 0.9)
+        tx.mav.threat_send(0, 0, 0, 92, ADD, *e7(*SITE_KM), 1500.0, 1.5)
+        fly_until(fs, lambda: fs.events.counts["threat_rejected"] == 2)
+        rej = fs.events.of("threat_rejected")
+        assert [(e["threat_id"], e["reason"], e["field"]) for e in rej] == [
+            (91, "not_finite", "THREAT.sigma"), (92, "out_of_range", "THREAT.pk_max")]
+        x_before = x_km(fs)
+        la, lo = e7(29.0, 1.0)
+        for i in range(5000):  # one sender floods updates of one far threat
+            tx.mav.threat_send(0, 0, 0, 93, 2, la, lo, 200.0 + i % 50, 0.3)
+        steps = 0
+        while steps < 300 and rp.feed.stats.offered + rp.inbox.dropped + fs.threat_link.dropped < 4000:
+            rp.step()
+            steps += 1
+            check_vehicle_mission(fs)
+        for _ in range(100):
+            rp.step()
+    finally:
+        tx.close()
+    assert x_km(fs) > x_before  # the vehicle was followed all along
+    stats = rp.feed.stats
+    assert stats.rate_limited > 1000 and stats.offered - stats.rate_limited <= 50 + 20 * 10
+    assert fs.events.counts["threats_rate_limited"] >= 1
+    assert fs.events.counts["threat_accepted"] <= 50 + 20 * 10
+    assert len(fs.threat_link.queue) <= fs.threat_link.max_queue and rp.feed.memory_items < 500
