@@ -5,8 +5,9 @@ Used by the simulated vehicle (:mod:`.vehicle`); it owns no socket: it reads mes
 
 Upload: on MISSION_COUNT it requests items one by one (MISSION_REQUEST_INT, or the legacy
 MISSION_REQUEST as ArduPilot does), asks again every ``request_retry_s`` while the expected
-item has not come (duplicates and wrong items are dropped, never answered, so a duplicating
-link cannot multiply the traffic), and commits atomically: the new mission replaces the old one
+item has not come (a repeat of the previous item, which says the sender missed our request,
+is answered by asking again at once, at most every ``request_retry_s / 4``; other duplicates
+and wrong items are dropped, so a duplicating link cannot multiply the traffic), and commits atomically: the new mission replaces the old one
 only when its last item has arrived, then MISSION_ACK ACCEPTED. A repeat of the last item after
 that repeats the final ACK (the ground station lost it). A new MISSION_COUNT restarts the upload;
 the ground station's MISSION_ACK (OPERATION_CANCELLED) abandons it. After ``upload_timeout_s``
@@ -50,6 +51,9 @@ FENCE_COMMANDS = frozenset({
 })
 RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
 DEFAULT_MAX_ITEMS = 10000
+#: A repeat of the previous item re-requests at once, but not sooner after the last request
+#: than this fraction of ``request_retry_s``.
+DUPLICATE_REREQUEST_FRACTION = 0.25
 
 
 class MissionStore:
@@ -285,7 +289,13 @@ class MissionServer:
         if up.stalled:
             return
         if m.seq != up.expected:
-            return  # a duplicate or a wrong item: the retry timer asks again for the expected one
+            if (m.seq == up.expected - 1 and not up.stalled
+                    and now - up.last_request >= self.request_retry_s * DUPLICATE_REREQUEST_FRACTION):
+                # The sender repeated the item we already have: it did not hear our request
+                # for the next one. Ask again now rather than at the retry timer (rate-limited,
+                # so a duplicating link does not multiply the traffic).
+                self._request(up, up.expected, first=False, now=now)
+            return  # other wrong items: the retry timer asks again for the expected one
         item = item_from_message(m)
         result = self._check_item(item)
         if result != mavlink.MAV_MISSION_ACCEPTED:

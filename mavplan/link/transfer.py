@@ -62,6 +62,8 @@ MAX_ITEMS = 65535
 DEFAULT_TIMEOUT_S = 1.5
 DEFAULT_RETRIES = 5
 DEFAULT_MIN_TIMEOUT_S = 0.1
+#: MISSION_ACK OPERATION_CANCELLED is sent this many times when an upload is abandoned.
+CANCEL_COPIES = 3
 
 
 @dataclass
@@ -134,10 +136,15 @@ class _Exchange:
         self.sent_at = now
         self.resent = False
         self.progress_at = now
+        self.backoff = 1.0
 
-    def sent(self, now: float, resend: bool) -> None:
+    def sent(self, now: float, resend: bool, backoff: bool = False) -> None:
+        """Note a send; ``backoff`` doubles the wait before the next resend (MISSION_COUNT:
+        a vehicle that asks for a wrong item first must get to ask again before our next
+        COUNT restarts its upload)."""
         self.sent_at = now
         self.resent = resend
+        self.backoff = min(self.backoff * 2.0, 64.0) if backoff else 1.0
 
 
 class MissionClient:
@@ -164,6 +171,7 @@ class MissionClient:
         self.timeout_s = float(timeout_s)
         self.retries = int(retries)
         self.deadline_s = deadline_s
+        self._abandoned: set[int] = set()  # mission types whose last upload failed here
         self.rtt = RttEstimator(min_timeout_s, timeout_s)
         self.last_report: TransferReport | None = None
 
@@ -183,7 +191,8 @@ class MissionClient:
         deadline; None then."""
         while True:
             now = time.monotonic()
-            end = min(ex.sent_at + self.rtt.rto_s, ex.progress_at + self.patience_s, deadline)
+            wait = min(self.timeout_s, self.rtt.rto_s * ex.backoff)
+            end = min(ex.sent_at + wait, ex.progress_at + self.patience_s, deadline)
             if end <= now:
                 return None
             try:
@@ -216,17 +225,22 @@ class MissionClient:
                                             item.param2, item.param3, item.param4, int(item.x),
                                             int(item.y), item.z, item.mission_type)
 
-    def _cancel(self, mission_type: int) -> None:
-        """Tell the vehicle we abandon the operation (MISSION_ACK OPERATION_CANCELLED)."""
+    def _cancel(self, mission_type: int, copies: int = 1) -> None:
+        """Tell the vehicle we abandon the operation (MISSION_ACK OPERATION_CANCELLED),
+        ``copies`` times (a lossy link may drop some)."""
         try:
-            self.link.mav.mission_ack_send(*self._ts(), mavlink.MAV_MISSION_OPERATION_CANCELLED,
-                                           mission_type)
+            for _ in range(copies):
+                self.link.mav.mission_ack_send(*self._ts(), mavlink.MAV_MISSION_OPERATION_CANCELLED,
+                                               mission_type)
         except OSError:  # pragma: no cover
             pass
 
-    def _fail(self, result: TransferResult, mission_type: int, detail: str, cancel: bool = True):
+    def _fail(self, result: TransferResult, mission_type: int, detail: str, cancel: bool = True,
+              upload: bool = False):
         if cancel:
-            self._cancel(mission_type)
+            self._cancel(mission_type, CANCEL_COPIES)
+        if upload:
+            self._abandoned.add(mission_type)
         raise MissionTransferError(result, mission_type, detail)
 
     def _waited(self, why: str) -> str:
@@ -247,11 +261,53 @@ class MissionClient:
         deadline = self._deadline(n)
         rep = TransferReport("upload", mt, n)
         self.link.drain()
+        ex = _Exchange(t0)
+        if mt in self._abandoned:
+            # Our last upload of this type failed: the vehicle may still hold it open (if every
+            # MISSION_ACK OPERATION_CANCELLED was lost); end it, it must not take our new items.
+            self._cancel(mt)
+            self._abandoned.discard(mt)
+        try:
+            ack_missing = self._upload_items(mission, mt, n, rep, ex, deadline, progress)
+        except MissionTransferError:
+            self._abandoned.add(mt)
+            raise
+        rep.elapsed_s = time.monotonic() - t0
+        if ack_missing:
+            if not verify:
+                self._fail(TransferResult.TIMEOUT, mt,
+                           f"all {n} items sent but no final MISSION_ACK {self._waited('patience')}",
+                           cancel=False)
+            rep.warnings.append("no final MISSION_ACK; the read-back decides")
+        if verify:
+            tv = time.monotonic()
+            try:
+                got = self.download(mt, progress=progress, _phase="verify")
+            except MissionTransferError as e:
+                done = ("all items sent, no final MISSION_ACK" if ack_missing
+                        else "the vehicle accepted the upload")
+                raise MissionTransferError(e.result, mt, f"{done}, but the read-back failed: "
+                                                         f"{e.detail}") from None
+            diffs = mission_differences(mission, got,
+                                        ignore_home=(mt == MISSION and self.link.flavour == ARDUPILOT))
+            rep.verify_s = time.monotonic() - tv
+            if diffs:
+                extra = " (and no final MISSION_ACK)" if ack_missing else ""
+                raise MissionTransferError(TransferResult.VERIFY_FAILED, mt,
+                                           "read-back differs" + extra + ": " + "; ".join(diffs))
+            rep.verified = True
+            if ack_missing:
+                rep.warnings[-1] = "no final MISSION_ACK, but the read-back equals the mission sent"
+        self.last_report = rep
+        return rep
+
+    def _upload_items(self, mission: Mission, mt: int, n: int, rep: TransferReport,
+                      ex: _Exchange, deadline: float, progress) -> bool:
+        """The protocol of an upload up to the final ACK; True when that ACK never came."""
         sent: set[int] = set()
         last_sent: int | None = None
         noted = ""
         ack_missing = False
-        ex = _Exchange(t0)
         self.link.mav.mission_count_send(*self._ts(), n, mt)
         rep.sent += 1
         while True:
@@ -273,7 +329,7 @@ class MissionClient:
                     self.link.mav.mission_count_send(*self._ts(), n, mt)
                 else:
                     self._send_item(mission[last_sent])
-                ex.sent(time.monotonic(), True)
+                ex.sent(time.monotonic(), True, backoff=last_sent is None)
                 rep.sent += 1
                 rep.resent += 1
                 continue
@@ -294,10 +350,17 @@ class MissionClient:
                 self._answered(ex, now)
                 break
             seq = m.seq
+            if last_sent is None and seq != 0:
+                # Before item 0 is asked for, a request for another item belongs to an older
+                # upload the vehicle has not given up yet (our MISSION_COUNT has not reached
+                # it): answering would mix that upload's items with ours. The vehicle asks
+                # for item 0 once our COUNT arrives (or re-asks after a wrong first request).
+                continue
             if seq >= n:
                 self._fail(TransferResult.PROTOCOL_ERROR, mt,
                            f"the vehicle requested item {seq} of a {n}-item mission")
-            self._answered(ex, now)
+            if seq not in sent and (last_sent is None or seq == last_sent + 1):
+                self._answered(ex, now)  # an answer to what we sent, not the vehicle's re-request
             self._send_item(mission[seq])
             ex.sent(time.monotonic(), False)
             rep.sent += 1
@@ -309,28 +372,8 @@ class MissionClient:
                 if progress is not None:
                     progress("upload", len(sent), n)
             last_sent = seq
-        rep.elapsed_s = time.monotonic() - t0
-        if ack_missing:
-            if not verify:
-                self._fail(TransferResult.TIMEOUT, mt,
-                           f"all {n} items sent but no final MISSION_ACK {self._waited('patience')}",
-                           cancel=False)
-            rep.warnings.append("no final MISSION_ACK; the read-back decides")
-        if verify:
-            tv = time.monotonic()
-            got = self.download(mt, progress=progress, _phase="verify")
-            diffs = mission_differences(mission, got,
-                                        ignore_home=(mt == MISSION and self.link.flavour == ARDUPILOT))
-            rep.verify_s = time.monotonic() - tv
-            if diffs:
-                extra = " (and no final MISSION_ACK)" if ack_missing else ""
-                raise MissionTransferError(TransferResult.VERIFY_FAILED, mt,
-                                           "read-back differs" + extra + ": " + "; ".join(diffs))
-            rep.verified = True
-            if ack_missing:
-                rep.warnings[-1] = "no final MISSION_ACK, but the read-back equals the mission sent"
-        self.last_report = rep
-        return rep
+
+        return ack_missing
 
     # -- download --------------------------------------------------------------------------
     def download(self, mission_type: int = MISSION, *, progress: ProgressFn | None = None,

@@ -1,0 +1,403 @@
+"""``mavplan upload``, ``download``, ``clear`` and ``sitl``: missions over a MAVLink link.
+
+- ``mavplan upload FILE|SCENARIO --connect STR``: a mission file (.waypoints, .plan, .geojson)
+  is sent as its items, in the vehicle's layout (:mod:`mavplan.link.layout`: PX4 without the
+  home item); a scenario (.toml, .json) is planned first and built in the vehicle's layout.
+  The read-back check is on (``--no-verify`` skips it); ``--fence`` also sends the fence (the
+  scenario's threats as exclusion circles, or the file's fence), ``--rally`` the file's rally
+  points. A progress bar goes to stderr.
+- ``mavplan download --connect STR -o FILE [--type mission|fence|rally]``: the vehicle's
+  mission (or fence, or rally points) written atomically in the format of FILE's suffix.
+- ``mavplan clear --connect STR [--type mission|fence|rally|all]``.
+- ``mavplan sitl [--listen STR] [--flavour ardupilot|px4] [--fail MODE] [--speedup X]
+  [--home LAT,LON,ALT]``: the simulated vehicle, until Ctrl-C or SIGTERM, one status line a
+  second and one per event.
+
+Exit codes: 0 done; 1 the transfer or the link failed (the message names the TransferResult,
+e.g. ``TIMEOUT``, or says that no autopilot answered); 2 usage or input error (a bad
+connection string, a bad or unknown file, a bad value), naming the field and the value.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+from ..errors import InputError
+from ..mission import FENCE, MISSION, MISSION_TYPE_NAMES, RALLY, Mission
+
+DEFAULT_CONNECT = "udpout:127.0.0.1:14550"
+DEFAULT_LISTEN = "udpin:127.0.0.1:14550"
+MISSION_FILE_SUFFIXES = (".waypoints", ".plan", ".geojson")
+SCENARIO_SUFFIXES = (".toml", ".json")
+TYPES = {"mission": MISSION, "fence": FENCE, "rally": RALLY}
+
+
+# -- shared options --------------------------------------------------------------------------
+def _add_link_options(p, *, types: tuple[str, ...] = ("mission", "fence", "rally")) -> None:
+    p.add_argument("--connect", default=DEFAULT_CONNECT, metavar="STR",
+                   help="connection string: udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, "
+                        "tcpin:HOST:PORT, serial:DEVICE[:BAUD] (default %(default)s, which reaches "
+                        "`mavplan sitl`; ArduPilot SITL: tcp:127.0.0.1:5760, PX4 SITL: "
+                        "udpin:127.0.0.1:14540)")
+    p.add_argument("--wait", type=float, default=10.0, metavar="S",
+                   help="how long to wait for the autopilot's HEARTBEAT (default %(default)s s)")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="longest wait before a resend (default 1.5 s, as QGroundControl); the transfer "
+                        "gives up after 6 times that without progress")
+    if types:
+        p.add_argument("--type", choices=types, default="mission", dest="mission_type",
+                       help="mission type (default %(default)s)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def _check_positive(name: str, value: float | None) -> None:
+    if value is not None and not (value > 0 and math.isfinite(value)):
+        raise InputError(name, value, "must be a finite number > 0")
+
+
+def _open(args):
+    """Parse the connection string (InputError, exit 2), then open the link (LinkError, exit 1)."""
+    from ..link.connection import open_link, parse_connection
+    from ..link.transfer import MissionClient
+
+    _check_positive("--wait", args.wait)
+    _check_positive("--timeout", args.timeout)
+    parse_connection(args.connect, "--connect")
+    link = open_link(args.connect, timeout_s=args.wait)
+    kw = {} if args.timeout is None else {"timeout_s": args.timeout,
+                                          "min_timeout_s": min(0.1, args.timeout)}
+    return link, MissionClient(link, **kw)
+
+
+def _describe(link) -> str:
+    return f"{link.flavour} vehicle {link.target_system} on {link.description}"
+
+
+class ProgressBar:
+    """``progress(phase, done, total)`` drawn on ``stream``: a bar redrawn in place on a
+    terminal, one line per finished phase otherwise."""
+
+    def __init__(self, stream=None, width: int = 30, enabled: bool = True):
+        self.stream = stream or sys.stderr
+        self.width = width
+        self.enabled = enabled
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._phase = None
+
+    def __call__(self, phase: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        if self.tty:
+            filled = self.width if total == 0 else round(self.width * done / total)
+            self.stream.write(f"\r{phase:<8} [{'#' * filled}{'.' * (self.width - filled)}] {done}/{total}")
+            if done >= total:
+                self.stream.write("\n")
+            self.stream.flush()
+        elif done >= total:
+            self.stream.write(f"{phase:<8} [{'#' * self.width}] {done}/{total}\n")
+            self.stream.flush()
+        self._phase = phase
+
+
+# -- upload ----------------------------------------------------------------------------------
+def _source_kind(path: str) -> str:
+    s = Path(path).suffix.lower()
+    if s in MISSION_FILE_SUFFIXES:
+        return "file"
+    if s in SCENARIO_SUFFIXES:
+        return "scenario"
+    raise InputError("SOURCE", path, f"unknown suffix {s or '(none)'!r}: a mission file "
+                                     f"({', '.join(MISSION_FILE_SUFFIXES)}) or a scenario "
+                                     f"({', '.join(SCENARIO_SUFFIXES)})")
+
+
+def _prepare(args):
+    """What to send, before any link is opened (so bad input exits 2 without a vehicle):
+    ``(build(flavour) -> [missions], label)``."""
+    from ..mission_builder import build_mission, fence_from_scenario
+
+    kind = _source_kind(args.source)
+    if kind == "scenario":
+        from ..planner import plan
+        from ..scenario import load_scenario
+
+        scenario = load_scenario(args.source)
+        result = plan(scenario)
+        route = result.optimized.waypoints_km
+        if args.rally:
+            raise InputError("--rally", args.source, "a scenario has no rally points; use a .plan file")
+
+        def build(flavour):
+            missions = [build_mission(route, scenario, "px4" if flavour == "px4" else "ardupilot")]
+            if args.fence:
+                missions.append(fence_from_scenario(scenario))
+            return missions
+
+        label = (f"scenario {scenario.name!r}: planned route of {len(route)} points, "
+                 f"survivability {result.optimized.survivability:.4f}")
+        return build, label
+    from ..link.layout import to_vehicle
+    from ..missionfiles import read_mission_file
+
+    mf = read_mission_file(args.source)
+    if not len(mf.mission):
+        raise InputError("SOURCE", args.source, "the file holds no mission items")
+
+    for flag, what, present in (("--fence", "fence", mf.circles or mf.polygons), ("--rally", "rally points", mf.rally)):
+        if getattr(args, flag[2:]) and not present:
+            raise InputError(flag, args.source, f"the file holds no {what} to send")
+
+    def build(flavour):
+        missions = [to_vehicle(mf.mission, flavour)]
+        if args.fence:
+            missions.append(mf.fence_mission())
+        if args.rally:
+            missions.append(mf.rally_mission())
+        return missions
+
+    return build, f"{args.source}: {len(mf.mission)} items in the file"
+
+
+def run_upload(args) -> int:
+    build, label = _prepare(args)
+    link, client = _open(args)
+    with link:
+        bar = ProgressBar(enabled=not args.quiet)
+        print(label)
+        for mission in build(link.flavour):
+            kind = MISSION_TYPE_NAMES[mission.mission_type]
+            rep = client.upload(mission, verify=not args.no_verify, progress=bar)
+            check = (f", read back and verified in {rep.verify_s:.2f} s" if rep.verified
+                     else " (not verified)")
+            print(f"uploaded {len(mission)} {kind} items to {_describe(link)} in "
+                  f"{rep.elapsed_s:.2f} s{check}")
+            for w in rep.warnings:
+                print(f"warning: {w}", file=sys.stderr)
+    return 0
+
+
+# -- download --------------------------------------------------------------------------------
+_DOWNLOAD_SUFFIXES = {"mission": (".waypoints", ".plan", ".geojson"), "fence": (".plan", ".geojson"),
+                      "rally": (".plan",)}
+
+
+def _vehicle_home(link, wait_s: float = 1.5):
+    """The vehicle's home as a file's home item, from HOME_POSITION (asked for with
+    MAV_CMD_REQUEST_MESSAGE when none has been seen); None when it does not say."""
+    from ..link.connection import mavlink
+    from ..link.layout import home_item
+
+    m = link.conn.messages.get("HOME_POSITION")
+    if m is None or m.get_srcSystem() != link.target_system:
+        link.mav.command_long_send(link.target_system, link.target_component,
+                                   mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                   mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)
+        m = link.recv(wait_s, ("HOME_POSITION",))
+    if m is None:
+        return None
+    return home_item(m.latitude / 1e7, m.longitude / 1e7, m.altitude / 1000.0)
+
+
+def _fence_shapes(fence: Mission):
+    """FENCE items as the file model's circles and polygons (consecutive vertices of one kind
+    with the same vertex count make a polygon)."""
+    from ..link.connection import mavlink
+    from ..missionfiles import FenceCircle, FencePolygon
+
+    circles, polygons, run, run_cmd = [], [], [], None
+    vertex = (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+              mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+
+    def flush():
+        if run:
+            polygons.append(FencePolygon(tuple((it.lat_deg, it.lon_deg) for it in run),
+                                         inclusion=run_cmd == vertex[0]))
+        run.clear()
+
+    for it in fence.items:
+        if it.command in vertex:
+            if run and (it.command != run_cmd or len(run) >= max(1, int(run[0].param1))):
+                flush()
+            run_cmd = it.command
+            run.append(it)
+            continue
+        flush()
+        if it.command in (mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+                          mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION):
+            circles.append(FenceCircle(it.lat_deg, it.lon_deg, float(it.param1),
+                                       inclusion=it.command == mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION))
+    flush()
+    return tuple(circles), tuple(polygons)
+
+
+def run_download(args) -> int:
+    from ..link.layout import add_home, to_file
+    from ..missionfiles import MissionFile, suffix_of, write_mission_file
+
+    suffix = suffix_of(args.output, "--output")
+    if suffix not in _DOWNLOAD_SUFFIXES[args.mission_type]:
+        raise InputError("--output", args.output,
+                         f"a {args.mission_type} download is written as "
+                         f"{' or '.join(_DOWNLOAD_SUFFIXES[args.mission_type])}")
+    if not Path(args.output).resolve().parent.is_dir():
+        raise InputError("--output", args.output, "its folder does not exist")
+    link, client = _open(args)
+    with link:
+        mt = TYPES[args.mission_type]
+        bar = ProgressBar(enabled=not args.quiet)
+        got = client.download(mt, progress=bar)
+        flavour = link.flavour if link.flavour in ("ardupilot", "px4") else None
+        if mt == MISSION:
+            home = None if flavour != "px4" else _vehicle_home(link)
+            mission = to_file(got, link.flavour, home)
+            if not len(mission):
+                raise InputError("mission", None, f"the vehicle has no mission to write to {args.output}")
+            mf = MissionFile(mission=mission, flavour=flavour)
+        else:
+            home = _vehicle_home(link)
+            if home is None and len(got):
+                from ..link.layout import home_item
+
+                home = home_item(got[0].lat_deg, got[0].lon_deg, 0.0)
+            if home is None:
+                raise InputError("--type", args.mission_type,
+                                 "the vehicle's list is empty and it reports no home: nothing to write")
+            base = add_home(Mission((), MISSION), home)
+            if mt == FENCE:
+                circles, polygons = _fence_shapes(got)
+                mf = MissionFile(mission=base, flavour=flavour, circles=circles, polygons=polygons)
+            else:
+                rally = tuple((it.lat_deg, it.lon_deg, float(it.z)) for it in got.items)
+                mf = MissionFile(mission=base, flavour=flavour, rally=rally)
+        path = write_mission_file(args.output, mf)
+        print(f"downloaded {len(got)} {args.mission_type} items from {_describe(link)} "
+              f"in {client.last_report.elapsed_s:.2f} s -> {path}")
+    return 0
+
+
+# -- clear -----------------------------------------------------------------------------------
+def run_clear(args) -> int:
+    link, client = _open(args)
+    with link:
+        names = list(TYPES) if args.mission_type == "all" else [args.mission_type]
+        for name in names:
+            client.clear(TYPES[name])
+            print(f"cleared the {name} of {_describe(link)}")
+    return 0
+
+
+# -- sitl ------------------------------------------------------------------------------------
+def _parse_home(text: str | None):
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise InputError("--home", text, "expected LAT,LON,ALT in degrees and metres AMSL") from None
+    if len(vals) == 2:
+        vals.append(0.0)
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        raise InputError("--home", text, "expected LAT,LON,ALT in degrees and metres AMSL")
+    if not -90 <= vals[0] <= 90 or not -180 <= vals[1] <= 180:
+        raise InputError("--home", text, "latitude must be in [-90, 90], longitude in [-180, 180]")
+    return tuple(vals)
+
+
+def _status_line(v, s) -> str:
+    m = v.mission(MISSION)
+    pos = ("no position" if not math.isfinite(s.lat_deg)
+           else f"{s.lat_deg:.6f},{s.lon_deg:.6f} {s.alt_m:.0f} m {s.groundspeed_m_s:.0f} m/s")
+    return (f"t={s.sim_time_s:7.1f}s {s.mode:<7} {'ARMED' if s.armed else 'disarmed':<8} "
+            f"item {s.current_seq}/{len(m)} {s.mission_state:<11} {pos} | mission v{s.mission_versions[0]} "
+            f"({len(m)}) fence {len(v.mission(FENCE))} rally {len(v.mission(RALLY))}")
+
+
+def run_sitl(args) -> int:
+    from ..link.faults import parse_fault
+    from ..link.vehicle import SimVehicle
+
+    fault = parse_fault(args.fail, "--fail")
+    home = _parse_home(args.home)
+    _check_positive("--speedup", args.speedup)
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    vehicle = SimVehicle(args.listen, flavour=args.flavour, fault=fault, speedup=args.speedup,
+                         home=home)
+    try:
+        vehicle.start()
+        host, port = vehicle.address
+        print(f"mavplan sitl: {args.flavour} fixed-wing, system 1 component 1, on {args.listen} "
+              f"(ground stations: {vehicle.connect_string}); failure mode {fault.value}; "
+              f"speedup {args.speedup:g}", flush=True)
+        last_key, next_line = None, 0.0
+        while not stop.is_set():
+            if vehicle.error is not None:
+                print(f"mavplan sitl: error: {vehicle.error}", file=sys.stderr, flush=True)
+                return 1
+            s = vehicle.state()
+            key = (s.mode, s.armed, s.current_seq, s.mission_state, s.mission_versions)
+            now = time.monotonic()
+            if key != last_key or now >= next_line:
+                print(_status_line(vehicle, s), flush=True)
+                last_key, next_line = key, now + 1.0
+            stop.wait(0.1)
+        print("mavplan sitl: stopped", flush=True)
+        return 0
+    finally:
+        vehicle.stop()
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+# -- registration ----------------------------------------------------------------------------
+def register(sub) -> None:
+    p = sub.add_parser("upload", help="send a mission file or a planned scenario to a vehicle",
+                       description="Send a mission file's items (PX4: without the home item) or a "
+                                   "scenario's planned route, then read it back and compare.")
+    p.add_argument("source", metavar="FILE|SCENARIO",
+                   help="mission file (.waypoints, .plan, .geojson) or scenario (.toml, .json)")
+    _add_link_options(p, types=())
+    p.add_argument("--no-verify", action="store_true", help="skip the read-back check")
+    p.add_argument("--fence", action="store_true",
+                   help="also send the fence: a scenario's threats as exclusion circles, or the file's fence")
+    p.add_argument("--rally", action="store_true", help="also send the file's rally points (.plan)")
+    p.set_defaults(func=run_upload)
+
+    p = sub.add_parser("download", help="read a vehicle's mission, fence or rally points into a file",
+                       description="Download from the vehicle and write the file atomically "
+                                   "(format from the suffix; a PX4 mission gets its home item back).")
+    _add_link_options(p)
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help="file to write (.waypoints, .plan, .geojson; fence: .plan/.geojson; rally: .plan)")
+    p.set_defaults(func=run_download)
+
+    p = sub.add_parser("clear", help="clear a vehicle's mission, fence or rally points",
+                       description="MISSION_CLEAR_ALL for one mission type, or all three.")
+    _add_link_options(p, types=("mission", "fence", "rally", "all"))
+    p.set_defaults(func=run_clear)
+
+    from ..link.faults import fault_names
+
+    p = sub.add_parser("sitl", help="run the simulated vehicle (a MAVLink fixed-wing) until Ctrl-C",
+                       description="A simulated fixed-wing autopilot: mission protocol with atomic commit, "
+                                   "arming, AUTO, kinematic flight; failure modes for testing ground "
+                                   "stations. Failure modes: " + ", ".join(fault_names()))
+    p.add_argument("--listen", default=DEFAULT_LISTEN, metavar="STR",
+                   help="udpin:HOST:PORT (default %(default)s), udpout:HOST:PORT or tcpin:HOST:PORT")
+    p.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="autopilot to act as (HEARTBEAT autopilot field, home item, mode numbers)")
+    p.add_argument("--fail", default=None, metavar="MODE", help="failure mode of the mission protocol")
+    p.add_argument("--speedup", type=float, default=1.0, metavar="X", help="time acceleration (default 1)")
+    p.add_argument("--home", default=None, metavar="LAT,LON,ALT",
+                   help="home position (deg, deg, m AMSL); default: the first mission's home")
+    p.set_defaults(func=run_sitl)

@@ -1,0 +1,197 @@
+"""Every failure mode of the simulated vehicle (after QGroundControl's MockLink), over loopback:
+the client recovers where a retry can, or fails with the named TransferResult within a bounded
+time, and the vehicle holds either the whole new mission or its old one, never a mix."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+from mavplan.link.connection import mavlink, open_mavfile
+from mavplan.link.faults import DOWNLOAD_FAULTS, UPLOAD_FAULTS, FaultMode, parse_fault
+from mavplan.link.results import MissionTransferError, TransferResult
+from mavplan.link.testkit import sample_mission, vehicle_link
+from mavplan.mission import FENCE, MISSION
+from mavplan.errors import InputError
+
+CLIENT = dict(timeout_s=0.2, retries=2)  # gives up after 0.6 s without progress
+VEHICLE = dict(upload_timeout_s=0.8, request_retry_s=0.08)
+BOUND_S = 4.0  # no failure may take longer than this here
+
+T = TransferResult
+#: fault -> (result of upload(verify=True) or None for success, mission held afterwards)
+EXPECTED = {
+    FaultMode.NONE: (None, "new"),
+    FaultMode.COUNT_NO_RESPONSE: ({T.TIMEOUT}, "old"),
+    FaultMode.COUNT_FIRST_IGNORED: (None, "new"),
+    FaultMode.NO_REQUEST_0: ({T.TIMEOUT, T.OPERATION_CANCELLED}, "old"),
+    FaultMode.NO_REQUEST_1: ({T.TIMEOUT, T.OPERATION_CANCELLED}, "old"),
+    FaultMode.WRONG_SEQ_0: (None, "new"),
+    FaultMode.WRONG_SEQ_1: (None, "new"),
+    FaultMode.ERROR_ACK_0: ({T.ERROR}, "old"),
+    FaultMode.ERROR_ACK_1: ({T.ERROR}, "old"),
+    FaultMode.NO_FINAL_ACK: (None, "new"),  # the read-back shows the vehicle has it
+    FaultMode.ERROR_FINAL_ACK: ({T.ERROR}, "old"),
+    FaultMode.EARLY_ACCEPT: ({T.PROTOCOL_ERROR}, "old"),
+    # download faults: the upload itself goes through, its read-back fails or recovers
+    FaultMode.LIST_NO_RESPONSE: ({T.TIMEOUT}, "new"),
+    FaultMode.LIST_FIRST_IGNORED: (None, "new"),
+    FaultMode.READ_NO_ITEM_1: ({T.TIMEOUT}, "new"),
+    FaultMode.READ_ITEM_1_FIRST_IGNORED: (None, "new"),
+    FaultMode.READ_WRONG_SEQ_1: ({T.PROTOCOL_ERROR}, "new"),
+    FaultMode.READ_ERROR_ACK_1: ({T.ERROR}, "new"),
+}
+
+
+def test_every_fault_mode_has_an_expectation():
+    assert set(EXPECTED) == set(FaultMode)
+    assert UPLOAD_FAULTS | DOWNLOAD_FAULTS | {FaultMode.NONE} == set(FaultMode)
+
+
+@pytest.fixture(autouse=True)
+def no_leftover_threads():
+    yield
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        if not [t for t in threading.enumerate() if t.name.startswith(("SimVehicle", "LossyRelay"))]:
+            return
+        time.sleep(0.02)
+    pytest.fail("vehicle or relay threads left behind")
+
+
+def _held(v, old, new, mission_type=MISSION) -> str:
+    got = v.mission(mission_type)
+    return "new" if got == new else "old" if got == old else "MIX"
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+@pytest.mark.parametrize("fault", list(FaultMode), ids=lambda f: f.value)
+def test_upload_under_fault(fault, flavour):
+    expected, held = EXPECTED[fault]
+    with vehicle_link(flavour=flavour, client_kw=CLIENT, **VEHICLE) as (v, link, c):
+        old = sample_mission(6, home=flavour == "ardupilot")
+        c.upload(old, verify=True)
+        v.fault = fault
+        new = sample_mission(9, offset=7_000, home=flavour == "ardupilot")
+        t = time.monotonic()
+        if expected is None:
+            rep = c.upload(new, verify=True)
+            assert rep.verified
+            if fault is FaultMode.NO_FINAL_ACK:
+                assert rep.warnings and "no final MISSION_ACK" in rep.warnings[0]
+        else:
+            with pytest.raises(MissionTransferError) as e:
+                c.upload(new, verify=True)
+            assert e.value.result in expected, str(e.value)
+            assert e.value.result.name in str(e.value)
+        assert time.monotonic() - t < BOUND_S
+        time.sleep(0.05)  # let a last message land before looking at the vehicle
+        assert _held(v, old, new) == held
+        # the vehicle is fine afterwards: with the fault gone, an upload goes through
+        v.fault = FaultMode.NONE
+        assert c.upload(new, verify=True).verified
+        assert v.mission(MISSION) == new
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("fault", sorted(UPLOAD_FAULTS - {FaultMode.NO_FINAL_ACK}, key=lambda f: f.value),
+                         ids=lambda f: f.value)
+def test_fence_upload_faults_keep_the_old_fence(fault):
+    """Fault modes apply to every mission type: a FENCE keeps its old items too."""
+    expected, held = EXPECTED[fault]
+    with vehicle_link(client_kw=CLIENT, **VEHICLE) as (v, link, c):
+        old, new = sample_mission(5, FENCE), sample_mission(8, FENCE, offset=3_000)
+        c.upload(old, verify=True)
+        v.fault = fault
+        try:
+            c.upload(new, verify=True)
+            outcome = None
+        except MissionTransferError as e:
+            outcome = e.result
+        assert (outcome is None) == (expected is None)
+        time.sleep(0.05)
+        assert _held(v, old, new, FENCE) == held
+
+
+@pytest.mark.timeout(10)
+def test_no_final_ack_without_verify_is_a_timeout_but_the_vehicle_has_it():
+    with vehicle_link(client_kw=CLIENT, fault="no-final-ack", **VEHICLE) as (v, link, c):
+        new = sample_mission(5)
+        with pytest.raises(MissionTransferError) as e:
+            c.upload(new, verify=False)
+        assert e.value.result is TransferResult.TIMEOUT
+        assert v.mission(MISSION) == new
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("fault", sorted(DOWNLOAD_FAULTS, key=lambda f: f.value), ids=lambda f: f.value)
+def test_download_under_fault(fault):
+    expected, _ = EXPECTED[fault]
+    with vehicle_link(client_kw=CLIENT, **VEHICLE) as (v, link, c):
+        m = sample_mission(7)
+        v.set_mission(m)
+        v.fault = fault
+        t = time.monotonic()
+        if expected is None:
+            assert c.download(MISSION) == m
+        else:
+            with pytest.raises(MissionTransferError) as e:
+                c.download(MISSION)
+            assert e.value.result in expected
+        assert time.monotonic() - t < BOUND_S
+        assert v.mission(MISSION) == m
+
+
+@pytest.mark.timeout(10)
+def test_error_ack_carries_the_vehicle_result():
+    with vehicle_link(client_kw=CLIENT, fault="error-ack-0", fail_result=mavlink.MAV_MISSION_NO_SPACE,
+                      **VEHICLE) as (v, link, c):
+        with pytest.raises(MissionTransferError) as e:
+            c.upload(sample_mission(4))
+        assert e.value.result is TransferResult.NO_SPACE
+        assert "NO_SPACE" in str(e.value)
+
+
+def test_fault_names_parse():
+    assert parse_fault("no_final_ack") is FaultMode.NO_FINAL_ACK
+    assert parse_fault(None) is FaultMode.NONE
+    with pytest.raises(InputError) as e:
+        parse_fault("gremlins", "--fail")
+    assert e.value.field == "--fail" and "count-no-response" in str(e.value)
+
+
+@pytest.mark.timeout(10)
+def test_abandoned_upload_times_out_at_the_vehicle_and_keeps_the_old_mission():
+    """A ground station that sends MISSION_COUNT and two items, then goes silent: after its
+    upload timeout the vehicle keeps the old mission and says so (MISSION_ACK OPERATION_CANCELLED)."""
+    with vehicle_link(client_kw=CLIENT, **VEHICLE) as (v, link, c):
+        old = sample_mission(4)
+        c.upload(old, verify=True)
+        gcs = open_mavfile(v.connect_string, source_system=254, source_component=190)
+        try:
+            new = sample_mission(6, offset=9_000)
+            gcs.mav.mission_count_send(1, 1, len(new), MISSION)
+            sent, ack = 0, None
+            deadline = time.monotonic() + 4.0
+            while time.monotonic() < deadline and ack is None:
+                m = gcs.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"],
+                                   blocking=True, timeout=0.2)
+                if m is None:
+                    continue
+                if m.get_type() == "MISSION_ACK":
+                    ack = m
+                elif m.seq == sent and sent < 2:
+                    it = new[m.seq]
+                    gcs.mav.mission_item_int_send(1, 1, it.seq, it.frame, it.command, it.current,
+                                                  it.autocontinue, it.param1, it.param2, it.param3,
+                                                  it.param4, it.x, it.y, it.z, MISSION)
+                    sent += 1
+        finally:
+            gcs.close()
+        assert sent == 2
+        assert ack is not None and ack.type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+        assert v.mission(MISSION) == old
+        assert v.stats.timed_out == 1
