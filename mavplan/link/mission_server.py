@@ -7,10 +7,11 @@ Upload: on MISSION_COUNT it requests items one by one (MISSION_REQUEST_INT, or t
 MISSION_REQUEST as ArduPilot does), asks again every ``request_retry_s`` while the expected
 item has not come (a repeat of the previous item, which says the sender missed our request,
 is answered by asking again at once, at most every ``request_retry_s / 4``; other duplicates
-and wrong items are dropped, so a duplicating link cannot multiply the traffic), and commits atomically: the new mission replaces the old one
-only when its last item has arrived, then MISSION_ACK ACCEPTED. A repeat of the last item after
+and wrong items are dropped, so a duplicating link cannot multiply the traffic), and
+commits atomically: the new mission replaces the old one only when its last item has arrived, then MISSION_ACK ACCEPTED. A repeat of the last item after
 that repeats the final ACK (the ground station lost it). A new MISSION_COUNT restarts the upload;
-the ground station's MISSION_ACK (OPERATION_CANCELLED) abandons it. After ``upload_timeout_s``
+the ground station's MISSION_ACK with an error (OPERATION_CANCELLED) abandons it, not its
+ACCEPTED (which ends one of its downloads and may arrive late). After ``upload_timeout_s``
 (5 s, PX4's limit) without a message from the sender it gives up, keeps its old mission and sends
 MISSION_ACK OPERATION_CANCELLED (as ArduPilot does). Items are checked: an unknown command
 (MAV_MISSION_UNSUPPORTED), an unknown frame (UNSUPPORTED_FRAME), a latitude or longitude out of
@@ -333,8 +334,10 @@ class MissionServer:
     def _on_ack(self, m, sender, now) -> None:
         mt = getattr(m, "mission_type", MISSION)
         up = self._uploads.get(mt)
-        if up is not None and up.sender == sender:
-            del self._uploads[mt]  # the ground station abandoned the upload
+        if up is not None and up.sender == sender and m.type != mavlink.MAV_MISSION_ACCEPTED:
+            # the ground station abandoned the upload (an ACCEPTED is the end of one of its
+            # downloads, perhaps late: it must not end an upload that has just begun)
+            del self._uploads[mt]
             self.stats.cancelled_by_sender += 1
         self._downloads.pop((sender, mt), None)
 
