@@ -242,13 +242,21 @@ def test_exclusion_circles_uploaded_as_a_fence_like_a_ground_station_replan_arou
         fly_until(fs, lambda: done.is_set() and len(uploaded_replans(fs)) == 1)
         t.join(5)
         assert fs.threat_link.store.get(FENCE) == fence
+        [rep] = uploaded_replans(fs)
+        assert fs.events.of("fence_received")[0]["items"] == 1
+        assert [e["outcome"] for e in fs.events.of("threat_accepted")] == ["added"]
+        assert closest_km(rep["route_km"]) > 2.5  # outside the circle
+        assert fs.sim.state().current_seq == rep["first_seq"] and rp.link.flavour == flavour
+        # the ground station clears the fence: the circle's threat goes, and the route comes back
+        done.clear()
+        t = threading.Thread(target=lambda: (MissionClient(gcs).clear(FENCE), done.set()))
+        t.start()
+        fly_until(fs, lambda: done.is_set() and len(fs.events.of("replan")) == 2)
+        t.join(5)
     finally:
         gcs.close()
-    [rep] = uploaded_replans(fs)
-    assert fs.events.of("fence_received")[0]["items"] == 1
-    assert [e["outcome"] for e in fs.events.of("threat_accepted")] == ["added"]
-    assert closest_km(rep["route_km"]) > 2.5  # outside the circle
-    assert fs.sim.state().current_seq == rep["first_seq"] and rp.link.flavour == flavour
+    assert [e["outcome"] for e in fs.events.of("threat_accepted")] == ["added", "removed"]
+    assert len(rp.feed.threats) == len(SCENARIO.threats)
 
 
 @pytest.mark.timeout(40)

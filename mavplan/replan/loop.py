@@ -218,7 +218,12 @@ class Replanner:
         s = self.scenario
         pos = self._position_km()
         cur = self.inbox.current_seq
-        if pos is None or cur is None or self.plan is None or cur > self.plan.goal_seq:
+        if self.plan is None or (cur is not None and cur > self.plan.goal_seq):
+            self._pending = None  # nothing left to replan
+            return
+        if pos is None or cur is None:  # no position or current item reported yet: try again soon
+            self._pending = (trigger, first_s)
+            self._retry_at = self.clock() + self.opt.retry_s
             return
         threats = self.feed.threats
         fld = field_of(threats)
