@@ -19,6 +19,7 @@ from mavplan.geo import enu_km_to_geodetic
 from mavplan.link.connection import open_link
 from mavplan.link.transfer import MissionClient
 from mavplan.mission import FENCE, MISSION, Mission, MissionItem
+from mavplan.planner import PlanOptions
 from mavplan.replan import EventLog, FlyOptions, FlySession
 from mavplan.replan.splice import _point_to_polyline_km
 from mavplan.scenario import scenario_from_dict
@@ -54,9 +55,9 @@ def session():
     opened = []
 
     def make(**kw):
-        kw.setdefault("speedup", 300.0)
+        kw.setdefault("speedup", 500.0)
         kw.setdefault("threats", "udpin:127.0.0.1:0")
-        kw.setdefault("options", FlyOptions(timeout_s=30.0))
+        kw.setdefault("options", FlyOptions(timeout_s=30.0, plan=PlanOptions(length_weight=0.01)))
         fs = FlySession(SCENARIO, events=EventLog(), **kw).open()
         opened.append(fs)
         return fs
@@ -261,7 +262,7 @@ def test_exclusion_circles_uploaded_as_a_fence_like_a_ground_station_replan_arou
 
 @pytest.mark.timeout(40)
 def test_a_failed_upload_is_retried_while_the_vehicle_keeps_its_mission(session):
-    fs = session()
+    fs = session(speedup=200.0)  # slow enough for two failures and their backoff before the site
     rp = fs.replanner
     rp.start()
     first = fs.sim.mission(MISSION)
@@ -319,13 +320,15 @@ def test_bad_threats_are_rejected_with_the_field_and_a_flood_does_not_starve_the
         la, lo = e7(29.0, 1.0)
         for i in range(5000):  # one sender floods updates of one far threat
             tx.mav.threat_send(0, 0, 0, 93, 2, la, lo, 200.0 + i % 50, 0.3)
-        steps = 0
-        while steps < 300 and rp.feed.stats.offered + rp.inbox.dropped + fs.threat_link.dropped < 4000:
+        quiet, last = 0, -1
+        for _ in range(400):  # until the flood has been read (the kernel may drop some of it)
             rp.step()
-            steps += 1
             check_vehicle_mission(fs)
-        for _ in range(100):
-            rp.step()
+            seen = rp.feed.stats.offered + fs.threat_link.dropped
+            quiet = quiet + 1 if seen == last else 0
+            last = seen
+            if quiet >= 15:
+                break
     finally:
         tx.close()
     assert x_km(fs) > x_before  # the vehicle was followed all along

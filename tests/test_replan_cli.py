@@ -53,7 +53,7 @@ def test_fly_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits_0(scen
     codes = []
 
     def operator():  # a second terminal: `mavplan threat ... add` once the flight is under way
-        time.sleep(1.5)
+        time.sleep(1.0)
         codes.append(main(["threat", "--connect", f"udpout:127.0.0.1:{port}", "--wait", "5", "add", "--id", "7",
                            "--lat", "36.13507", "--lon", "127.16665", "--sigma-m", "1500", "--pk-max", "0.9"]))
 
@@ -61,7 +61,7 @@ def test_fly_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits_0(scen
     t.start()
     try:
         rc = main(["fly", str(scenario), "--threats", f"udpin:127.0.0.1:{port}", "--events", str(events),
-                   "--speedup", "150", "--plot", str(plot), "--timeout", "40",
+                   "--speedup", "200", "--plot", str(plot), "--timeout", "40",
                    "--length-weight", "0.01"])
     finally:
         t.join(10)
@@ -86,7 +86,7 @@ def test_fly_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits_0(scen
 
 @pytest.mark.timeout(30)
 def test_fly_without_threats_exits_0(scenario, tmp_path, capsys):
-    rc = main(["fly", str(scenario), "--speedup", "400", "--quiet", "--flavour", "px4"])
+    rc = main(["fly", str(scenario), "--speedup", "1000", "--quiet", "--flavour", "px4"])
     assert rc == 0
     assert "goal reached" in capsys.readouterr().out
 
