@@ -337,3 +337,20 @@ def test_bad_threats_are_rejected_with_the_field_and_a_flood_does_not_starve_the
     assert fs.events.counts["threats_rate_limited"] >= 1
     assert fs.events.counts["threat_accepted"] <= 50 + 20 * 10
     assert len(fs.threat_link.queue) <= fs.threat_link.max_queue and rp.feed.memory_items < 500
+
+
+@pytest.mark.timeout(30)
+def test_a_silent_vehicle_is_reported_and_the_flight_ends_without_the_goal(session):
+    fs = session(options=FlyOptions(timeout_s=30.0, link_lost_s=0.3))
+    rp = fs.replanner
+    rp.start()
+    fly_until(fs, lambda: x_km(fs) > 4.0)
+    fs.sim.stop()  # the vehicle goes silent
+    deadline = time.monotonic() + 10
+    while not fs.events.of("link_lost"):
+        assert time.monotonic() < deadline
+        rp.step()
+    res = rp.finish("timeout")
+    assert not res.goal_reached and res.summary["reason"] == "timeout"
+    assert fs.events.of("mission_complete")[0]["goal_reached"] is False
+    assert 0 < res.summary["flown_survivability"] <= 1 and len(res.track_km) >= 2

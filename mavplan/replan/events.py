@@ -122,6 +122,10 @@ def status_line(e: dict) -> str | None:
         return s + f", no upload ({e['skipped']})"
     if k == "upload_failed":
         return f"{t} upload failed ({e['error']}); retry in {e['retry_in_s']:.2f} s, the vehicle keeps its mission"
+    if k == "link_lost":
+        return f"{t} no message from the vehicle for {e['silent_s']:.1f} s"
+    if k == "link_restored":
+        return f"{t} the vehicle is heard again"
     if k == "mission_complete":
         return f"{t} goal reached" if e.get("goal_reached") else f"{t} flight ended: {e.get('reason')}"
     if k == "summary":

@@ -48,7 +48,8 @@ from .vehicle_link import Inbox
 class FlyOptions:
     """How to fly. ``replan``: replan on threat changes (False: threats are taken and logged
     but the first mission is flown as it is, for comparison). ``timeout_s``: wall-clock bound
-    on the flight. ``tolerance_km``: routes closer than this are the same (None: 0.2 % of the
+    on the flight. ``link_lost_s``: silence of the autopilot that is logged as ``link_lost``.
+    ``tolerance_km``: routes closer than this are the same (None: 0.2 % of the
     area's longer side, at least 0.1 km). ``retry_s``/``retry_max_s``: upload retry backoff.
     ``feed``: keyword arguments for ThreatFeed (rate limits, coalescing)."""
 
@@ -58,6 +59,7 @@ class FlyOptions:
     retry_s: float = 0.25
     retry_max_s: float = 4.0
     poll_s: float = 0.01
+    link_lost_s: float = 3.0
     plan: PlanOptions = field(default_factory=PlanOptions)
     feed: dict = field(default_factory=dict)
     transfer: dict = field(default_factory=lambda: {"timeout_s": 0.5, "retries": 4})
@@ -118,6 +120,7 @@ class Replanner:
         self._vehicle_rejected_seen = 0
         self._initial_route = None
         self.goal_reached = False
+        self._link_lost = False
 
     # -- positions ----------------------------------------------------------------------------
     def _position_km(self) -> np.ndarray | None:
@@ -286,6 +289,15 @@ class Replanner:
             self.goal_reached = True
         return self.goal_reached
 
+    def _watch_link(self) -> None:
+        silent_s = self.clock() - self.inbox.last_rx_s
+        if not self._link_lost and silent_s > self.opt.link_lost_s:
+            self._link_lost = True
+            self.events.emit("link_lost", silent_s=silent_s)
+        elif self._link_lost and silent_s <= self.opt.link_lost_s:
+            self._link_lost = False
+            self.events.emit("link_restored")
+
     def step(self) -> None:
         """One turn of the loop: read, take threats, replan when due, retry when due."""
         wait = self.opt.poll_s
@@ -293,6 +305,7 @@ class Replanner:
         if due is not None:
             wait = min(wait, due)
         self.inbox.pump(wait)
+        self._watch_link()
         self._intake()
         batch = self.feed.poll()
         if batch is not None:
@@ -308,11 +321,15 @@ class Replanner:
         t_end = self.clock() + self.opt.timeout_s
         self.start()
         reason = "goal reached"
-        while not self._done():
-            if self.clock() > t_end:
-                reason = "timeout"
-                break
-            self.step()
+        try:
+            while not self._done():
+                if self.clock() > t_end:
+                    reason = "timeout"
+                    break
+                self.step()
+        except KeyboardInterrupt:
+            self.finish("interrupted")  # the operator still gets the summary
+            raise
         if self.goal_reached:
             self.inbox.pump(0.0)
         return self.finish(reason)

@@ -71,6 +71,7 @@ class Inbox:
         self.track = Track()
         self.position_deg: tuple[float, float] | None = None
         self.position_s: float | None = None
+        self.last_rx_s: float = clock()  # last message from the autopilot
         self.current_seq: int | None = None
         self.mission_state: int | None = None
         self.reached: list[int] = []
@@ -96,6 +97,7 @@ class Inbox:
             return
         if m.get_srcSystem() != self.link.target_system or m.get_srcComponent() != self.link.target_component:
             return
+        self.last_rx_s = self.clock()
         if t == "GLOBAL_POSITION_INT":
             lat, lon = m.lat / 1e7, m.lon / 1e7
             self.position_deg = (lat, lon)
