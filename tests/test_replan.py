@@ -82,6 +82,34 @@ def check_vehicle_mission(fs):
     assert goal.command == 16 and abs(goal.x - gx) <= 1 and abs(goal.y - gy) <= 1
 
 
+class MissionWatch:
+    """Samples the vehicle's committed mission from another thread every millisecond, all
+    flight long, and keeps what it saw that was not a whole mission of mavplan's."""
+
+    def __init__(self, fs):
+        self.fs, self.bad, self.samples = fs, [], 0
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        gx, gy = e7(*SCENARIO.route.goal_km)
+        while not self._stop.wait(0.001):
+            held = self.fs.sim.mission(MISSION)
+            self.samples += 1
+            items = held.items
+            if not (len(items) >= 3 and items[-1].command == 20 and items[-2].command == 16
+                    and abs(items[-2].x - gx) <= 1 and abs(items[-2].y - gy) <= 1):
+                self.bad.append(held)
+
+    def __enter__(self):
+        self._t.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._t.join(5)
+
+
 def fly_until(fs, cond, timeout_s=20.0):
     rp = fs.replanner
     deadline = time.monotonic() + timeout_s
@@ -115,6 +143,7 @@ def test_a_threat_on_the_route_gives_one_replan_around_it_and_removing_it_one_ba
     rp.start()
     assert closest_km(rp.plan.route_km) < 0.5  # the first route runs over the site
     tx = sender(fs)
+    watch = MissionWatch(fs).__enter__()
     try:
         fly_until(fs, lambda: x_km(fs) > 5.0)
         tx.mav.threat_send(0, 0, 0, 77, ADD, *e7(*SITE_KM), 1500.0, 0.9)
@@ -141,12 +170,14 @@ def test_a_threat_on_the_route_gives_one_replan_around_it_and_removing_it_one_ba
             via_vehicle.close()
     finally:
         tx.close()
+        watch.__exit__()
     back = uploaded_replans(fs)[1]
     accepted = [e for e in fs.events.of("threat_accepted") if e["threat_id"] == 77]
     assert [(e["outcome"], e["link"]) for e in accepted] == [("added", "threats"), ("removed", "vehicle")]
     route_back = np.asarray(back["route_km"])
     assert closest_km(route_back) < closest_km(detour) - 1.0
     assert sum(np.hypot(*np.diff(route_back, axis=0).T)) < sum(np.hypot(*np.diff(detour, axis=0).T))
+    assert watch.samples > 100 and not watch.bad  # never without a whole mission, sampled each ms
     while not rp._done():
         rp.step()
         check_vehicle_mission(fs)
