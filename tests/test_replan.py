@@ -385,3 +385,28 @@ def test_a_silent_vehicle_is_reported_and_the_flight_ends_without_the_goal(sessi
     assert not res.goal_reached and res.summary["reason"] == "timeout"
     assert fs.events.of("mission_complete")[0]["goal_reached"] is False
     assert 0 < res.summary["flown_survivability"] <= 1 and len(res.track_km) >= 2
+
+
+@pytest.mark.timeout(30)
+def test_a_threat_waiting_at_the_start_replans_and_the_vehicle_still_flies(session):
+    """A replan that commits while the vehicle is still on the ground (it then starts the new
+    mission afresh, NOT_STARTED) is followed by MISSION_START, so the flight goes on."""
+    fs = session()
+    rp = fs.replanner
+    tx = sender(fs)
+    try:
+        tx.mav.threat_send(0, 0, 0, 77, ADD, *e7(*SITE_KM), 1500.0, 0.9)
+        deadline = time.monotonic() + 5
+        while not fs.threat_link.queue:
+            assert time.monotonic() < deadline
+            time.sleep(0.005)
+        rp.start()
+        fly_until(fs, lambda: len(uploaded_replans(fs)) == 1)
+    finally:
+        tx.close()
+    while not rp._done():
+        rp.step()
+        check_vehicle_mission(fs)
+        assert fs.sim.state().mission_state in ("ACTIVE", "COMPLETE")
+    res = rp.finish("test")
+    assert res.goal_reached and closest_km(res.track_km) > 3.0

@@ -46,15 +46,19 @@ def free_udp_port() -> int:
 
 
 @pytest.mark.timeout(60)
-def test_fly_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits_0(scenario, tmp_path, capsys):
+def test_fly_signed_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits_0(scenario, tmp_path, capsys):
     events = tmp_path / "events.jsonl"
     plot = tmp_path / "fly.png"
+    key = tmp_path / "key.hex"
+    key.write_text("3c" * 32 + "\n")
+    key.chmod(0o600)
     port = free_udp_port()
     codes = []
 
     def operator():  # a second terminal: `mavplan threat ... add` once the flight is under way
         time.sleep(1.0)
-        codes.append(main(["threat", "--connect", f"udpout:127.0.0.1:{port}", "--wait", "5", "add", "--id", "7",
+        codes.append(main(["threat", "--connect", f"udpout:127.0.0.1:{port}", "--wait", "5",
+                           "--signing-key", str(key), "add", "--id", "7",
                            "--lat", "36.13507", "--lon", "127.16665", "--sigma-m", "1500", "--pk-max", "0.9"]))
 
     t = threading.Thread(target=operator)
@@ -62,7 +66,7 @@ def test_fly_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits_0(scen
     try:
         rc = main(["fly", str(scenario), "--threats", f"udpin:127.0.0.1:{port}", "--events", str(events),
                    "--speedup", "200", "--plot", str(plot), "--timeout", "40",
-                   "--length-weight", "0.01"])
+                   "--length-weight", "0.01", "--signing-key", str(key)])
     finally:
         t.join(10)
     assert rc == 0 and codes == [0]
@@ -77,6 +81,8 @@ def test_fly_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits_0(scen
     assert rep and rep[0]["latency_s"] > 0 and rep[0]["survivability_after"] > rep[0]["survivability_before"]
     summary = lines[-1]
     assert summary["goal_reached"] and 0 < summary["flown_survivability"] <= 1
+    assert lines[0]["signing"] and summary["signing"]["threats"]["signed_accepted"] >= 1
+    assert summary["signing"]["vehicle"]["rejected"] == 0
     assert summary["flown_survivability"] > summary["initial_route_survivability"]
     assert all(e["t_s"] >= 0 for e in lines)
     out = capsys.readouterr()

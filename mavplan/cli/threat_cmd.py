@@ -10,6 +10,7 @@ Exit codes: 0 sent; 1 no planner answered; 2 bad input.
 from __future__ import annotations
 
 import math
+import sys
 import time
 
 from ..errors import InputError, MavplanError
@@ -62,7 +63,7 @@ def _check(args) -> None:
             raise InputError("--pk-max", args.pk_max, "must be in (0, 1]")
 
 
-def _wait_heartbeat(conn, wait_s: float) -> bool:
+def _wait_heartbeat(conn, wait_s: float):
     from ..link.connection import send_gcs_heartbeat
 
     deadline = time.monotonic() + wait_s
@@ -73,8 +74,8 @@ def _wait_heartbeat(conn, wait_s: float) -> bool:
             next_hb = time.monotonic() + 0.5
         m = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=min(0.5, max(0.01, deadline - time.monotonic())))
         if m is not None and m.type != 6:  # not another GCS (MAV_TYPE_GCS)
-            return True
-    return False
+            return m
+    return None
 
 
 def run(args) -> int:
@@ -89,8 +90,14 @@ def run(args) -> int:
     try:
         if key is not None:
             setup_signing(conn, key)
-        if args.wait > 0 and not _wait_heartbeat(conn, args.wait):
-            raise MavplanError(f"no HEARTBEAT from a planner on {args.connect} within {args.wait:g} s")
+        if args.wait > 0:
+            hb = _wait_heartbeat(conn, args.wait)
+            if hb is None:
+                raise MavplanError(f"no HEARTBEAT from a planner on {args.connect} within {args.wait:g} s")
+            buf = bytes(hb.get_msgbuf())
+            if key is None and len(buf) > 2 and buf[0] == 0xFD and buf[2] & 0x01:  # MAVLINK_IFLAG_SIGNED
+                print("mavplan threat: warning: the planner signs its messages; an unsigned THREAT will be "
+                      "refused (give --signing-key or set MAVPLAN_SIGNING_KEY)", file=sys.stderr)
         action = ACTIONS[args.action]
         tid = getattr(args, "id", 0)
         if action in (1, 2):

@@ -111,7 +111,8 @@ def status_line(e: dict) -> str | None:
     if k == "threat_accepted" and e.get("outcome") not in ("unchanged", "matched"):
         return f"{t} threat {e.get('key', e.get('threat_id'))} {e.get('outcome')} ({e.get('link')} link)"
     if k == "threat_rejected":
-        return (f"{t} threat {e.get('threat_id')} rejected: {e.get('reason')}"
+        what = "a THREAT" if e.get("threat_id") is None else f"threat {e['threat_id']}"
+        return (f"{t} {what} rejected: {e.get('reason')}"
                 + (f" ({e['detail']})" if e.get("detail") else "") + f" ({e.get('link')} link)")
     if k == "threats_rate_limited":
         return f"{t} {e['count']} threat messages shed by the rate limit"

@@ -35,6 +35,7 @@ from ..errors import MavplanError
 from ..geo import geodetic_to_enu_km
 from ..link import commands
 from ..link.transfer import MissionClient
+from pymavlink.dialects.v20.common import MISSION_STATE_NOT_STARTED as NOT_STARTED
 from ..planner import PlanOptions, plan_route, warm_up
 from ..survivability import path_cost
 from ..threat_feed import ThreatFeed
@@ -165,7 +166,7 @@ class Replanner:
         commands.arm_and_start(self.link)
         self.inbox.current_seq = None  # only what the vehicle reports from now on counts
         self.inbox.reached.clear()
-        self.events.emit("mission_started", current_seq=plan.first_wp_seq)
+        self.events.emit("mission_started", first_wp_seq=plan.first_wp_seq)
 
     # -- threats --------------------------------------------------------------------------------
     def _offer(self, verdicts, link_name: str) -> None:
@@ -270,15 +271,29 @@ class Replanner:
         latency = accepted - first_s
         self.latencies.append(latency)
         self.routes.append((f"replan {self.replans}", new))
-        set_current_ok = True
-        if cur >= new_plan.first_wp_seq:
-            try:
-                self.client.set_current(first)
-            except MavplanError:
-                set_current_ok = False  # the vehicle is at that index anyway (see splice)
+        target = first if cur >= new_plan.first_wp_seq else cur  # before the route: keep the takeoff
+        set_current_ok, restarted = self._go_on(target)
         self.events.emit("replan", uploaded=True, latency_s=latency, upload_s=up_s, items=len(new_plan.mission),
-                         first_seq=first, set_current=set_current_ok, route_km=np.round(new, 4),
-                         route_change_km=dist, **ev)
+                         first_seq=first, current_set=target, set_current=set_current_ok, restarted=restarted,
+                         route_km=np.round(new, 4), route_change_km=dist, **ev)
+
+    def _go_on(self, seq: int) -> tuple[bool, bool]:
+        """Make ``seq`` current; if the vehicle then reports its mission NOT_STARTED (a vehicle
+        still on the ground starts a new mission afresh, as ArduPilot does), start it again
+        from ``seq``. Returns (set-current confirmed, mission restarted)."""
+        try:
+            self.client.set_current(seq)
+            ok = True
+        except MavplanError:
+            ok = False  # the vehicle is at that index anyway (see splice)
+        if self.inbox.mission_state != NOT_STARTED:
+            return ok, False
+        try:
+            commands.mission_start(self.link, seq)
+            return ok, True
+        except MavplanError as e:
+            self.events.emit("mission_start_failed", error=str(e))
+            return ok, False
 
     # -- the loop -------------------------------------------------------------------------------
     def _done(self) -> bool:
