@@ -163,9 +163,9 @@ class Replanner:
         self.events.emit("mission_uploaded", reason="initial", items=len(plan.mission),
                          waypoints=len(route), route_km=np.round(route, 4), survivability=res.optimized.survivability,
                          plan_s=res.timing_s["total"], elapsed_s=elapsed, flavour=self.flavour)
-        commands.arm_and_start(self.link)
         self.inbox.current_seq = None  # only what the vehicle reports from now on counts
         self.inbox.reached.clear()
+        commands.arm_and_start(self.link)
         self.events.emit("mission_started", first_wp_seq=plan.first_wp_seq)
 
     # -- threats --------------------------------------------------------------------------------
