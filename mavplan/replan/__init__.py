@@ -6,6 +6,7 @@ One module, one job:
 - :mod:`.splice` -- the flying plan, and how a new route splices into the mission (pure);
 - :mod:`.vehicle_link` -- the vehicle link (dialect, signing), the embedded vehicle, the Inbox
   that follows telemetry and queues THREAT messages;
+- :mod:`.intake` -- threat reports from both links into the threat feed, each logged;
 - :mod:`.threat_link` -- the ``--threats`` link, where mavplan answers as a vehicle (FENCE);
 - :mod:`.track` -- the flown track and its survivability;
 - :mod:`.events` -- the JSON-lines event log and the operator's status lines;

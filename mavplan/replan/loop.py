@@ -37,9 +37,11 @@ from ..link import commands
 from ..link.transfer import MissionClient
 from pymavlink.dialects.v20.common import MISSION_STATE_NOT_STARTED as NOT_STARTED
 from ..planner import PlanOptions, plan_route, warm_up
+from ..signing import guard_of
 from ..survivability import path_cost
 from ..threat_feed import ThreatFeed
 from .events import EventLog
+from .intake import ThreatIntake
 from .splice import FlyingPlan, initial_plan, route_distance_km, splice
 from .track import field_of, simplify_km, track_survivability
 from .vehicle_link import Inbox
@@ -105,6 +107,7 @@ class Replanner:
         self.feed = ThreatFeed(scenario, clock=clock, **self.opt.feed)
         self.client = MissionClient(link, **self.opt.transfer)
         self.inbox = Inbox(link, clock=clock)
+        self.intake = ThreatIntake(self.feed, events, self.inbox, link, threat_link, clock=clock)
         self.plan: FlyingPlan | None = None
         self.routes: list = []
         #: the last missions uploaded and accepted (the vehicle holds one of them)
@@ -116,9 +119,6 @@ class Replanner:
         self._pending: tuple[str, float] | None = None
         self._retry_at = 0.0
         self._backoff = self.opt.retry_s
-        self._rate_limited = 0
-        self._rate_limited_reported_at = 0.0
-        self._vehicle_rejected_seen = 0
         self._initial_route = None
         self.goal_reached = False
         self._link_lost = False
@@ -167,55 +167,6 @@ class Replanner:
         self.inbox.reached.clear()
         commands.arm_and_start(self.link)
         self.events.emit("mission_started", first_wp_seq=plan.first_wp_seq)
-
-    # -- threats --------------------------------------------------------------------------------
-    def _offer(self, verdicts, link_name: str) -> None:
-        for v in verdicts:
-            if v.reason == "rate_limited":
-                self._rate_limited += 1
-                continue
-            d = v.as_event()
-            d["link"] = link_name
-            self.events.write(d)
-
-    def _intake(self) -> None:
-        for t, m in self.inbox.take_threats():
-            self._offer([self.feed.offer(m, now_s=t)], "vehicle")
-        if self.threat_link is not None:
-            for entry in self.threat_link.take():
-                kind, t = entry[0], entry[1]
-                if kind == "threat":
-                    self._offer([self.feed.offer(entry[2], now_s=t)], "threats")
-                elif kind == "fence":
-                    self.events.emit("fence_received", items=len(entry[2]), source=entry[3])
-                    self._offer(self.feed.offer_fence(entry[2], source=entry[3], now_s=t), "threats")
-                elif kind == "signing":
-                    self._signing_event(entry[2], "threats")
-        self._vehicle_signing()
-        now = self.clock()
-        if self._rate_limited and now - self._rate_limited_reported_at >= 1.0:
-            self.events.emit("threats_rate_limited", count=self._rate_limited)
-            self._rate_limited = 0
-            self._rate_limited_reported_at = now
-
-    def _signing_event(self, r, link_name: str) -> None:
-        self.events.emit("threat_rejected", reason=r.reason, link=link_name, source=(
-            [r.src_system, r.src_component] if r.src_system is not None else None), threat_id=None,
-            detail="refused by the signing check")
-
-    def _vehicle_signing(self) -> None:
-        from ..dialect import MSG_ID_THREAT
-        from ..signing import guard_of
-
-        g = guard_of(self.link.conn)
-        if g is None:
-            return
-        new = g.counters.rejected - self._vehicle_rejected_seen
-        self._vehicle_rejected_seen = g.counters.rejected
-        if new > 0:
-            for r in list(g.recent)[-min(new, len(g.recent)):]:
-                if r.msg_id == MSG_ID_THREAT:
-                    self._signing_event(r, "vehicle")
 
     # -- replanning -----------------------------------------------------------------------------
     def _replan(self, trigger: str, first_s: float, changes: dict | None = None) -> None:
@@ -321,7 +272,7 @@ class Replanner:
             wait = min(wait, due)
         self.inbox.pump(wait)
         self._watch_link()
-        self._intake()
+        self.intake.take()
         batch = self.feed.poll()
         if batch is not None:
             self.events.write(batch.as_event())
@@ -351,9 +302,7 @@ class Replanner:
 
     def finish(self, reason: str) -> FlightResult:
         s = self.scenario
-        if self._rate_limited:
-            self.events.emit("threats_rate_limited", count=self._rate_limited)
-            self._rate_limited = 0
+        self.intake.flush()
         threats = self.feed.threats
         fld = field_of(threats)
         track = self.inbox.track.km(s.origin)
@@ -364,8 +313,6 @@ class Replanner:
         legs = simplify_km(track, self.track_tol_km)
         flown = track_survivability(legs, fld, self.worst, self.track_tol_km)
         init_s = track_survivability(self._initial_route, fld, self.worst) if self._initial_route is not None else None
-        from ..signing import guard_of
-
         g = guard_of(self.link.conn)
         tc = self.threat_link.signing_counters if self.threat_link is not None else None
         summary = self.events.emit(

@@ -1,0 +1,82 @@
+"""Threat intake of a flight: everything the two links received about threats, into the
+threat feed, each outcome logged.
+
+Sources: THREAT messages queued by the vehicle link's Inbox, and the ``--threats`` link's
+queue (THREAT messages, committed FENCE uploads, THREATs refused by its signing check); THREATs
+refused by the vehicle link's signing check are read from its SigningGuard. Each verdict becomes
+a ``threat_accepted`` or ``threat_rejected`` event, except those shed by the rate limit, which
+are counted and logged together at most once a second (``threats_rate_limited``), so a flood
+cannot flood the log either.
+"""
+
+from __future__ import annotations
+
+import time
+
+from ..dialect import MSG_ID_THREAT
+from ..signing import guard_of
+
+
+class ThreatIntake:
+    """Moves threat reports from ``inbox`` (and ``threat_link``, optional) into ``feed``,
+    logging to ``events``; ``link``: the vehicle link (for its signing guard)."""
+
+    def __init__(self, feed, events, inbox, link, threat_link=None, *, clock=time.monotonic,
+                 report_every_s: float = 1.0):
+        self.feed, self.events, self.inbox, self.link = feed, events, inbox, link
+        self.threat_link = threat_link
+        self.clock = clock
+        self.report_every_s = report_every_s
+        self._rate_limited = 0
+        self._reported_at = -float("inf")
+        self._vehicle_rejected_seen = 0
+
+    def _log(self, verdicts, link_name: str) -> None:
+        for v in verdicts:
+            if v.reason == "rate_limited":
+                self._rate_limited += 1
+                continue
+            d = v.as_event()
+            d["link"] = link_name
+            self.events.write(d)
+
+    def _signing(self, r, link_name: str) -> None:
+        self.events.emit("threat_rejected", reason=r.reason, link=link_name, source=(
+            [r.src_system, r.src_component] if r.src_system is not None else None), threat_id=None,
+            detail="refused by the signing check")
+
+    def _vehicle_signing(self) -> None:
+        g = guard_of(self.link.conn)
+        if g is None:
+            return
+        new = g.counters.rejected - self._vehicle_rejected_seen
+        self._vehicle_rejected_seen = g.counters.rejected
+        if new > 0:
+            for r in list(g.recent)[-min(new, len(g.recent)):]:
+                if r.msg_id == MSG_ID_THREAT:
+                    self._signing(r, "vehicle")
+
+    def take(self) -> None:
+        """Take everything waiting."""
+        for t, m in self.inbox.take_threats():
+            self._log([self.feed.offer(m, now_s=t)], "vehicle")
+        if self.threat_link is not None:
+            for entry in self.threat_link.take():
+                kind, t = entry[0], entry[1]
+                if kind == "threat":
+                    self._log([self.feed.offer(entry[2], now_s=t)], "threats")
+                elif kind == "fence":
+                    self.events.emit("fence_received", items=len(entry[2]), source=entry[3])
+                    self._log(self.feed.offer_fence(entry[2], source=entry[3], now_s=t), "threats")
+                elif kind == "signing":
+                    self._signing(entry[2], "threats")
+        self._vehicle_signing()
+        if self._rate_limited and self.clock() - self._reported_at >= self.report_every_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Log the messages shed by the rate limit since the last report."""
+        if self._rate_limited:
+            self.events.emit("threats_rate_limited", count=self._rate_limited)
+            self._rate_limited = 0
+            self._reported_at = self.clock()
