@@ -30,12 +30,12 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink.dialects.v20.common import MISSION_STATE_NOT_STARTED as NOT_STARTED
 
 from ..errors import MavplanError
 from ..geo import geodetic_to_enu_km
 from ..link import commands
 from ..link.transfer import MissionClient
-from pymavlink.dialects.v20.common import MISSION_STATE_NOT_STARTED as NOT_STARTED
 from ..planner import PlanOptions, plan_route, warm_up
 from ..signing import guard_of
 from ..survivability import path_cost
