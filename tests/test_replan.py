@@ -410,3 +410,23 @@ def test_a_threat_waiting_at_the_start_replans_and_the_vehicle_still_flies(sessi
         assert fs.sim.state().mission_state in ("ACTIVE", "COMPLETE")
     res = rp.finish("test")
     assert res.goal_reached and closest_km(res.track_km) > 3.0
+
+
+@pytest.mark.timeout(30)
+def test_without_replanning_threats_are_taken_and_the_first_mission_is_flown(session):
+    fs = session(options=FlyOptions(timeout_s=30.0, replan=False))
+    rp = fs.replanner
+    rp.start()
+    first = fs.sim.mission(MISSION)
+    tx = sender(fs)
+    try:
+        fly_until(fs, lambda: x_km(fs) > 4.0)
+        tx.mav.threat_send(0, 0, 0, 77, ADD, *e7(*SITE_KM), 1500.0, 0.9)
+        fly_until(fs, lambda: fs.events.counts["threats_changed"] == 1)
+    finally:
+        tx.close()
+    while not rp._done():
+        rp.step()
+    res = rp.finish("test")
+    assert res.goal_reached and not fs.events.of("replan") and fs.sim.mission(MISSION) == first
+    assert res.summary["flown_survivability"] < 0.2  # flown straight over the new threat

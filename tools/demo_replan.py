@@ -8,6 +8,9 @@ the vehicle is when it is sent. Each run is flown twice with the same threats at
 simulated times: with replanning, and without (the threats are taken but the first mission is
 flown as it is). Both flown tracks are scored against the same final threat set.
 
+A last flight sends a burst of ``--burst`` THREAT messages at once and reports how many
+replans it made and their latency.
+
 Latency is the replanner's: from the receive time of the first THREAT of a batch to the
 accepted (verified) upload of the new mission; ``send->replan`` is measured here, from just
 before the message is sent to the replan event (after MISSION_SET_CURRENT too).
@@ -93,6 +96,42 @@ def fly(scenario, events_sched, *, replan: bool, speedup: float, timeout_s: floa
         return result.summary, reps, e2e
 
 
+def burst(scenario, rng, *, n: int, speedup: float, timeout_s: float):
+    """One flight; at 20 % of the route ``n`` THREATs are sent at once (a tenth of them on the
+    route ahead, the rest anywhere in the area). Returns (replan events, threats_changed events,
+    send time of the first message relative to the events' clock)."""
+    route = plan(scenario).optimized.waypoints_km
+    length = float(np.hypot(*np.diff(route, axis=0).T).sum())
+    speed_km_s = (scenario.route.speed_m_s or 22.0) / 1000.0
+    t_send = 0.2 * length / speed_km_s
+    lo, hi = scenario.area.lower_km, scenario.area.upper_km
+    pts = [along(route, (0.25 + 0.03 * k) * length) for k in range(n // 10)]
+    pts += [rng.uniform(lo, hi) for _ in range(n - len(pts))]
+    events = EventLog()
+    with FlySession(scenario, threats="udpin:127.0.0.1:0", speedup=speedup, events=events,
+                    options=FlyOptions(timeout_s=timeout_s)) as fs:
+        rp = fs.replanner
+        tx = dialect.connect(fs.threat_link.connect_string, source_system=42, source_component=1)
+        try:
+            rp.start()
+            t_end = time.monotonic() + timeout_s
+            sent_at = None
+            while not rp._done() and time.monotonic() < t_end:
+                if sent_at is None and fs.sim.state().sim_time_s >= t_send:
+                    sent_at = time.monotonic() - events.t0
+                    for k, (x, y) in enumerate(pts):
+                        lat, lon = enu_km_to_geodetic(x, y, scenario.origin)
+                        tx.mav.threat_send(int(time.time() * 1e6), 0, 0, 6000 + k, ADD, round(float(lat) * 1e7),
+                                           round(float(lon) * 1e7), float(rng.uniform(3.0, 10.0)) * 1000.0, 0.8)
+                rp.step()
+                if sent_at is not None and events.t_s() > sent_at + 1.0:
+                    break  # the burst has been dealt with
+            rp.finish("benchmark")
+        finally:
+            tx.close()
+    return events.of("replan"), events.of("threats_changed"), sent_at
+
+
 def pct(xs, q):
     return float(np.percentile(xs, q)) if len(xs) else float("nan")
 
@@ -105,6 +144,7 @@ def main(argv=None) -> int:
     ap.add_argument("--ahead-km", type=float, default=60.0, help="how far ahead of the vehicle a threat appears")
     ap.add_argument("--speedup", type=float, default=1000.0)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--burst", type=int, default=100, help="THREAT messages of the burst flight")
     ap.add_argument("--timeout", type=float, default=120.0, help="per flight, s")
     ap.add_argument("--out", help="also write the markdown to this file")
     args = ap.parse_args(argv)
@@ -123,6 +163,8 @@ def main(argv=None) -> int:
                      without["flown_survivability"], with_r["goal_reached"] and without["goal_reached"]))
         print(f"run {run + 1}: S {with_r['flown_survivability']:.4g} with replanning, "
               f"{without['flown_survivability']:.4g} without; {with_r['replans_uploaded']} replans", file=sys.stderr)
+    b_reps, b_batches, b_sent = burst(scenario, rng, n=args.burst, speedup=args.speedup, timeout_s=args.timeout)
+    b_up = [e for e in b_reps if e["uploaded"]]
     lines = [f"Scenario `{scenario.name}` ({len(scenario.threats)} threats), embedded vehicle at x{args.speedup:g}, "
              f"{args.threats_per_run} threats sent per run on the route {args.ahead_km:g} km ahead (seed {args.seed}).",
              "",
@@ -148,7 +190,13 @@ def main(argv=None) -> int:
               f"| {max(up_s, default=float('nan')) * 1e3:.1f} ms |",
               "",
               "The latency includes the feed's coalescing wait (quiet_s = 50 ms after the last change), which is "
-              "what makes a burst one replan."]
+              "what makes a burst one replan.",
+              "",
+              f"Burst: {args.burst} THREAT messages sent at once (a tenth on the route ahead) made "
+              f"{len(b_batches)} batch(es) and {len(b_reps)} replan(s), {len(b_up)} uploaded"
+              + (f"; first message received -> new mission accepted {b_up[0]['latency_s'] * 1e3:.1f} ms, "
+                 f"planning {b_up[0]['plan_s'] * 1e3:.1f} ms with {b_up[0]['threats']} threats" if b_up else "")
+              + "."]
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:
