@@ -349,3 +349,27 @@ def test_legacy_request_answered_and_accept_counts():
         with open_link(f"udpout:127.0.0.1:{sv.port}", timeout_s=5) as link:
             MissionClient(link, **FAST_CLIENT).upload(sample_mission(3))
     assert got == ["MISSION_ITEM_INT"] * 3
+
+
+@pytest.mark.timeout(15)
+def test_flight_telemetry_after_arm_and_start():
+    """Arm, AUTO and MISSION_START over COMMAND_LONG; the vehicle flies and reports
+    GLOBAL_POSITION_INT, MISSION_CURRENT, MISSION_ITEM_REACHED and HOME_POSITION."""
+    from mavplan.link import commands
+
+    with vehicle_link(client_kw=FAST_CLIENT, speedup=200.0, **FAST_VEHICLE) as (v, link, c):
+        m = sample_mission(4)
+        c.upload(m, verify=True)
+        commands.arm_and_start(link, timeout_s=0.5)
+        seen = {}
+        deadline = time.monotonic() + 8
+        while time.monotonic() < deadline and not {"MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT",
+                                                     "MISSION_CURRENT", "HOME_POSITION"} <= set(seen):
+            msg = link.recv(0.5, ("MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT", "MISSION_CURRENT",
+                                  "HOME_POSITION"))
+            if msg is not None:
+                seen.setdefault(msg.get_type(), msg)
+        assert {"MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT", "MISSION_CURRENT", "HOME_POSITION"} <= set(seen)
+        assert seen["HOME_POSITION"].latitude == m[0].x
+        s = v.state()
+        assert s.armed and s.mode == "AUTO"

@@ -12,7 +12,9 @@ One module, one job:
 - :mod:`.commands` sends COMMAND_LONG (arm, AUTO, MISSION_START) with COMMAND_ACK retries;
 - :mod:`.vehicle` is the simulated fixed-wing vehicle; :mod:`.flight` its kinematics;
   :mod:`.modes` the flight-mode numbers; :mod:`.faults` its failure modes;
-- :mod:`.relay` is a seeded lossy UDP relay on 127.0.0.1.
+- :mod:`.relay` is a seeded lossy UDP relay on 127.0.0.1;
+- :mod:`.testkit` has sample missions and a vehicle + link started and stopped together, for
+  tests and benchmarks.
 
 The link layer knows missions and messages, not planning: nothing here imports the planner.
 """

@@ -20,9 +20,9 @@ from dataclasses import replace
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..mission import FENCE, MISSION, RALLY, Mission, MissionItem
+from ..mission import MISSION, Mission, MissionItem
 from ..mission_builder import drop_home
-from .connection import ARDUPILOT, GENERIC, PX4, check_flavour
+from .connection import ARDUPILOT, GENERIC, check_flavour
 
 
 def has_home_item(flavour: str) -> bool:
@@ -64,5 +64,4 @@ def to_file(mission: Mission, flavour: str, home: MissionItem | None) -> Mission
     return add_home(mission, home)
 
 
-__all__ = ["FENCE", "MISSION", "PX4", "RALLY", "add_home", "has_home_item", "home_item", "to_file",
-           "to_vehicle"]
+__all__ = ["add_home", "has_home_item", "home_item", "to_file", "to_vehicle"]
