@@ -187,19 +187,21 @@ def test_a_threat_on_the_route_gives_one_replan_around_it_and_removing_it_one_ba
 
 
 @pytest.mark.timeout(40)
-def test_with_signing_unsigned_and_replayed_threats_are_rejected_and_change_nothing(session):
+def test_with_signing_unsigned_badly_signed_and_replayed_threats_are_rejected_and_change_nothing(session):
     fs = session(signing_key=KEY)
     rp = fs.replanner
     rp.start()
     good, plain = sender(fs, KEY, sysid=42), sender(fs, None, sysid=44)
+    forged = sender(fs, bytes(reversed(KEY)), sysid=45)
     try:
         fly_until(fs, lambda: x_km(fs) > 4.0)
         plain.mav.threat_send(0, 0, 0, 66, ADD, *e7(*SITE_KM), 1500.0, 0.9)       # unsigned
-        fly_until(fs, lambda: fs.events.counts["threat_rejected"] >= 1)
+        forged.mav.threat_send(0, 0, 0, 65, ADD, *e7(*SITE_KM), 1500.0, 0.9)      # another key
+        fly_until(fs, lambda: fs.events.counts["threat_rejected"] >= 2)
         for _ in range(40):
             rp.step()
-        assert not fs.events.of("replan") and 66 not in {t.id for t in rp.feed.threats}
-        assert fs.events.of("threat_rejected")[0]["reason"] == "unsigned"
+        assert not fs.events.of("replan") and not {65, 66} & {t.id for t in rp.feed.threats}
+        assert [e["reason"] for e in fs.events.of("threat_rejected")] == ["unsigned", "bad_signature"]
 
         add = good.mav.threat_encode(0, 0, 0, 67, ADD, *e7(*SITE_KM), 1500.0, 0.9)
         good.mav.send(add)
@@ -208,18 +210,19 @@ def test_with_signing_unsigned_and_replayed_threats_are_rejected_and_change_noth
         fly_until(fs, lambda: len(fs.events.of("replan")) == 2)
         n_replans = len(fs.events.of("replan"))
         good.write(bytes(add.get_msgbuf()))                                           # replayed ADD
-        fly_until(fs, lambda: fs.events.counts["threat_rejected"] >= 2)
+        fly_until(fs, lambda: fs.events.counts["threat_rejected"] >= 3)
         for _ in range(40):
             rp.step()
             check_vehicle_mission(fs)
     finally:
         good.close()
         plain.close()
+        forged.close()
     rejected = fs.events.of("threat_rejected")
-    assert [e["reason"] for e in rejected] == ["unsigned", "replay"]
+    assert [e["reason"] for e in rejected] == ["unsigned", "bad_signature", "replay"]
     assert len(fs.events.of("replan")) == n_replans and 67 not in {t.id for t in rp.feed.threats}
     tl = fs.threat_link.signing_counters
-    assert tl.unsigned_rejected == 1 and tl.replay_rejected == 1
+    assert (tl.unsigned_rejected, tl.bad_signature_rejected, tl.replay_rejected) == (1, 1, 1)
     # the vehicle link signs both ways and nothing on it was refused
     vg, sg = guard_of(rp.link.conn).counters, fs.sim.signing_guard.counters
     assert vg.signed_accepted > 10 and sg.signed_accepted > 10 and vg.rejected == 0 and sg.rejected == 0
