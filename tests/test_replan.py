@@ -433,3 +433,16 @@ def test_without_replanning_threats_are_taken_and_the_first_mission_is_flown(ses
     res = rp.finish("test")
     assert res.goal_reached and not fs.events.of("replan") and fs.sim.mission(MISSION) == first
     assert res.summary["flown_survivability"] < 0.2  # flown straight over the new threat
+
+
+@pytest.mark.timeout(30)
+def test_the_event_log_is_written_line_by_line_as_it_happens(tmp_path):
+    import json
+
+    path = tmp_path / "events.jsonl"
+    with FlySession(SCENARIO, events=EventLog(path), speedup=500.0) as fs:
+        fs.replanner.start()
+        lines = [json.loads(s) for s in path.read_text().splitlines()]  # read while flying
+        assert [e["event"] for e in lines] == ["connected", "mission_uploaded", "mission_started"]
+        assert lines[1]["items"] == len(fs.sim.mission(MISSION))
+    assert path.read_text().endswith("\n")

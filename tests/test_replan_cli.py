@@ -57,7 +57,7 @@ def test_fly_signed_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits
 
     def operator():  # a second terminal: `mavplan threat ... add` once the flight is under way
         time.sleep(1.0)
-        codes.append(main(["threat", "--connect", f"udpout:127.0.0.1:{port}", "--wait", "5",
+        codes.append(main(["threat", "--connect", f"udpout:127.0.0.1:{port}", "--wait", "5", "--repeat", "2",
                            "--signing-key", str(key), "add", "--id", "7",
                            "--lat", "36.13507", "--lon", "127.16665", "--sigma-m", "1500", "--pk-max", "0.9"]))
 
@@ -76,7 +76,7 @@ def test_fly_signed_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits
     for k in ("mission_uploaded", "mission_started", "threat_accepted", "replan", "mission_complete"):
         assert k in kinds, k
     accepted = [e for e in lines if e["event"] == "threat_accepted"]
-    assert accepted[0]["threat_id"] == 7 and accepted[0]["outcome"] == "added"
+    assert [(e["threat_id"], e["outcome"]) for e in accepted] == [(7, "added"), (7, "unchanged")]
     rep = [e for e in lines if e["event"] == "replan" and e["uploaded"]]
     assert rep and rep[0]["latency_s"] > 0 and rep[0]["survivability_after"] > rep[0]["survivability_before"]
     summary = lines[-1]
@@ -128,6 +128,7 @@ def test_fly_bad_scenario_exits_2(tmp_path, capsys):
     (["add", "--id", "1", "--lat", "36", "--lon", "127", "--sigma-m", "0"], "--sigma-m"),
     (["add", "--id", "1", "--lat", "36", "--lon", "127", "--sigma-m", "100", "--pk-max", "1.5"], "--pk-max"),
     (["update", "--id", "-1", "--lat", "36", "--lon", "127", "--sigma-m", "100"], "--id"),
+    (["--repeat", "0", "clear"], "--repeat"),
 ])
 @pytest.mark.timeout(20)
 def test_threat_bad_input_exits_2(capsys, argv, field):

@@ -29,6 +29,9 @@ def register(sub) -> None:
     p.add_argument("--target-system", type=int, default=0, help="the planner's system id (0: any)")
     p.add_argument("--wait", type=float, default=3.0, metavar="S",
                    help="seconds to wait for the planner's HEARTBEAT first (0: send without waiting)")
+    p.add_argument("--repeat", type=int, default=1, metavar="N",
+                   help="send the message N times, 0.1 s apart, against loss on the way (default 1; "
+                        "the repeats carry the same time_usec, so they change nothing more)")
     acts = p.add_subparsers(dest="action", metavar="ACTION", required=True)
     for name in ("add", "update"):
         a = acts.add_parser(name, help=f"{name} a threat")
@@ -50,6 +53,8 @@ def _check(args) -> None:
         raise InputError("--sysid", args.sysid, "must be in 1 .. 255")
     if not 0 <= args.target_system <= 255:
         raise InputError("--target-system", args.target_system, "must be in 0 .. 255")
+    if not 1 <= args.repeat <= 100:
+        raise InputError("--repeat", args.repeat, "must be in 1 .. 100")
     if not (math.isfinite(args.wait) and args.wait >= 0):
         raise InputError("--wait", args.wait, "must be a number >= 0")
     if args.action in ("add", "update"):
@@ -105,9 +110,14 @@ def run(args) -> int:
         else:
             lat = lon = 0
             sigma = pk = 0.0
-        conn.mav.threat_send(int(time.time() * 1e6), args.target_system, 0, tid, action, lat, lon, sigma, pk)
+        stamp = int(time.time() * 1e6)
+        for i in range(args.repeat):
+            if i:
+                time.sleep(0.1)
+            conn.mav.threat_send(stamp, args.target_system, 0, tid, action, lat, lon, sigma, pk)
     finally:
         conn.close()
     what = f"{args.action} id {tid}" if args.action != "clear" else "clear"
-    print(f"sent THREAT {what} to {args.connect}" + (" (signed)" if key is not None else ""))
+    times = f" {args.repeat} times" if args.repeat > 1 else ""
+    print(f"sent THREAT {what}{times} to {args.connect}" + (" (signed)" if key is not None else ""))
     return 0
