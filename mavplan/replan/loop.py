@@ -38,7 +38,7 @@ from ..link import commands
 from ..link.transfer import MissionClient
 from ..planner import PlanOptions, plan_route, warm_up
 from ..signing import guard_of
-from ..survivability import path_cost
+from ..survivability import path_cost, path_survivability
 from ..threat_feed import ThreatFeed
 from .events import EventLog
 from .intake import ThreatIntake
@@ -312,7 +312,8 @@ class Replanner:
                          current_seq=self.inbox.current_seq)
         legs = simplify_km(track, self.track_tol_km)
         flown = track_survivability(legs, fld, self.worst, self.track_tol_km)
-        init_s = track_survivability(self._initial_route, fld, self.worst) if self._initial_route is not None else None
+        init_s = (path_survivability(self._initial_route, fld, self.worst)[0]
+                  if self._initial_route is not None else None)
         g = guard_of(self.link.conn)
         tc = self.threat_link.signing_counters if self.threat_link is not None else None
         summary = self.events.emit(
