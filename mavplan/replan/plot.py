@@ -33,10 +33,10 @@ def plot_flight(path, scenario, result) -> str:
     for i, (label, route) in enumerate(result.routes):
         r = np.asarray(route)
         style = dict(color="magenta", lw=2, ls="--") if i == 0 else dict(color=colours[(i - 1) % len(colours)], lw=1.5, ls=":")
-        ax.plot(r[:, 0], r[:, 1], marker="o", ms=3, label=label, **style)
+        ax.plot(r[:, 0], r[:, 1], marker="o", ms=3, label=label, zorder=3, **style)
     tr = result.track_km
     if len(tr):
-        ax.plot(tr[:, 0], tr[:, 1], "-", color="red", lw=2.2,
+        ax.plot(tr[:, 0], tr[:, 1], "-", color="red", lw=3.5, alpha=0.55, zorder=2,
                 label=f"flown (S = {result.summary['flown_survivability']:.4g})")
     ax.plot(*scenario.route.start_km, "r*", ms=14)
     ax.plot(*scenario.route.goal_km, "r*", ms=14)
