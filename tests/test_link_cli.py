@@ -97,6 +97,29 @@ def test_upload_scenario_is_planned_and_built_for_the_flavour(vehicle, capsys):
     assert "survivability" in capsys.readouterr().out
 
 
+@pytest.mark.timeout(15)
+@pytest.mark.parametrize("vehicle", ["px4"], indirect=True)
+def test_rally_and_fence_round_trip_through_files(vehicle, tmp_path):
+    from mavplan.link.testkit import sample_mission
+
+    with open_link(vehicle.connect_string, timeout_s=5) as link:
+        c = MissionClient(link, timeout_s=0.3, retries=2)
+        c.upload(sample_mission(3, RALLY), verify=True)
+        c.upload(sample_mission(4, FENCE), verify=True)
+    rally, fence = tmp_path / "rally.plan", tmp_path / "fence.geojson"
+    assert run("download", "--connect", vehicle.connect_string, "-o", rally, "--type", "rally", "-q") == 0
+    assert run("download", "--connect", vehicle.connect_string, "-o", fence, "--type", "fence", "-q") == 0
+    assert len(read_mission_file(rally).rally) == 3 and len(read_mission_file(fence).circles) == 4
+    assert run("clear", "--connect", vehicle.connect_string, "--type", "all", "-q") == 0
+    # a file with only its home item: refused alone, but carries its rally points / fence
+    assert run("upload", rally, "--connect", vehicle.connect_string, "-q") == 2
+    assert run("upload", rally, "--connect", vehicle.connect_string, "--rally", "-q") == 0
+    assert run("upload", fence, "--connect", vehicle.connect_string, "--fence", "-q") == 0
+    assert missions_equal(vehicle.mission(RALLY), sample_mission(3, RALLY))
+    assert missions_equal(vehicle.mission(FENCE), sample_mission(4, FENCE))
+    assert len(vehicle.mission(MISSION)) == 0
+
+
 @pytest.mark.timeout(10)
 def test_bad_connection_string_is_exit_2_naming_the_field(capsys):
     assert run("upload", WAYPOINTS, "--connect", "udpout:127.0.0.1:port") == 2

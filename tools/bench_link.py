@@ -5,7 +5,9 @@
     each with read-back; all must complete and verify; median and p95 time;
 (c) 50% loss each direction: N uploads; counts verified vs failed cleanly, and after every
     failure checks that the vehicle holds one whole mission (its old one, or the new one when
-    only the acknowledgement was lost); a mix of the two is reported as a failure.
+    only the acknowledgement was lost); a mix of the two is reported as a failure;
+(d) as (c) with an impatient client (0.3 s resend wait, 3 retries: it gives up after 1.2 s
+    without progress), so that many uploads fail midway and the old mission must stay.
 
 The client runs with its defaults (1.5 s longest resend wait, 5 retries, resend wait adapted
 to the measured round trip from 0.1 s) except in (c), where the deadline of one operation is
@@ -16,7 +18,7 @@ upload timeout, 0.25 s re-request).
     .venv/bin/python tools/bench_link.py --quick       # a fast run (about 2 minutes)
     .venv/bin/python tools/bench_link.py --out FILE    # also write the markdown table to FILE
 
-Exit code 0 when every target holds (all of (b) verified, no mix in (c), (a) < 1 s), else 1.
+Exit code 0 when every target holds ((a) < 1 s, all of (b) verified, no mix in (c) or (d)), else 1.
 """
 
 from __future__ import annotations
@@ -101,44 +103,57 @@ def bench_loss(loss: float, uploads: int, n: int, seed: int, client_kw=None, pro
             "verified_median_s": statistics.median(verified_times) if verified_times else float("nan")}
 
 
-def table(a: dict, b: dict, c: dict, cmd: str, wall_s: float) -> str:
+def _loss_row(label: str, c: dict) -> str:
+    cc = c["counts"]
+    res = ", ".join(f"{k} {v}" for k, v in sorted(c["results"].items())) or "none"
+    ok = cc["mix"] == 0 and not cc["verified but vehicle differs"]
+    return (f"| {label} {c['n']}-item upload + read-back, {c['loss']:.0%} loss each way{c.get('note', '')} | "
+            f"{c['uploads']} | {cc['verified']} verified; {cc['failed, old kept']} failed with the old "
+            f"mission kept, {cc['failed, new whole']} failed with the new one whole (its final ACK or "
+            f"read-back lost); {cc['mix']} mixed (failures: {res}) | {c['median_s']:.2f} s | "
+            f"{c['p95_s']:.2f} s | {c['max_s']:.2f} s | no mix: {'met' if ok else 'NOT met'} |")
+
+
+def table(parts: dict, cmd: str, wall_s: float) -> str:
     lines = [
         f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {platform.machine()}, "
         f"{os.cpu_count()} CPUs, Python {platform.python_version()} (`{cmd}`, {wall_s:.0f} s in all).",
         "",
         "| benchmark | runs | result | median | p95 | max | target |",
         "|---|---|---|---|---|---|---|",
-        f"| (a) {a['n']}-item upload + read-back, loopback | {a['runs']} | all verified "
-        f"(upload {a['upload_median_s']:.3f} s + read-back {a['verify_median_s']:.3f} s) | "
-        f"{a['median_s']:.3f} s | | {a['max_s']:.3f} s | < 1 s: "
-        f"{'met' if a['median_s'] < 1.0 else 'NOT met'} |",
     ]
-    bc = b["counts"]
-    lines.append(
-        f"| (b) {b['n']}-item upload + read-back, {b['loss']:.0%} loss each way | {b['uploads']} | "
-        f"{bc['verified']} verified, {b['uploads'] - bc['verified']} not | {b['median_s']:.2f} s | "
-        f"{b['p95_s']:.2f} s | {b['max_s']:.2f} s | all verified: "
-        f"{'met' if bc['verified'] == b['uploads'] else 'NOT met'} |")
-    cc = c["counts"]
-    res = ", ".join(f"{k} {v}" for k, v in sorted(c["results"].items())) or "none"
-    lines.append(
-        f"| (c) {c['n']}-item upload + read-back, {c['loss']:.0%} loss each way | {c['uploads']} | "
-        f"{cc['verified']} verified; {cc['failed, old kept']} failed with the old mission kept, "
-        f"{cc['failed, new whole']} failed with the new one whole (its ACK or read-back lost); "
-        f"{cc['mix']} mixed (failures: {res}) | {c['median_s']:.2f} s | {c['p95_s']:.2f} s | "
-        f"{c['max_s']:.2f} s | no mix: {'met' if cc['mix'] == 0 and not cc['verified but vehicle differs'] else 'NOT met'} |")
+    if "a" in parts:
+        a = parts["a"]
+        lines.append(
+            f"| (a) {a['n']}-item upload + read-back, loopback | {a['runs']} | all verified "
+            f"(upload {a['upload_median_s']:.3f} s + read-back {a['verify_median_s']:.3f} s) | "
+            f"{a['median_s']:.3f} s | | {a['max_s']:.3f} s | < 1 s: "
+            f"{'met' if a['median_s'] < 1.0 else 'NOT met'} |")
+    if "b" in parts:
+        b = parts["b"]
+        bc = b["counts"]
+        lines.append(
+            f"| (b) {b['n']}-item upload + read-back, {b['loss']:.0%} loss each way | {b['uploads']} | "
+            f"{bc['verified']} verified, {b['uploads'] - bc['verified']} not | {b['median_s']:.2f} s | "
+            f"{b['p95_s']:.2f} s | {b['max_s']:.2f} s | all verified: "
+            f"{'met' if bc['verified'] == b['uploads'] else 'NOT met'} |")
+    if "c" in parts:
+        lines.append(_loss_row("(c)", parts["c"]))
+    if "d" in parts:
+        lines.append(_loss_row("(d)", parts["d"]))
     return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true",
-                    help="fewer runs: (a) 3, (b) 10, (c) 3 uploads of a 20-item mission")
+                    help="fewer runs: (a) 3, (b) 10, (c) 3 and (d) 5 uploads of a 20-item mission")
     ap.add_argument("--out", metavar="FILE", help="also write the markdown table to FILE")
     ap.add_argument("--seed", type=int, default=1, help="relay seed (default 1)")
     ap.add_argument("--uploads-50", type=int, default=None, metavar="N", help="uploads in (c) (default 10)")
+    ap.add_argument("--parts", default="abcd", help="which benchmarks to run (default abcd)")
     args = ap.parse_args(argv)
-    runs_a, up_b, up_c, n_c = (3, 10, 3, 20) if args.quick else (7, 100, 10, 50)
+    runs_a, up_b, up_c, up_d, n_c = (3, 10, 3, 5, 20) if args.quick else (7, 100, 10, 20, 50)
     if args.uploads_50:
         up_c = args.uploads_50
     t0 = time.perf_counter()
@@ -148,19 +163,37 @@ def main(argv=None) -> int:
             print(f"  {label} {i}/{n}: {dt:.2f} s", file=sys.stderr, flush=True)
         return f
 
-    print("(a) loopback ...", file=sys.stderr, flush=True)
-    a = bench_loopback(runs_a)
-    print("(b) 20% loss ...", file=sys.stderr, flush=True)
-    b = bench_loss(0.2, up_b, 50, args.seed, progress=prog("20%"))
-    print("(c) 50% loss ...", file=sys.stderr, flush=True)
-    c = bench_loss(0.5, up_c, n_c, args.seed + 1, client_kw=dict(deadline_s=20.0), progress=prog("50%"))
-    cmd = "python tools/bench_link.py" + (" --quick" if args.quick else "")
-    text = table(a, b, c, cmd, time.perf_counter() - t0)
+    parts: dict = {}
+    if "a" in args.parts:
+        print("(a) loopback ...", file=sys.stderr, flush=True)
+        parts["a"] = bench_loopback(runs_a)
+    if "b" in args.parts:
+        print("(b) 20% loss ...", file=sys.stderr, flush=True)
+        parts["b"] = bench_loss(0.2, up_b, 50, args.seed, progress=prog("20%"))
+    if "c" in args.parts:
+        print("(c) 50% loss ...", file=sys.stderr, flush=True)
+        parts["c"] = bench_loss(0.5, up_c, n_c, args.seed + 1, client_kw=dict(deadline_s=20.0),
+                                progress=prog("50%"))
+    if "d" in args.parts:
+        print("(d) 50% loss, impatient client ...", file=sys.stderr, flush=True)
+        parts["d"] = bench_loss(0.5, up_d, n_c, args.seed + 2,
+                                client_kw=dict(timeout_s=0.3, retries=3, deadline_s=15.0),
+                                progress=prog("50%/d"))
+        parts["d"]["note"] = ", client giving up after 1.2 s without progress"
+    cmd = "python tools/bench_link.py" + (" --quick" if args.quick else "") + (
+        f" --parts {args.parts}" if args.parts != "abcd" else "")
+    text = table(parts, cmd, time.perf_counter() - t0)
     print(text)
     if args.out:
         write_atomic(args.out, text)
-    ok = (a["median_s"] < 1.0 and b["counts"]["verified"] == b["uploads"] and c["counts"]["mix"] == 0
-          and not c["counts"]["verified but vehicle differs"])
+    ok = True
+    if "a" in parts:
+        ok &= parts["a"]["median_s"] < 1.0
+    if "b" in parts:
+        ok &= parts["b"]["counts"]["verified"] == parts["b"]["uploads"]
+    for k in ("c", "d"):
+        if k in parts:
+            ok &= parts[k]["counts"]["mix"] == 0 and not parts[k]["counts"]["verified but vehicle differs"]
     return 0 if ok else 1
 
 

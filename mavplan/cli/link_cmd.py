@@ -152,15 +152,21 @@ def _prepare(args):
         if getattr(args, flag[2:]) and not present:
             raise InputError(flag, args.source, f"the file holds no {what} to send")
 
+    home_only = len(mf.mission) == 1
+    if home_only and not (args.fence or args.rally):
+        raise InputError("SOURCE", args.source, "the file holds only its home item, no mission to send "
+                                                "(to empty the vehicle's mission use mavplan clear)")
+
     def build(flavour):
-        missions = [to_vehicle(mf.mission, flavour)]
+        # a file with only its home item carries a fence or rally points: send just those
+        missions = [] if home_only else [to_vehicle(mf.mission, flavour)]
         if args.fence:
             missions.append(mf.fence_mission())
         if args.rally:
             missions.append(mf.rally_mission())
         return missions
 
-    return build, f"{args.source}: {len(mf.mission)} items in the file"
+    return build, f"{args.source}: {len(mf.mission)} mission items in the file (home included)"
 
 
 def run_upload(args) -> int:
