@@ -5,11 +5,16 @@ from __future__ import annotations
 
 import numpy as np
 
+import io
+
+from .atomic import write_atomic
 from .errors import InputError
 from .survivability import ThreatField
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend; InputError (exit 2) naming ``--plot`` when
+    matplotlib is not installed."""
     try:
         import matplotlib
 
@@ -34,18 +39,41 @@ def kill_probability_grid(field: ThreatField, lower_km, upper_km, n: int = 300, 
     return X, Y, (worst_pk if worst else 1.0 - np.exp(logS))
 
 
-def plot_plan(path, scenario, result, extra_routes=(), title: str | None = None):
-    """Draw the scenario's threat field, the roadmap, and the initial and optimised routes to ``path``."""
-    plt = _pyplot()
-    from .atomic import write_atomic
-    import io
-
-    field = ThreatField.from_scenario(scenario)
+def field_axes(plt, field: ThreatField, scenario, label: str = "kill probability", n: int = 300):
+    """A figure and axes with the kill-probability field of ``field`` over the scenario's area."""
     lo, hi = scenario.area.lower_km, scenario.area.upper_km
     fig, ax = plt.subplots(figsize=(8, 8), dpi=100)
-    X, Y, P = kill_probability_grid(field, lo, hi, worst=scenario.aggregation == "worst")
+    X, Y, P = kill_probability_grid(field, lo, hi, n=n, worst=scenario.aggregation == "worst")
     im = ax.pcolormesh(X, Y, P, shading="auto", cmap="Greys", vmin=0, vmax=1)
-    fig.colorbar(im, ax=ax, shrink=0.8, label="kill probability")
+    fig.colorbar(im, ax=ax, shrink=0.8, label=label)
+    return fig, ax
+
+
+def save_map(plt, fig, ax, scenario, title: str, path) -> str:
+    """Mark start and goal, frame the area (km, equal aspect), title and legend, and write the
+    figure to ``path`` as PNG, atomically."""
+    lo, hi = scenario.area.lower_km, scenario.area.upper_km
+    ax.plot(*scenario.route.start_km, "r*", ms=14)
+    ax.plot(*scenario.route.goal_km, "r*", ms=14)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("east (km)")
+    ax.set_ylabel("north (km)")
+    ax.set_title(title)
+    ax.legend(loc="upper left", fontsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())
+    return str(path)
+
+
+def plot_plan(path, scenario, result, extra_routes=(), title: str | None = None) -> str:
+    """Draw the scenario's threat field, the roadmap, and the initial and optimised routes to ``path``."""
+    plt = pyplot()
+    field = ThreatField.from_scenario(scenario)
+    fig, ax = field_axes(plt, field, scenario)
     rm = result.roadmap
     if rm is not None and len(rm.edges):
         segs = rm.nodes_km[rm.edges[rm.ridge_mask]]
@@ -62,17 +90,5 @@ def plot_plan(path, scenario, result, extra_routes=(), title: str | None = None)
     for label, r, style in extra_routes:
         r = np.asarray(r)
         ax.plot(r[:, 0], r[:, 1], style, lw=1.5, label=label)
-    ax.plot(*scenario.route.start_km, "r*", ms=14)
-    ax.plot(*scenario.route.goal_km, "r*", ms=14)
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal")
-    ax.set_xlabel("east (km)")
-    ax.set_ylabel("north (km)")
-    ax.set_title(title or f"{scenario.name}: {result.method}{' (paper)' if result.paper else ''}")
-    ax.legend(loc="upper left", fontsize=8)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    plt.close(fig)
-    write_atomic(path, buf.getvalue())
-    return path
+    return save_map(plt, fig, ax, scenario,
+                    title or f"{scenario.name}: {result.method}{' (paper)' if result.paper else ''}", path)

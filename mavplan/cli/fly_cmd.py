@@ -74,9 +74,9 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario)
     key = load_key(args.signing_key)
     if args.plot:
-        from ..plot import _pyplot
+        from ..plot import pyplot
 
-        _pyplot()  # fail now (exit 2) rather than after the flight if matplotlib is missing
+        pyplot()  # fail now (exit 2) rather than after the flight if matplotlib is missing
     timeout_s = args.timeout or _default_timeout_s(scenario, 1.0 if args.connect else speedup)
     say = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     events = EventLog(args.events)
