@@ -373,3 +373,17 @@ def test_flight_telemetry_after_arm_and_start():
         assert seen["HOME_POSITION"].latitude == m[0].x
         s = v.state()
         assert s.armed and s.mode == "AUTO"
+
+
+@pytest.mark.timeout(10)
+def test_a_busy_udp_port_is_refused():
+    """pymavlink's udpin would share a busy port silently (SO_REUSEADDR): refused instead."""
+    v = SimVehicle("udpin:127.0.0.1:0", **FAST_VEHICLE)
+    try:
+        v.start()
+        with pytest.raises(LinkError, match="cannot listen"):
+            SimVehicle(f"udpin:127.0.0.1:{v.address[1]}").start()
+        with pytest.raises(LinkError, match="cannot listen"):
+            open_link(f"udpin:127.0.0.1:{v.address[1]}", timeout_s=0.2)
+    finally:
+        v.stop()

@@ -141,6 +141,8 @@ def open_mavfile(endpoint: Endpoint | str, *, source_system: int = GCS_SYSTEM_ID
     """A pymavlink connection for ``endpoint``, MAVLink 2. ``dialect`` is an optional generated
     dialect module (pymavlink mavgen output) to encode and decode with instead of ardupilotmega."""
     ep = parse_connection(endpoint) if isinstance(endpoint, str) else endpoint
+    if ep.kind == "udpin" and ep.port:
+        _check_udp_free(ep)
     try:
         if ep.kind == "serial":
             conn = mavutil.mavlink_connection(ep.device, baud=ep.baud, source_system=source_system,
@@ -157,6 +159,20 @@ def open_mavfile(endpoint: Endpoint | str, *, source_system: int = GCS_SYSTEM_ID
     conn.WIRE_PROTOCOL_VERSION = "2.0"
     conn.first_byte = False  # no auto-switching: we speak MAVLink 2 from the first byte
     return conn
+
+
+def _check_udp_free(ep: Endpoint) -> None:
+    """pymavlink binds ``udpin`` with SO_REUSEADDR, so a second listener on a busy port would
+    start silently and share (or steal) its datagrams: probe the port without it first."""
+    import socket
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.bind((ep.host, ep.port))
+    except OSError as e:
+        raise LinkError(f"cannot listen on {ep.device_string()}: {e.strerror or e}") from None
+    finally:
+        probe.close()
 
 
 def bound_address(conn) -> tuple[str, int] | None:
