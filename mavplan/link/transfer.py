@@ -248,6 +248,24 @@ class MissionClient:
             return "within the deadline"
         return f"for {self.patience_s:g} s"
 
+    def _await(self, ex: _Exchange, deadline: float, types, mt: int, rep: TransferReport, resend,
+               timeout_detail: str, cancel: bool = False):
+        """The next message of ``types``; on silence ``resend()`` (counted in ``rep``) until the
+        patience or the deadline runs out, then fail with TIMEOUT and ``timeout_detail``, in
+        which ``{waited}`` says how long was waited."""
+        while True:
+            m = self._recv(ex, deadline, types, mt)
+            if m is not None:
+                return m
+            why = self._out_of_time(ex, deadline)
+            if why is not None:
+                self._fail(TransferResult.TIMEOUT, mt, timeout_detail.replace("{waited}", self._waited(why)),
+                           cancel=cancel)
+            resend()
+            ex.sent(time.monotonic(), True)
+            rep.sent += 1
+            rep.resent += 1
+
     # -- upload ----------------------------------------------------------------------------
     def upload(self, mission: Mission, *, verify: bool = False,
                progress: ProgressFn | None = None) -> TransferReport:
@@ -385,21 +403,15 @@ class MissionClient:
         rep = TransferReport("download", mt, 0)
         deadline = self._deadline(0)
         ex = _Exchange(t0)
-        self.link.mav.mission_request_list_send(*self._ts(), mt)
+
+        def request_list():
+            self.link.mav.mission_request_list_send(*self._ts(), mt)
+
+        request_list()
         rep.sent += 1
         while True:
-            m = self._recv(ex, deadline, ("MISSION_COUNT", "MISSION_ACK"), mt)
-            if m is None:
-                why = self._out_of_time(ex, deadline)
-                if why is not None:
-                    self._fail(TransferResult.TIMEOUT, mt,
-                               f"no MISSION_COUNT {self._waited(why)} after MISSION_REQUEST_LIST",
-                               cancel=False)
-                self.link.mav.mission_request_list_send(*self._ts(), mt)
-                ex.sent(time.monotonic(), True)
-                rep.sent += 1
-                rep.resent += 1
-                continue
+            m = self._await(ex, deadline, ("MISSION_COUNT", "MISSION_ACK"), mt, rep, request_list,
+                            "no MISSION_COUNT {waited} after MISSION_REQUEST_LIST")
             if m.get_type() == "MISSION_ACK":
                 result = TransferResult.from_mav(m.type)
                 if result in (TransferResult.SUCCESS, TransferResult.INVALID_SEQUENCE):
@@ -413,21 +425,16 @@ class MissionClient:
         deadline = self._deadline(n)
         items: list[MissionItem] = []
         for seq in range(n):
-            self.link.mav.mission_request_int_send(*self._ts(), seq, mt)
+
+            def request_item(seq=seq):
+                self.link.mav.mission_request_int_send(*self._ts(), seq, mt)
+
+            request_item()
             ex = _Exchange(time.monotonic())
             rep.sent += 1
             while True:
-                m = self._recv(ex, deadline, _ITEMS + ("MISSION_ACK",), mt)
-                if m is None:
-                    why = self._out_of_time(ex, deadline)
-                    if why is not None:
-                        self._fail(TransferResult.TIMEOUT, mt,
-                                   f"no answer to the request for item {seq} of {n} {self._waited(why)}")
-                    self.link.mav.mission_request_int_send(*self._ts(), seq, mt)
-                    ex.sent(time.monotonic(), True)
-                    rep.sent += 1
-                    rep.resent += 1
-                    continue
+                m = self._await(ex, deadline, _ITEMS + ("MISSION_ACK",), mt, rep, request_item,
+                                f"no answer to the request for item {seq} of {n} {{waited}}", cancel=True)
                 if m.get_type() == "MISSION_ACK":
                     result = TransferResult.from_mav(m.type)
                     if result in (TransferResult.SUCCESS, TransferResult.INVALID_SEQUENCE):
@@ -460,20 +467,15 @@ class MissionClient:
         rep = TransferReport("clear", mt, 0)
         deadline = self._deadline(0)
         ex = _Exchange(t0)
-        self.link.mav.mission_clear_all_send(*self._ts(), mt)
+
+        def clear_all():
+            self.link.mav.mission_clear_all_send(*self._ts(), mt)
+
+        clear_all()
         rep.sent += 1
         while True:
-            m = self._recv(ex, deadline, ("MISSION_ACK",), mt)
-            if m is None:
-                why = self._out_of_time(ex, deadline)
-                if why is not None:
-                    self._fail(TransferResult.TIMEOUT, mt,
-                               f"no MISSION_ACK to MISSION_CLEAR_ALL {self._waited(why)}", cancel=False)
-                self.link.mav.mission_clear_all_send(*self._ts(), mt)
-                ex.sent(time.monotonic(), True)
-                rep.sent += 1
-                rep.resent += 1
-                continue
+            m = self._await(ex, deadline, ("MISSION_ACK",), mt, rep, clear_all,
+                            "no MISSION_ACK to MISSION_CLEAR_ALL {waited}")
             result = TransferResult.from_mav(m.type)
             if result is TransferResult.INVALID_SEQUENCE:
                 continue
@@ -496,21 +498,15 @@ class MissionClient:
         rep = TransferReport("set_current", MISSION, 0)
         deadline = self._deadline(0)
         ex = _Exchange(t0)
-        self.link.mav.mission_set_current_send(*self._ts(), seq)
+
+        def send_set_current():
+            self.link.mav.mission_set_current_send(*self._ts(), seq)
+
+        send_set_current()
         rep.sent += 1
         while True:
-            m = self._recv(ex, deadline, ("MISSION_CURRENT",), MISSION)
-            if m is None:
-                why = self._out_of_time(ex, deadline)
-                if why is not None:
-                    self._fail(TransferResult.TIMEOUT, MISSION,
-                               f"the vehicle did not report item {seq} as current {self._waited(why)}",
-                               cancel=False)
-                self.link.mav.mission_set_current_send(*self._ts(), seq)
-                ex.sent(time.monotonic(), True)
-                rep.sent += 1
-                rep.resent += 1
-                continue
+            m = self._await(ex, deadline, ("MISSION_CURRENT",), MISSION, rep, send_set_current,
+                            f"the vehicle did not report item {seq} as current {{waited}}")
             if m.seq == seq:
                 break
         rep.elapsed_s = time.monotonic() - t0
