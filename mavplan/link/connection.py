@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Iterable
 
 from ..errors import InputError, MavplanError
+from ..signing import setup_signing
 
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402  (must follow MAVLINK20)
@@ -322,21 +323,27 @@ def wait_autopilot(conn, timeout_s: float, target_system: int | None = None,
 
 def open_link(connect: str, *, timeout_s: float = 10.0, target_system: int | None = None,
               source_system: int = GCS_SYSTEM_ID, source_component: int = GCS_COMPONENT_ID,
-              baud: int = 57600, dialect=None) -> Link:
+              baud: int = 57600, dialect=None, signing_key: bytes | None = None,
+              field_name: str = "connect") -> Link:
     """Open ``connect`` (a connection string), wait up to ``timeout_s`` for the autopilot's
-    HEARTBEAT and return the :class:`Link`. Raises InputError for a malformed string and
-    LinkError when the port cannot be opened or no autopilot answers in time."""
-    ep = parse_connection(connect, baud=baud)
+    HEARTBEAT and return the :class:`Link`. With ``signing_key`` (32 bytes) the link signs from
+    its first byte and refuses unsigned, badly signed and replayed messages
+    (:func:`mavplan.signing.setup_signing`). Raises InputError for a malformed string (naming
+    ``field_name``) and LinkError when the port cannot be opened or no autopilot answers in time."""
+    ep = parse_connection(connect, field_name, baud=baud)
     conn = open_mavfile(ep, source_system=source_system, source_component=source_component,
                         dialect=dialect)
     try:
+        if signing_key is not None:
+            setup_signing(conn, signing_key)
         hb = wait_autopilot(conn, timeout_s, target_system)
     except BaseException:
         conn.close()
         raise
     if hb is None:
         conn.close()
-        raise LinkError(f"no autopilot HEARTBEAT (component 1) on {connect} within {timeout_s:g} s")
+        signed = " (with signing on, the vehicle must sign with the same key)" if signing_key is not None else ""
+        raise LinkError(f"no autopilot HEARTBEAT (component 1) on {connect} within {timeout_s:g} s{signed}")
     link = Link(conn, hb.get_srcSystem(), hb.get_srcComponent(), hb.autopilot, hb.type,
                 description=connect)
     link._next_heartbeat = time.monotonic() + link.heartbeat_period_s

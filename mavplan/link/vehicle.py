@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 from ..errors import InputError
 from ..mission import FENCE, MISSION, RALLY, Mission, MissionItem
+from ..signing import setup_signing
 from . import modes
 from .connection import (ARDUPILOT, PX4, autopilot_of, bound_address, mavlink, open_mavfile,
                          parse_connection)
@@ -81,7 +82,9 @@ class SimVehicle:
     ``speedup``: time acceleration factor; ``home``: (lat_deg, lon_deg, alt_amsl_m) or a Home;
     ``upload_timeout_s``: give-up time of an upload without a message from the sender (5 s);
     ``request_retry_s``: how soon a missing item is asked for again (0.25 s, PX4's);
-    ``default_speed_m_s``: cruise speed when the mission has no DO_CHANGE_SPEED.
+    ``default_speed_m_s``: cruise speed when the mission has no DO_CHANGE_SPEED;
+    ``signing_key``: 32 bytes to sign with and to require of what it receives (MAVLink 2
+    signing, :mod:`mavplan.signing`; counters in ``signing_guard`` once started).
 
     Use :meth:`start` / :meth:`stop` (or ``with``); :meth:`mission` and :meth:`state` read the
     committed missions and the position from any thread.
@@ -94,7 +97,7 @@ class SimVehicle:
                  heartbeat_period_s: float = 1.0, position_period_s: float = 0.2,
                  step_period_s: float = 0.02, default_speed_m_s: float = 22.0,
                  max_items: int = DEFAULT_MAX_ITEMS, fail_result: int = mavlink.MAV_MISSION_ERROR,
-                 legacy_requests: bool | None = None):
+                 legacy_requests: bool | None = None, signing_key: bytes | None = None):
         if flavour not in (ARDUPILOT, PX4):
             raise InputError("flavour", flavour, "the simulated vehicle is ardupilot or px4")
         if not (speedup > 0 and math.isfinite(speedup)):
@@ -108,6 +111,8 @@ class SimVehicle:
         if self.endpoint.kind not in ("udpin", "udpout", "tcpin"):
             raise InputError("listen", listen, "the simulated vehicle takes udpin:, udpout: or tcpin:")
         self.listen = listen
+        self.signing_key = signing_key
+        self.signing_guard = None  # the SigningGuard (counters) once started with a key
         self.flavour = flavour
         self.speedup = float(speedup)
         self.system_id = system_id
@@ -142,6 +147,8 @@ class SimVehicle:
             raise RuntimeError("vehicle already started")
         conn = open_mavfile(self.endpoint, source_system=self.system_id,
                             source_component=self.component_id)
+        if self.signing_key is not None:
+            self.signing_guard = setup_signing(conn, self.signing_key)
         self._conn = conn
         self.address = bound_address(conn) if self.endpoint.kind != "udpout" else (
             self.endpoint.host, self.endpoint.port)

@@ -8,11 +8,12 @@ optional ``--threats`` link, signing, the event log and the :class:`~.loop.Repla
 
 from __future__ import annotations
 
-from ..link.connection import parse_connection
+from .. import dialect
+from ..link.connection import open_link, parse_connection
+from ..link.vehicle import SimVehicle
 from .events import EventLog, status_line
 from .loop import FlightResult, FlyOptions, Replanner
 from .threat_link import ThreatLink
-from .vehicle_link import SignedSimVehicle, connect_vehicle
 
 
 class FlySession:
@@ -43,7 +44,7 @@ class FlySession:
         self.sim_kw = dict(sim_kw or {})
         self.connect_timeout_s = connect_timeout_s
         self.status = status
-        self.sim: SignedSimVehicle | None = None
+        self.sim: SimVehicle | None = None
         self.link = None
         self.threat_link: ThreatLink | None = None
         self.replanner: Replanner | None = None
@@ -57,10 +58,12 @@ class FlySession:
                 lat, lon = enu_km_to_geodetic(*self.scenario.route.start_km, self.scenario.origin)
                 kw = {"position_period_s": 0.05, "home": (float(lat), float(lon), self.scenario.origin.alt_m),
                       **self.sim_kw}
-                self.sim = SignedSimVehicle("udpin:127.0.0.1:0", flavour=self.flavour, speedup=self.speedup,
-                                            signing_key=self.signing_key, **kw).start()
+                self.sim = SimVehicle("udpin:127.0.0.1:0", flavour=self.flavour, speedup=self.speedup,
+                                      signing_key=self.signing_key, **kw).start()
                 connect = self.sim.connect_string
-            self.link = connect_vehicle(connect, timeout_s=self.connect_timeout_s, signing_key=self.signing_key)
+            # the mavplan dialect, so THREAT messages on the vehicle link are decoded too
+            self.link = open_link(connect, timeout_s=self.connect_timeout_s, dialect=dialect.load(),
+                                  signing_key=self.signing_key, field_name="--connect")
             if self.threats is not None:
                 self.threat_link = ThreatLink(self.threats, signing_key=self.signing_key,
                                               flavour=self.link.flavour).start()

@@ -1,5 +1,5 @@
-"""The replanner's link to the vehicle: opening it (mavplan dialect, optional signing), the
-embedded simulated vehicle, and the :class:`Inbox` that follows what the vehicle reports.
+"""The replanner's view of the vehicle link: the :class:`Inbox` that follows what the vehicle
+reports.
 
 The Inbox is a pymavlink message hook, so it sees every message the connection decodes,
 including those read while a mission transfer owns the link (the transfer client drops what it
@@ -13,49 +13,8 @@ from __future__ import annotations
 import time
 from collections import deque
 
-from .. import dialect
-from ..link.connection import Link, LinkError, open_link, open_mavfile, parse_connection, wait_autopilot
-from ..link.vehicle import SimVehicle
-from ..signing import setup_signing
+from ..link.connection import Link
 from .track import Track
-
-
-class SignedSimVehicle(SimVehicle):
-    """The simulated vehicle, signing its link with ``signing_key`` when one is given (the
-    link package's SimVehicle has no signing option: signing is set up on its connection
-    before its loop starts)."""
-
-    def __init__(self, *args, signing_key: bytes | None = None, **kw):
-        super().__init__(*args, **kw)
-        self._signing_key = signing_key
-        self.signing_guard = None
-
-    def _run(self) -> None:  # runs in the vehicle's thread, before any traffic
-        if self._signing_key is not None:
-            self.signing_guard = setup_signing(self._conn, self._signing_key)
-        super()._run()
-
-
-def connect_vehicle(connect: str, *, timeout_s: float = 10.0, signing_key: bytes | None = None) -> Link:
-    """Open the link to the vehicle speaking the mavplan dialect; with a key, it signs what it
-    sends and refuses what is unsigned, badly signed or replayed."""
-    if signing_key is None:
-        return open_link(connect, timeout_s=timeout_s, dialect=dialect.load())
-    # signed from the first byte, the GCS heartbeats that find the vehicle included
-    conn = open_mavfile(parse_connection(connect, "--connect"), dialect=dialect.load())
-    try:
-        setup_signing(conn, signing_key)
-        hb = wait_autopilot(conn, timeout_s)
-    except BaseException:
-        conn.close()
-        raise
-    if hb is None:
-        conn.close()
-        raise LinkError(f"no autopilot HEARTBEAT (component 1) on {connect} within {timeout_s:g} s"
-                        " (with signing on, the vehicle must sign with the same key)")
-    link = Link(conn, hb.get_srcSystem(), hb.get_srcComponent(), hb.autopilot, hb.type, description=connect)
-    link._next_heartbeat = time.monotonic() + link.heartbeat_period_s
-    return link
 
 
 class Inbox:
