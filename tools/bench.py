@@ -108,7 +108,8 @@ def scenarios(quick):
     out = ["| scenario | plan | waypoints | S initial | S final | J final | median ms (roadmap + optimise + prune) |",
            "|---|---|---|---|---|---|---|"]
     quality = ["| scenario | J default plan | best J of restarts | gap (target <= 0.5) | J --paper (VVCO) "
-               "| J SLSQP, same start | VVCO/SLSQP - 1 (target within 5%) | SLSQP/VVCO time |", "|" + "---|" * 8]
+               "| J SLSQP, same start | VVCO/SLSQP - 1 (target within 5%) | SLSQP/VVCO time "
+               "| J SLSQP from VVCO's end | J VVCO from SLSQP's end |", "|" + "---|" * 10]
     results = {}
     for name in ("paper-30km", "paper-400km"):
         s = load_scenario(ROOT / "missions" / f"{name}.toml")
@@ -123,8 +124,14 @@ def scenarios(quick):
         best = restarts_reference(s, 10 if quick else 50)
         gap = r.optimized.cost - best
         rel = rp.optimized.cost / rs.optimized.cost - 1.0
+        # each local method restarted from the other's end: a J that stays put shows two true
+        # local minima (different basins), not a method stopping early
+        f = ThreatField.from_scenario(s)
+        lo, hi = s.area.lower_km, s.area.upper_km
+        j_sv = simultaneous(rp.optimized.waypoints_km, f, lo, hi, jac=True).cost
+        j_vs = vvco(rs.optimized.waypoints_km, f, lo, hi).cost
         quality.append(f"| {name} | {r.optimized.cost:.4f} | {best:.4f} | {gap:+.4f} | {rp.optimized.cost:.4f} | "
-                       f"{rs.optimized.cost:.4f} | {rel * 100:+.2f}% | {t_sq / t_pap:.0f}x |")
+                       f"{rs.optimized.cost:.4f} | {rel * 100:+.2f}% | {t_sq / t_pap:.0f}x | {j_sv:.4f} | {j_vs:.4f} |")
         results[name] = (t_def, gap, rel)
     return "\n".join(out), "\n".join(quality), results
 
