@@ -16,7 +16,7 @@ from mavplan.cli import main
 from mavplan.errors import InputError, MissionFileError
 from mavplan.mission import Mission, MissionItem
 from mavplan.mission_builder import build_mission, route_from_mission
-from mavplan.missionfiles import (FenceCircle, MissionFile, export_route, read_mission, read_mission_file,
+from mavplan.missionfiles import (MissionFile, export_route, read_mission, read_mission_file,
                                   write_mission, write_mission_file)
 from mavplan.missionfiles.model import circles_from_scenario
 from mavplan.scenario import scenario_from_dict

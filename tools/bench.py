@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 
 from make_scenarios import random_field, scenario_dict  # noqa: E402
 
-from mavplan.planner import PlanOptions, plan, plan_route  # noqa: E402
+from mavplan.planner import plan, plan_route  # noqa: E402
 from mavplan.prune import prune  # noqa: E402
 from mavplan.roadmap import build_roadmap, edge_costs, shortest_route  # noqa: E402
 from mavplan.scenario import load_scenario, scenario_from_dict  # noqa: E402

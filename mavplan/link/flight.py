@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as mavlink
 from pyproj import Geod
 
-from ..mission import GLOBAL_FRAMES, Mission, MissionItem
+from ..mission import Mission, MissionItem
 from . import modes
 from .connection import ARDUPILOT
 

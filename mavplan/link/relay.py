@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass, field
 
 from ..errors import InputError
+from .worker import ThreadWorker
 
 
 @dataclass(frozen=True)
@@ -74,7 +75,7 @@ def _loopback(host: str, what: str) -> str:
     return "127.0.0.1" if host == "localhost" else host
 
 
-class LossyRelay:
+class LossyRelay(ThreadWorker):
     """Relay between ground stations sending to ``listen`` and the vehicle at ``upstream``.
 
     ``upstream``: the vehicle's (host, port); ``up``: impairment from the ground station to
@@ -114,29 +115,14 @@ class LossyRelay:
         self._front.setblocking(False)
         self._back.setblocking(False)
         self.address = self._front.getsockname()[:2]
-        self._thread = threading.Thread(target=self._run, name=f"LossyRelay[{self.address[1]}]",
-                                        daemon=True)
-        self._thread.start()
+        self._spawn(f"LossyRelay[{self.address[1]}]")
         return self
-
-    def stop(self, timeout_s: float = 5.0) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout_s)
-            self._thread = None
-        self._close()
 
     def _close(self) -> None:
         for s in (self._front, self._back):
             if s is not None:
                 s.close()
         self._front = self._back = None
-
-    def __enter__(self) -> "LossyRelay":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
 
     def _schedule(self, data: bytes, direction: str, now: float) -> None:
         imp, rng, st = ((self.up, self._rng_up, self.stats.up) if direction == "up"

@@ -47,6 +47,7 @@ from .connection import (ARDUPILOT, PX4, autopilot_of, bound_address, mavlink, o
 from .faults import FaultMode, parse_fault
 from .flight import MISSION_STATE_VALUES, Flight, Home
 from .mission_server import DEFAULT_MAX_ITEMS, MissionServer, MissionStore
+from .worker import ThreadWorker, peer_connect_string
 
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
@@ -75,7 +76,7 @@ class VehicleState:
     mission_versions: tuple[int, int, int]
 
 
-class SimVehicle:
+class SimVehicle(ThreadWorker):
     """A simulated fixed-wing autopilot on ``listen``; see the module doc.
 
     ``flavour``: ``"ardupilot"`` or ``"px4"``; ``fault``: a :class:`FaultMode` or its name;
@@ -155,41 +156,14 @@ class SimVehicle:
         self.server = MissionServer(conn.mav, self.store, system_id=self.system_id,
                                     component_id=self.component_id, home_item=self._home_item,
                                     on_commit=self._on_commit, **self._server_args)
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name=f"SimVehicle[{self.listen}]", daemon=True)
-        self._thread.start()
+        self._spawn(f"SimVehicle[{self.listen}]")
         self._started.wait(5.0)
         return self
-
-    def stop(self, timeout_s: float = 5.0) -> None:
-        """Stop the thread, wait for it and close the socket."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout_s)
-            self._thread = None
-        if self._conn is not None:
-            try:
-                self._conn.close()
-            except OSError:  # pragma: no cover
-                pass
-            self._conn = None
-
-    @property
-    def running(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
-
-    def __enter__(self) -> "SimVehicle":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
 
     @property
     def connect_string(self) -> str:
         """The connection string a ground station on this machine uses to reach the vehicle."""
-        host, port = self.address or (self.endpoint.host, self.endpoint.port)
-        kind = {"udpin": "udpout", "udpout": "udpin", "tcpin": "tcp"}[self.endpoint.kind]
-        return f"{kind}:{host}:{port}"
+        return peer_connect_string(self.endpoint, self.address)
 
     # -- the API for tests and the replanner ------------------------------------------------
     @property

@@ -27,6 +27,7 @@ from collections import deque
 from .. import dialect
 from ..link.connection import autopilot_of, bound_address, mavlink, open_mavfile, parse_connection
 from ..link.mission_server import MissionServer, MissionStore
+from ..link.worker import ThreadWorker, peer_connect_string
 from ..mission import FENCE, MISSION, Mission
 from ..signing import guard_of, setup_signing
 
@@ -34,7 +35,7 @@ _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTO
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
 
 
-class ThreatLink:
+class ThreatLink(ThreadWorker):
     """See the module doc. ``connect``: a pymavlink connection string (``udpin:127.0.0.1:14551``,
     ``tcpin:...``, ``udpout:...``, serial). Use :meth:`start` / :meth:`stop` or ``with``."""
 
@@ -73,35 +74,13 @@ class ThreatLink:
         self.server = MissionServer(conn.mav, self.store, system_id=self.system_id,
                                     component_id=self.component_id, flavour=self.flavour,
                                     on_commit=self._on_commit)
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name=f"ThreatLink[{self.connect}]", daemon=True)
-        self._thread.start()
+        self._spawn(f"ThreatLink[{self.connect}]")
         return self
-
-    def stop(self, timeout_s: float = 5.0) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout_s)
-            self._thread = None
-        if self._conn is not None:
-            try:
-                self._conn.close()
-            except OSError:  # pragma: no cover
-                pass
-            self._conn = None
-
-    def __enter__(self) -> "ThreatLink":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
 
     @property
     def connect_string(self) -> str:
         """What a sender on this machine connects to (for udpin/tcpin with port 0 too)."""
-        host, port = self.address or (self.endpoint.host, self.endpoint.port)
-        kind = {"udpin": "udpout", "udpout": "udpin", "tcpin": "tcp"}.get(self.endpoint.kind, self.endpoint.kind)
-        return f"{kind}:{host}:{port}"
+        return peer_connect_string(self.endpoint, self.address)
 
     @property
     def signing_counters(self):
