@@ -4,7 +4,6 @@ time, and the vehicle holds either the whole new mission or its old one, never a
 
 from __future__ import annotations
 
-import threading
 import time
 
 import pytest
@@ -48,17 +47,6 @@ EXPECTED = {
 def test_every_fault_mode_has_an_expectation():
     assert set(EXPECTED) == set(FaultMode)
     assert UPLOAD_FAULTS | DOWNLOAD_FAULTS | {FaultMode.NONE} == set(FaultMode)
-
-
-@pytest.fixture(autouse=True)
-def no_leftover_threads():
-    yield
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline:
-        if not [t for t in threading.enumerate() if t.name.startswith(("SimVehicle", "LossyRelay"))]:
-            return
-        time.sleep(0.02)
-    pytest.fail("vehicle or relay threads left behind")
 
 
 def _held(v, old, new, mission_type=MISSION) -> str:

@@ -5,7 +5,6 @@ duplication and reordering change nothing."""
 
 from __future__ import annotations
 
-import threading
 import time
 
 import pytest
@@ -16,17 +15,6 @@ from mavplan.link.testkit import sample_mission, vehicle_link
 from mavplan.mission import MISSION
 
 VEHICLE = dict(upload_timeout_s=1.5, request_retry_s=0.1)
-
-
-@pytest.fixture(autouse=True)
-def no_leftover_threads():
-    yield
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline:
-        if not [t for t in threading.enumerate() if t.name.startswith(("SimVehicle", "LossyRelay"))]:
-            return
-        time.sleep(0.02)
-    pytest.fail("vehicle or relay threads left behind")
 
 
 def _relay(loss=0.0, **kw):

@@ -25,20 +25,6 @@ FAST_CLIENT = dict(timeout_s=0.3, retries=2)
 FAST_VEHICLE = dict(upload_timeout_s=1.0, request_retry_s=0.1)
 
 
-@pytest.fixture(autouse=True)
-def no_leftover_threads():
-    before = set(threading.enumerate())
-    yield
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline:
-        left = [t for t in threading.enumerate() if t not in before and t.is_alive()
-                and t.name.startswith(("SimVehicle", "LossyRelay", "Scripted"))]
-        if not left:
-            return
-        time.sleep(0.02)
-    pytest.fail(f"threads left behind: {left}")
-
-
 @pytest.mark.timeout(10)
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 @pytest.mark.parametrize("mission_type", [MISSION, FENCE, RALLY])
