@@ -6,11 +6,11 @@
 (c) 50% loss each direction: N uploads; counts verified vs failed cleanly, and after every
     failure checks that the vehicle holds one whole mission (its old one, or the new one when
     only the acknowledgement was lost); a mix of the two is reported as a failure;
-(d) as (c) with an impatient client (0.3 s resend wait, 3 retries: it gives up after 1.2 s
-    without progress), so that many uploads fail midway and the old mission must stay.
+(d) as (c) with an impatient client (resend wait 0.1-0.3 s, 3 retries: it gives up after
+    1.2 s without progress), so that many uploads fail midway and the old mission must stay.
 
 The client runs with its defaults (1.5 s longest resend wait, 5 retries, resend wait adapted
-to the measured round trip from 0.1 s) except in (c), where the deadline of one operation is
+to the measured round trip from 0.03 s) except in (c), where the deadline of one operation is
 20 s so a failure does not take the default 42 s. The vehicle runs with its defaults (5 s
 upload timeout, 0.25 s re-request).
 
@@ -177,7 +177,7 @@ def main(argv=None) -> int:
     if "d" in args.parts:
         print("(d) 50% loss, impatient client ...", file=sys.stderr, flush=True)
         parts["d"] = bench_loss(0.5, up_d, n_c, args.seed + 2,
-                                client_kw=dict(timeout_s=0.3, retries=3, deadline_s=15.0),
+                                client_kw=dict(timeout_s=0.3, retries=3, min_timeout_s=0.1, deadline_s=15.0),
                                 progress=prog("50%/d"))
         parts["d"]["note"] = ", client giving up after 1.2 s without progress"
     cmd = "python tools/bench_link.py" + (" --quick" if args.quick else "") + (

@@ -10,7 +10,7 @@ confirmed by the vehicle's MISSION_CURRENT.
 
 Timeouts and retries follow the protocol guide and QGroundControl (1.5 s, 5 retries), with one
 refinement: the wait before a resend adapts to the link (RFC 6298's smoothed round-trip time
-plus four deviations, Karn's rule, between ``min_timeout_s`` = 0.1 s and ``timeout_s`` = 1.5 s),
+plus four deviations, Karn's rule, between ``min_timeout_s`` = 0.03 s and ``timeout_s`` = 1.5 s),
 so a fast link recovers a lost message in a fraction of a second. What is resent is what the
 vehicle may have missed: MISSION_COUNT until item 0 is requested, then the last item sent
 (which also makes a vehicle repeat a lost final ACK); on download MISSION_REQUEST_LIST and each
@@ -61,7 +61,7 @@ _ITEMS = ("MISSION_ITEM_INT", "MISSION_ITEM")
 MAX_ITEMS = 65535
 DEFAULT_TIMEOUT_S = 1.5
 DEFAULT_RETRIES = 5
-DEFAULT_MIN_TIMEOUT_S = 0.1
+DEFAULT_MIN_TIMEOUT_S = 0.03
 #: MISSION_ACK OPERATION_CANCELLED is sent this many times when an upload is abandoned.
 CANCEL_COPIES = 3
 
