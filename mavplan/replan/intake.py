@@ -17,6 +17,15 @@ from ..dialect import MSG_ID_THREAT
 from ..signing import guard_of
 
 
+def threat_rejections(guard, seen: int) -> tuple[list, int]:
+    """The THREAT messages ``guard`` (a SigningGuard) refused since it had refused ``seen``
+    messages in all (those it still keeps in ``recent``), and its total now: the next ``seen``."""
+    total = guard.counters.rejected
+    new = total - seen
+    recent = list(guard.recent)[-min(new, len(guard.recent)):] if new > 0 else []
+    return [r for r in recent if r.msg_id == MSG_ID_THREAT], total
+
+
 class ThreatIntake:
     """Moves threat reports from ``inbox`` (and ``threat_link``, optional) into ``feed``,
     logging to ``events``; ``link``: the vehicle link (for its signing guard)."""
@@ -49,12 +58,9 @@ class ThreatIntake:
         g = guard_of(self.link.conn)
         if g is None:
             return
-        new = g.counters.rejected - self._vehicle_rejected_seen
-        self._vehicle_rejected_seen = g.counters.rejected
-        if new > 0:
-            for r in list(g.recent)[-min(new, len(g.recent)):]:
-                if r.msg_id == MSG_ID_THREAT:
-                    self._signing(r, "vehicle")
+        rejected, self._vehicle_rejected_seen = threat_rejections(g, self._vehicle_rejected_seen)
+        for r in rejected:
+            self._signing(r, "vehicle")
 
     def take(self) -> None:
         """Take everything waiting."""

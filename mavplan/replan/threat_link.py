@@ -30,6 +30,7 @@ from ..link.mission_server import MissionServer, MissionStore
 from ..link.worker import ThreadWorker, peer_connect_string
 from ..mission import FENCE, MISSION, Mission
 from ..signing import guard_of, setup_signing
+from .intake import threat_rejections
 
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
@@ -132,14 +133,9 @@ class ThreatLink(ThreadWorker):
         g = guard_of(self._conn)
         if g is None:
             return
-        total = g.counters.rejected
-        new = total - self._rejected_seen
-        self._rejected_seen = total
-        if new > 0:
-            now = self.clock()
-            for r in list(g.recent)[-min(new, len(g.recent)):]:
-                if r.msg_id == dialect.MSG_ID_THREAT:
-                    self._put(("signing", now, r))
+        rejected, self._rejected_seen = threat_rejections(g, self._rejected_seen)
+        for r in rejected:
+            self._put(("signing", self.clock(), r))
 
     def _handle(self, m) -> None:
         t = m.get_type()
