@@ -235,12 +235,9 @@ class MissionClient:
         except OSError:  # pragma: no cover
             pass
 
-    def _fail(self, result: TransferResult, mission_type: int, detail: str, cancel: bool = True,
-              upload: bool = False):
+    def _fail(self, result: TransferResult, mission_type: int, detail: str, cancel: bool = True):
         if cancel:
             self._cancel(mission_type, CANCEL_COPIES)
-        if upload:
-            self._abandoned.add(mission_type)
         raise MissionTransferError(result, mission_type, detail)
 
     def _waited(self, why: str) -> str:
