@@ -42,9 +42,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from ..mission import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
 from .connection import ARDUPILOT
 from .faults import EARLY_ACCEPT_AFTER, FaultMode
-from .transfer import item_from_message
+from .transfer import MISSION_TYPES, item_from_message
 
-MISSION_TYPES = (MISSION, FENCE, RALLY)
 FENCE_COMMANDS = frozenset({
     mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
     mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
@@ -87,7 +86,6 @@ class _Upload:
     mission_type: int
     count: int
     sender: tuple[int, int]
-    started: float
     last_rx: float
     last_request: float = 0.0
     expected: int = 0
@@ -100,7 +98,6 @@ class _Finished:
     sender: tuple[int, int]
     count: int
     result: int
-    last_item: MissionItem | None
 
 
 @dataclass
@@ -237,7 +234,7 @@ class MissionServer:
         if n == 0:
             self._uploads.pop(mt, None)
             self._commit(Mission((), mt))
-            self._finished[mt] = _Finished(sender, 0, mavlink.MAV_MISSION_ACCEPTED, None)
+            self._finished[mt] = _Finished(sender, 0, mavlink.MAV_MISSION_ACCEPTED)
             self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
             return
         if n > self.max_items:
@@ -251,7 +248,7 @@ class MissionServer:
             self._ignore_next_count[mt] = False
             return
         self._ignore_next_count[mt] = True
-        up = _Upload(mt, n, sender, started=now, last_rx=now)
+        up = _Upload(mt, n, sender, last_rx=now)
         self._uploads[mt] = up
         self._finished.pop(mt, None)
         self.stats.uploads_started += 1
@@ -290,7 +287,7 @@ class MissionServer:
         if up.stalled:
             return
         if m.seq != up.expected:
-            if (m.seq == up.expected - 1 and not up.stalled
+            if (m.seq == up.expected - 1
                     and now - up.last_request >= self.request_retry_s * DUPLICATE_REREQUEST_FRACTION):
                 # The sender repeated the item we already have: it did not hear our request
                 # for the next one. Ask again now rather than at the retry timer (rate-limited,
@@ -317,11 +314,11 @@ class MissionServer:
         del self._uploads[mt]
         if self.fault is FaultMode.ERROR_FINAL_ACK:
             self.stats.rejected += 1
-            self._finished[mt] = _Finished(sender, up.count, self.fail_result, item)
+            self._finished[mt] = _Finished(sender, up.count, self.fail_result)
             self._ack(sender, self.fail_result, mt)
             return
         self._commit(Mission.renumbered(up.items, mt))
-        self._finished[mt] = _Finished(sender, up.count, mavlink.MAV_MISSION_ACCEPTED, item)
+        self._finished[mt] = _Finished(sender, up.count, mavlink.MAV_MISSION_ACCEPTED)
         if self.fault is not FaultMode.NO_FINAL_ACK:
             self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
 
