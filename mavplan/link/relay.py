@@ -173,9 +173,7 @@ class LossyRelay(ThreadWorker):
                 while True:
                     try:
                         data, addr = sock.recvfrom(65535)
-                    except (BlockingIOError, InterruptedError):
-                        break
-                    except OSError:
+                    except OSError:  # nothing more waiting (BlockingIOError) or the socket failed
                         break
                     if sock is front:
                         self._client = addr
