@@ -62,13 +62,12 @@ def _check_positive(name: str, value: float | None) -> None:
 
 def _open(args):
     """Parse the connection string (InputError, exit 2), then open the link (LinkError, exit 1)."""
-    from ..link.connection import open_link, parse_connection
+    from ..link.connection import open_link
     from ..link.transfer import MissionClient
 
     _check_positive("--wait", args.wait)
     _check_positive("--timeout", args.timeout)
-    parse_connection(args.connect, "--connect")
-    link = open_link(args.connect, timeout_s=args.wait)
+    link = open_link(args.connect, timeout_s=args.wait, field_name="--connect")
     kw = {} if args.timeout is None else {"timeout_s": args.timeout,
                                           "min_timeout_s": min(0.1, args.timeout)}
     return link, MissionClient(link, **kw)
@@ -87,7 +86,6 @@ class ProgressBar:
         self.width = width
         self.enabled = enabled
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._phase = None
 
     def __call__(self, phase: str, done: int, total: int) -> None:
         if not self.enabled:
@@ -101,7 +99,6 @@ class ProgressBar:
         elif done >= total:
             self.stream.write(f"{phase:<8} [{'#' * self.width}] {done}/{total}\n")
             self.stream.flush()
-        self._phase = phase
 
 
 # -- upload ----------------------------------------------------------------------------------
@@ -341,7 +338,6 @@ def run_sitl(args) -> int:
                          home=home)
     try:
         vehicle.start()
-        host, port = vehicle.address
         print(f"mavplan sitl: {args.flavour} fixed-wing, system 1 component 1, on {args.listen} "
               f"(ground stations: {vehicle.connect_string}); failure mode {fault.value}; "
               f"speedup {args.speedup:g}", flush=True)
