@@ -116,7 +116,8 @@ class Replanner:
         self.replans = 0
         self.uploads = 0
         self.upload_failures = 0
-        self._pending: tuple[str, float] | None = None
+        #: receive time of the first message of a replan still to be done (None: none due)
+        self._pending: float | None = None
         self._retry_at = 0.0
         self._backoff = self.opt.retry_s
         self._initial_route = None
@@ -177,7 +178,7 @@ class Replanner:
             self._pending = None  # nothing left to replan
             return
         if pos is None or cur is None:  # no position or current item reported yet: try again soon
-            self._pending = (trigger, first_s)
+            self._pending = first_s
             self._retry_at = self.clock() + self.opt.retry_s
             return
         threats = self.feed.threats
@@ -209,7 +210,7 @@ class Replanner:
             up_s = self._upload(new_plan)
         except MavplanError as e:
             self.upload_failures += 1
-            self._pending = (trigger, first_s)
+            self._pending = first_s
             self._retry_at = self.clock() + self._backoff
             self.events.emit("upload_failed", error=str(e), items=len(new_plan.mission), retry_in_s=self._backoff,
                              n=self.replans, trigger=trigger)
@@ -277,10 +278,10 @@ class Replanner:
         if batch is not None:
             self.events.write(batch.as_event())
             if self.opt.replan:
-                first = batch.first_s if self._pending is None else min(batch.first_s, self._pending[1])
+                first = batch.first_s if self._pending is None else min(batch.first_s, self._pending)
                 self._replan("threats", first, dict(batch.as_event()["changes"]))
         elif self._pending is not None and self.clock() >= self._retry_at and self.opt.replan:
-            self._replan("retry", self._pending[1])
+            self._replan("retry", self._pending)
 
     def run(self) -> FlightResult:
         """Fly until the goal is reached or ``timeout_s``; returns the FlightResult."""
