@@ -26,7 +26,6 @@ Messages the caller does not ask for still pass through pymavlink's ``message_ho
 
 from __future__ import annotations
 
-import ipaddress
 import os
 import time
 from dataclasses import dataclass, field
@@ -88,15 +87,6 @@ class Endpoint:
     port: int = 0
     device: str = ""
     baud: int = 57600
-
-    @property
-    def is_loopback(self) -> bool:
-        if self.kind == "serial":
-            return False
-        try:
-            return ipaddress.ip_address(self.host).is_loopback
-        except ValueError:
-            return self.host == "localhost"
 
     def device_string(self) -> str:
         """The string pymavlink's ``mavlink_connection`` takes."""
