@@ -42,7 +42,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from ..mission import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
 from .connection import ARDUPILOT
 from .faults import EARLY_ACCEPT_AFTER, FaultMode
-from .transfer import MISSION_TYPES, item_from_message
+from .transfer import MISSION_TYPES, item_from_message, legacy_xy_scale
 
 FENCE_COMMANDS = frozenset({
     mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
@@ -389,11 +389,8 @@ class MissionServer:
                 seq = min(seq + 1, n - 1)
         it = d.mission[seq]
         if m.get_type() == "MISSION_REQUEST":
-            x, y = it.x, it.y
-            if it.frame in GLOBAL_FRAMES:
-                x, y = x / 1e7, y / 1e7
-            elif it.frame != mavlink.MAV_FRAME_MISSION:
-                x, y = x / 1e4, y / 1e4
+            scale = legacy_xy_scale(it.frame)
+            x, y = it.x / scale, it.y / scale
             self.mav.mission_item_send(sender[0], sender[1], it.seq, it.frame, it.command,
                                        it.current, it.autocontinue, it.param1, it.param2,
                                        it.param3, it.param4, x, y, it.z, mt)

@@ -82,17 +82,21 @@ class TransferReport:
     warnings: list[str] = field(default_factory=list)
 
 
+def legacy_xy_scale(frame: int) -> float:
+    """MISSION_ITEM_INT x/y over the legacy float MISSION_ITEM x/y in ``frame``: 1e7 (degE7)
+    for global frames, 1 for MAV_FRAME_MISSION, 1e4 (metres * 1e4) for the others."""
+    if frame in GLOBAL_FRAMES:
+        return 1e7
+    return 1.0 if frame == mavlink.MAV_FRAME_MISSION else 1e4
+
+
 def item_from_message(m) -> MissionItem:
-    """A MissionItem from a MISSION_ITEM_INT (or a legacy float MISSION_ITEM, converted: degE7
-    for global frames, metres * 1e4 for local ones, as MISSION_ITEM_INT defines x/y)."""
+    """A MissionItem from a MISSION_ITEM_INT (or a legacy float MISSION_ITEM, converted with
+    :func:`legacy_xy_scale`, as MISSION_ITEM_INT defines x/y)."""
     x, y = m.x, m.y
     if m.get_type() == "MISSION_ITEM":
-        if m.frame in GLOBAL_FRAMES:
-            x, y = round(x * 1e7), round(y * 1e7)
-        elif m.frame == mavlink.MAV_FRAME_MISSION:
-            x, y = round(x), round(y)
-        else:
-            x, y = round(x * 1e4), round(y * 1e4)
+        scale = legacy_xy_scale(m.frame)
+        x, y = round(x * scale), round(y * scale)
     return MissionItem(seq=m.seq, frame=m.frame, command=m.command, current=m.current,
                        autocontinue=m.autocontinue, param1=m.param1, param2=m.param2,
                        param3=m.param3, param4=m.param4, x=int(x), y=int(y), z=m.z,
