@@ -15,8 +15,6 @@ import time
 
 from ..errors import InputError, MavplanError
 
-ACTIONS = {"add": 1, "update": 2, "remove": 3, "clear": 4}
-
 
 def register(sub) -> None:
     p = sub.add_parser("threat", help="send a THREAT message (add, update, remove, clear) to a planner",
@@ -68,24 +66,9 @@ def _check(args) -> None:
             raise InputError("--pk-max", args.pk_max, "must be in (0, 1]")
 
 
-def _wait_heartbeat(conn, wait_s: float):
-    from ..link.connection import send_gcs_heartbeat
-
-    deadline = time.monotonic() + wait_s
-    next_hb = 0.0
-    while time.monotonic() < deadline:
-        if time.monotonic() >= next_hb:
-            send_gcs_heartbeat(conn)
-            next_hb = time.monotonic() + 0.5
-        m = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=min(0.5, max(0.01, deadline - time.monotonic())))
-        if m is not None and m.type != 6:  # not another GCS (MAV_TYPE_GCS)
-            return m
-    return None
-
-
 def run(args) -> int:
     from .. import dialect
-    from ..link.connection import open_mavfile, parse_connection
+    from ..link.connection import open_mavfile, parse_connection, wait_autopilot
     from ..signing import load_key, setup_signing
 
     _check(args)
@@ -96,16 +79,17 @@ def run(args) -> int:
         if key is not None:
             setup_signing(conn, key)
         if args.wait > 0:
-            hb = _wait_heartbeat(conn, args.wait)
+            hb = wait_autopilot(conn, args.wait)
             if hb is None:
                 raise MavplanError(f"no HEARTBEAT from a planner on {args.connect} within {args.wait:g} s")
             buf = bytes(hb.get_msgbuf())
             if key is None and len(buf) > 2 and buf[0] == 0xFD and buf[2] & 0x01:  # MAVLINK_IFLAG_SIGNED
                 print("mavplan threat: warning: the planner signs its messages; an unsigned THREAT will be "
                       "refused (give --signing-key or set MAVPLAN_SIGNING_KEY)", file=sys.stderr)
-        action = ACTIONS[args.action]
+        action = {"add": dialect.THREAT_ADD, "update": dialect.THREAT_UPDATE, "remove": dialect.THREAT_REMOVE,
+                  "clear": dialect.THREAT_CLEAR_ALL}[args.action]
         tid = getattr(args, "id", 0)
-        if action in (1, 2):
+        if args.action in ("add", "update"):
             lat, lon, sigma, pk = round(args.lat * 1e7), round(args.lon * 1e7), args.sigma_m, args.pk_max
         else:
             lat = lon = 0
