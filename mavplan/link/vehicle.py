@@ -39,14 +39,14 @@ import time
 from dataclasses import dataclass
 
 from ..errors import InputError
-from ..mission import FENCE, MISSION, RALLY, Mission, MissionItem
+from ..mission import MISSION, Mission, MissionItem
 from ..signing import setup_signing
 from . import modes
 from .connection import (ARDUPILOT, PX4, autopilot_of, bound_address, mavlink, open_mavfile,
                          parse_connection)
 from .faults import FaultMode, parse_fault
 from .flight import MISSION_STATE_VALUES, Flight, Home
-from .mission_server import DEFAULT_MAX_ITEMS, MissionServer, MissionStore
+from .mission_server import DEFAULT_MAX_ITEMS, MISSION_TYPES, MissionServer, MissionStore
 from .worker import ThreadWorker, peer_connect_string
 
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -187,7 +187,7 @@ class SimVehicle(ThreadWorker):
         return self.store.get(mission_type)
 
     def missions(self) -> dict[int, Mission]:
-        return {t: self.store.get(t) for t in (MISSION, FENCE, RALLY)}
+        return {t: self.store.get(t) for t in MISSION_TYPES}
 
     def set_mission(self, mission: Mission) -> None:
         """Commit ``mission`` directly (as if uploaded), e.g. the old mission of a test."""
@@ -203,7 +203,7 @@ class SimVehicle(ThreadWorker):
             return VehicleState(f.lat_deg, f.lon_deg, f.alt_rel_m, home_alt + f.alt_rel_m,
                                 f.heading_deg, f.groundspeed_m_s, f.armed, f.mode, f.current,
                                 f.mission_state, f.home, tuple(f.reached), f.sim_time_s,
-                                tuple(self.store.version(t) for t in (MISSION, FENCE, RALLY)))
+                                tuple(self.store.version(t) for t in MISSION_TYPES))
 
     def arm(self) -> bool:
         with self._lock:
