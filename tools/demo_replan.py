@@ -37,7 +37,7 @@ from mavplan.replan import EventLog, FlyOptions, FlySession  # noqa: E402
 from mavplan.scenario import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-ADD = 1
+ADD = dialect.THREAT_ADD
 
 
 def along(route: np.ndarray, dist_km: float) -> np.ndarray:
@@ -49,17 +49,23 @@ def along(route: np.ndarray, dist_km: float) -> np.ndarray:
     return route[i] + (route[i + 1] - route[i]) * (d - cum[i]) / max(seg[i], 1e-12)
 
 
-def schedule(scenario, n: int, rng, ahead_km: float):
+def length_km(route: np.ndarray) -> float:
+    return float(np.hypot(*np.diff(route, axis=0).T).sum())
+
+
+def speed_km_s(scenario) -> float:
+    return (scenario.route.speed_m_s or 22.0) / 1000.0
+
+
+def schedule(scenario, route, n: int, rng, ahead_km: float):
     """(sim time to send s, threat id, x_km, y_km, sigma_km, pk_max) for n threats on the first
-    plan's route, each ``ahead_km`` ahead of where the vehicle is then."""
-    route = plan(scenario).optimized.waypoints_km
-    length = float(np.hypot(*np.diff(route, axis=0).T).sum())
-    speed_km_s = (scenario.route.speed_m_s or 22.0) / 1000.0
+    plan's ``route``, each ``ahead_km`` ahead of where the vehicle is then."""
+    length, speed = length_km(route), speed_km_s(scenario)
     out = []
     for j, f in enumerate(np.sort(rng.uniform(0.12, 0.7, n))):
         d = f * length
         x, y = along(route, d + ahead_km)
-        out.append((d / speed_km_s, 5000 + j, float(x), float(y), float(rng.uniform(8.0, 14.0)), 0.9))
+        out.append((d / speed, 5000 + j, float(x), float(y), float(rng.uniform(8.0, 14.0)), 0.9))
     return out
 
 
@@ -96,14 +102,12 @@ def fly(scenario, events_sched, *, replan: bool, speedup: float, timeout_s: floa
         return result.summary, reps, e2e
 
 
-def burst(scenario, rng, *, n: int, speedup: float, timeout_s: float):
-    """One flight; at 20 % of the route ``n`` THREATs are sent at once (a tenth of them on the
-    route ahead, the rest anywhere in the area). Returns (replan events, threats_changed events,
-    send time of the first message relative to the events' clock)."""
-    route = plan(scenario).optimized.waypoints_km
-    length = float(np.hypot(*np.diff(route, axis=0).T).sum())
-    speed_km_s = (scenario.route.speed_m_s or 22.0) / 1000.0
-    t_send = 0.2 * length / speed_km_s
+def burst(scenario, route, rng, *, n: int, speedup: float, timeout_s: float):
+    """One flight; at 20 % of the first plan's ``route`` ``n`` THREATs are sent at once (a tenth
+    of them on the route ahead, the rest anywhere in the area). Returns (replan events,
+    threats_changed events, send time of the first message relative to the events' clock)."""
+    length = length_km(route)
+    t_send = 0.2 * length / speed_km_s(scenario)
     lo, hi = scenario.area.lower_km, scenario.area.upper_km
     pts = [along(route, (0.25 + 0.03 * k) * length) for k in range(n // 10)]
     pts += [rng.uniform(lo, hi) for _ in range(n - len(pts))]
@@ -150,9 +154,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
     rng = np.random.default_rng(args.seed)
+    route = plan(scenario).optimized.waypoints_km  # the first plan of every flight (deterministic)
     rows, lat, e2e_all, plan_s, up_s = [], [], [], [], []
     for run in range(args.runs):
-        sched = schedule(scenario, args.threats_per_run, rng, args.ahead_km)
+        sched = schedule(scenario, route, args.threats_per_run, rng, args.ahead_km)
         with_r, reps, e2e = fly(scenario, sched, replan=True, speedup=args.speedup, timeout_s=args.timeout)
         without, _, _ = fly(scenario, sched, replan=False, speedup=args.speedup, timeout_s=args.timeout)
         lat += [e["latency_s"] for e in reps]
@@ -163,7 +168,7 @@ def main(argv=None) -> int:
                      without["flown_survivability"], with_r["goal_reached"] and without["goal_reached"]))
         print(f"run {run + 1}: S {with_r['flown_survivability']:.4g} with replanning, "
               f"{without['flown_survivability']:.4g} without; {with_r['replans_uploaded']} replans", file=sys.stderr)
-    b_reps, b_batches, b_sent = burst(scenario, rng, n=args.burst, speedup=args.speedup, timeout_s=args.timeout)
+    b_reps, b_batches, b_sent = burst(scenario, route, rng, n=args.burst, speedup=args.speedup, timeout_s=args.timeout)
     b_up = [e for e in b_reps if e["uploaded"]]
     lines = [f"Scenario `{scenario.name}` ({len(scenario.threats)} threats), embedded vehicle at x{args.speedup:g}, "
              f"{args.threats_per_run} threats sent per run on the route {args.ahead_km:g} km ahead (seed {args.seed}).",
