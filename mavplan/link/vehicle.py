@@ -271,9 +271,9 @@ class SimVehicle(ThreadWorker):
             time.sleep(timeout)
 
     def _read_all(self, conn) -> None:
+        if self.endpoint.kind == "tcpin":
+            self._tcp_eof_check(conn)
         for _ in range(1000):
-            if self.endpoint.kind == "tcpin":
-                self._tcp_eof_check(conn)
             try:
                 m = conn.recv_msg()
             except OSError:
