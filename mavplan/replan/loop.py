@@ -276,10 +276,10 @@ class Replanner:
         self.intake.take()
         batch = self.feed.poll()
         if batch is not None:
-            self.events.write(batch.as_event())
+            changed = self.events.write(batch.as_event())
             if self.opt.replan:
                 first = batch.first_s if self._pending is None else min(batch.first_s, self._pending)
-                self._replan("threats", first, dict(batch.as_event()["changes"]))
+                self._replan("threats", first, changed["changes"])
         elif self._pending is not None and self.clock() >= self._retry_at and self.opt.replan:
             self._replan("retry", self._pending)
 
