@@ -197,9 +197,6 @@ class MissionServer:
                 times.append(up.last_request + self.request_retry_s)
         return min(times) if times else None
 
-    def upload_in_progress(self, mission_type: int = MISSION) -> bool:
-        return mission_type in self._uploads
-
     # -- sending ---------------------------------------------------------------------------
     def _ack(self, to, result: int, mission_type: int) -> None:
         self.mav.mission_ack_send(to[0], to[1], result, mission_type)

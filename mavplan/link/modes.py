@@ -30,13 +30,6 @@ _PX4_NAME = {"MISSION": AUTO}
 _PX4_BY_OURS = {AUTO: "MISSION"}
 
 
-def mode_names(flavour: str) -> list[str]:
-    """The mode names ``flavour`` accepts (AUTO for PX4's MISSION)."""
-    if flavour == PX4:
-        return sorted(_PX4_NAME.get(n, n) for n in mavutil.px4_map)
-    return sorted(_APM_BY_NAME)
-
-
 def custom_mode_of(flavour: str, mode: str) -> int:
     """HEARTBEAT.custom_mode for ``mode`` on ``flavour``."""
     if flavour == PX4:

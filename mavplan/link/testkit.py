@@ -55,12 +55,6 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 
-def free_tcp_port(host: str = "127.0.0.1") -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
-
-
 @contextlib.contextmanager
 def vehicle_link(*, flavour: str = "ardupilot", relay=None, client_kw=None, link_timeout_s: float = 5.0,
                  **vehicle_kw):
