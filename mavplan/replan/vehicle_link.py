@@ -29,7 +29,6 @@ class Inbox:
         self.clock = clock
         self.track = Track()
         self.position_deg: tuple[float, float] | None = None
-        self.position_s: float | None = None
         self.last_rx_s: float = clock()  # last message from the autopilot
         self.current_seq: int | None = None
         self.mission_state: int | None = None
@@ -60,7 +59,6 @@ class Inbox:
         if t == "GLOBAL_POSITION_INT":
             lat, lon = m.lat / 1e7, m.lon / 1e7
             self.position_deg = (lat, lon)
-            self.position_s = self.clock()
             self.track.add(lat, lon)
         elif t == "MISSION_CURRENT":
             self.current_seq = int(m.seq)
