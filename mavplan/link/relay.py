@@ -96,7 +96,6 @@ class LossyRelay(ThreadWorker):
         self._queue: list = []
         self._counter = 0
         self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self.address: tuple[str, int] | None = None
 
     @property

@@ -131,8 +131,6 @@ class SimVehicle(ThreadWorker):
                                  max_items=max_items, legacy_requests=legacy_requests,
                                  fail_result=fail_result)
         self.server: MissionServer | None = None
-        self._conn = None
-        self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._started = threading.Event()
         self.address: tuple[str, int] | None = None
