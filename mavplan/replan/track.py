@@ -87,8 +87,6 @@ def track_survivability(track_km: np.ndarray, field: ThreatField, worst: bool = 
 
 
 def field_of(threats) -> ThreatField:
-    """A ThreatField from a tuple of :class:`mavplan.scenario.Threat`."""
-    if not threats:
-        return ThreatField.from_arrays(np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+    """A ThreatField from a tuple of :class:`mavplan.scenario.Threat` (empty too)."""
     return ThreatField.from_arrays([(t.x_km, t.y_km) for t in threats], [t.sigma_km for t in threats],
                                    [t.pk_max for t in threats])
