@@ -201,6 +201,12 @@ class MissionServer:
     def _ack(self, to, result: int, mission_type: int) -> None:
         self.mav.mission_ack_send(to[0], to[1], result, mission_type)
 
+    def _reject(self, mission_type: int, sender, result: int) -> None:
+        """End the upload of ``mission_type`` (if one is open) without a commit: ACK ``result``."""
+        self._uploads.pop(mission_type, None)
+        self.stats.rejected += 1
+        self._ack(sender, result, mission_type)
+
     def _request(self, up: _Upload, seq: int, *, first: bool, now: float) -> None:
         f = self.fault
         if first:
@@ -208,9 +214,7 @@ class MissionServer:
                 up.stalled = True
                 return
             if (f is FaultMode.ERROR_ACK_0 and seq == 0) or (f is FaultMode.ERROR_ACK_1 and seq == 1):
-                self._uploads.pop(up.mission_type, None)
-                self.stats.rejected += 1
-                self._ack(up.sender, self.fail_result, up.mission_type)
+                self._reject(up.mission_type, up.sender, self.fail_result)
                 return
         ask = seq
         if first and ((f is FaultMode.WRONG_SEQ_0 and seq == 0) or (f is FaultMode.WRONG_SEQ_1 and seq == 1)):
@@ -235,9 +239,7 @@ class MissionServer:
             self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
             return
         if n > self.max_items:
-            self._uploads.pop(mt, None)
-            self.stats.rejected += 1
-            self._ack(sender, mavlink.MAV_MISSION_NO_SPACE, mt)
+            self._reject(mt, sender, mavlink.MAV_MISSION_NO_SPACE)
             return
         if self.fault is FaultMode.COUNT_NO_RESPONSE:
             return
@@ -294,26 +296,21 @@ class MissionServer:
         item = item_from_message(m)
         result = self._check_item(item)
         if result != mavlink.MAV_MISSION_ACCEPTED:
-            del self._uploads[mt]
-            self.stats.rejected += 1
-            self._ack(sender, result, mt)
+            self._reject(mt, sender, result)
             return
         up.items.append(item)
         up.expected += 1
         if up.expected < up.count:
             if self.fault is FaultMode.EARLY_ACCEPT and up.expected == EARLY_ACCEPT_AFTER:
-                del self._uploads[mt]
-                self.stats.rejected += 1
-                self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
+                self._reject(mt, sender, mavlink.MAV_MISSION_ACCEPTED)
                 return
             self._request(up, up.expected, first=True, now=now)
             return
-        del self._uploads[mt]
         if self.fault is FaultMode.ERROR_FINAL_ACK:
-            self.stats.rejected += 1
             self._finished[mt] = _Finished(sender, up.count, self.fail_result)
-            self._ack(sender, self.fail_result, mt)
+            self._reject(mt, sender, self.fail_result)
             return
+        del self._uploads[mt]
         self._commit(Mission.renumbered(up.items, mt))
         self._finished[mt] = _Finished(sender, up.count, mavlink.MAV_MISSION_ACCEPTED)
         if self.fault is not FaultMode.NO_FINAL_ACK:
