@@ -56,9 +56,7 @@ class ThreatLink(ThreadWorker):
         self.dropped = 0
         self.error: BaseException | None = None
         self.address = None
-        self._conn = None
         self.server: MissionServer | None = None
-        self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._count_sender = None
         self._known_clients = 0
