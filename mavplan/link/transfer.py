@@ -244,6 +244,15 @@ class MissionClient:
             self._cancel(mission_type, CANCEL_COPIES)
         raise MissionTransferError(result, mission_type, detail)
 
+    def _ack_result(self, m, mt: int, answered: str) -> TransferResult:
+        """The result of MISSION_ACK ``m``. An error other than INVALID_SEQUENCE (which
+        ArduPilot sends for a duplicate) fails the operation, saying what it ``answered``."""
+        result = TransferResult.from_mav(m.type)
+        if result not in (TransferResult.SUCCESS, TransferResult.INVALID_SEQUENCE):
+            self._fail(result, mt, f"the vehicle answered {answered} with {result.value} "
+                                   f"({result.description})", cancel=False)
+        return result
+
     def _waited(self, why: str) -> str:
         if why == "deadline":
             return "within the deadline"
@@ -414,11 +423,8 @@ class MissionClient:
             m = self._await(ex, deadline, ("MISSION_COUNT", "MISSION_ACK"), mt, rep, request_list,
                             "no MISSION_COUNT {waited} after MISSION_REQUEST_LIST")
             if m.get_type() == "MISSION_ACK":
-                result = TransferResult.from_mav(m.type)
-                if result in (TransferResult.SUCCESS, TransferResult.INVALID_SEQUENCE):
-                    continue  # a stale ACK of something earlier
-                self._fail(result, mt, f"the vehicle answered the request for the list with "
-                                       f"{result.value} ({result.description})", cancel=False)
+                self._ack_result(m, mt, "the request for the list")
+                continue  # a stale ACK of something earlier
             self._answered(ex, time.monotonic())
             break
         n = m.count
@@ -437,11 +443,8 @@ class MissionClient:
                 m = self._await(ex, deadline, _ITEMS + ("MISSION_ACK",), mt, rep, request_item,
                                 f"no answer to the request for item {seq} of {n} {{waited}}", cancel=True)
                 if m.get_type() == "MISSION_ACK":
-                    result = TransferResult.from_mav(m.type)
-                    if result in (TransferResult.SUCCESS, TransferResult.INVALID_SEQUENCE):
-                        continue
-                    self._fail(result, mt, f"the vehicle answered the request for item {seq} "
-                                           f"with {result.value} ({result.description})", cancel=False)
+                    self._ack_result(m, mt, f"the request for item {seq}")
+                    continue
                 if m.seq < seq:
                     continue  # a late duplicate of an item we already have
                 if m.seq > seq:
@@ -477,12 +480,8 @@ class MissionClient:
         while True:
             m = self._await(ex, deadline, ("MISSION_ACK",), mt, rep, clear_all,
                             "no MISSION_ACK to MISSION_CLEAR_ALL {waited}")
-            result = TransferResult.from_mav(m.type)
-            if result is TransferResult.INVALID_SEQUENCE:
+            if self._ack_result(m, mt, "MISSION_CLEAR_ALL") is TransferResult.INVALID_SEQUENCE:
                 continue
-            if result is not TransferResult.SUCCESS:
-                self._fail(result, mt, f"the vehicle answered MISSION_CLEAR_ALL with {result.value} "
-                                       f"({result.description})", cancel=False)
             self._answered(ex, time.monotonic())
             break
         rep.elapsed_s = time.monotonic() - t0
