@@ -27,13 +27,18 @@ TAKEOFF = "TAKEOFF"
 
 _APM_BY_NAME = {name: num for num, name in mavutil.mode_mapping_apm.items()}
 _PX4_NAME = {"MISSION": AUTO}
-_PX4_BY_OURS = {AUTO: "MISSION"}
+_PX4_BY_OURS = {ours: px4 for px4, ours in _PX4_NAME.items()}
+
+
+def _px4_entry(mode: str) -> tuple[int, int, int]:
+    """(base_mode, main mode, sub mode) of ``mode`` in pymavlink's ``px4_map``."""
+    return mavutil.px4_map[_PX4_BY_OURS.get(mode, mode)]
 
 
 def custom_mode_of(flavour: str, mode: str) -> int:
     """HEARTBEAT.custom_mode for ``mode`` on ``flavour``."""
     if flavour == PX4:
-        _, main, sub = mavutil.px4_map[_PX4_BY_OURS.get(mode, mode)]
+        _, main, sub = _px4_entry(mode)
         return (main << 16) | (sub << 24)
     return _APM_BY_NAME[mode]
 
@@ -56,6 +61,6 @@ def mode_from_custom(flavour: str, custom_mode: int, sub_mode: int | None = None
 def do_set_mode_params(flavour: str, mode: str) -> tuple[float, float, float]:
     """(param1, param2, param3) of a MAV_CMD_DO_SET_MODE that selects ``mode``."""
     if flavour == PX4:
-        base, main, sub = mavutil.px4_map[_PX4_BY_OURS.get(mode, mode)]
+        base, main, sub = _px4_entry(mode)
         return float(base | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub)
     return float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(_APM_BY_NAME[mode]), 0.0
