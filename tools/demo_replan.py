@@ -57,6 +57,13 @@ def speed_km_s(scenario) -> float:
     return (scenario.route.speed_m_s or 22.0) / 1000.0
 
 
+def send_threat(tx, scenario, tid: int, x_km: float, y_km: float, sigma_km: float, pk_max: float) -> None:
+    """Send one THREAT (add) at (x_km, y_km) of the scenario's ENU frame on ``tx``."""
+    lat, lon = enu_km_to_geodetic(x_km, y_km, scenario.origin)
+    tx.mav.threat_send(int(time.time() * 1e6), 0, 0, tid, ADD, round(float(lat) * 1e7), round(float(lon) * 1e7),
+                       sigma_km * 1000.0, pk_max)
+
+
 def schedule(scenario, route, n: int, rng, ahead_km: float):
     """(sim time to send s, threat id, x_km, y_km, sigma_km, pk_max) for n threats on the first
     plan's ``route``, each ``ahead_km`` ahead of where the vehicle is then."""
@@ -84,10 +91,8 @@ def fly(scenario, events_sched, *, replan: bool, speedup: float, timeout_s: floa
             while not rp._done() and time.monotonic() < t_end:
                 if todo and fs.sim.state().sim_time_s >= todo[0][0]:
                     _, tid, x, y, sig, pk = todo.pop(0)
-                    lat, lon = enu_km_to_geodetic(x, y, scenario.origin)
                     sent.append(time.monotonic())
-                    tx.mav.threat_send(int(time.time() * 1e6), 0, 0, tid, ADD, round(float(lat) * 1e7),
-                                       round(float(lon) * 1e7), sig * 1000.0, pk)
+                    send_threat(tx, scenario, tid, x, y, sig, pk)
                 rp.step()
             result = rp.finish("goal reached" if rp.goal_reached else "timeout")
         finally:
@@ -124,9 +129,7 @@ def burst(scenario, route, rng, *, n: int, speedup: float, timeout_s: float):
                 if sent_at is None and fs.sim.state().sim_time_s >= t_send:
                     sent_at = time.monotonic() - events.t0
                     for k, (x, y) in enumerate(pts):
-                        lat, lon = enu_km_to_geodetic(x, y, scenario.origin)
-                        tx.mav.threat_send(int(time.time() * 1e6), 0, 0, 6000 + k, ADD, round(float(lat) * 1e7),
-                                           round(float(lon) * 1e7), float(rng.uniform(3.0, 10.0)) * 1000.0, 0.8)
+                        send_threat(tx, scenario, 6000 + k, x, y, float(rng.uniform(3.0, 10.0)), 0.8)
                 rp.step()
                 if sent_at is not None and events.t_s() > sent_at + 1.0:
                     break  # the burst has been dealt with
