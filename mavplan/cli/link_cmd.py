@@ -185,7 +185,7 @@ def run_upload(args) -> int:
 
 
 # -- download --------------------------------------------------------------------------------
-_DOWNLOAD_SUFFIXES = {"mission": (".waypoints", ".plan", ".geojson"), "fence": (".plan", ".geojson"),
+_DOWNLOAD_SUFFIXES = {"mission": MISSION_FILE_SUFFIXES, "fence": (".plan", ".geojson"),
                       "rally": (".plan",)}
 
 
