@@ -86,8 +86,8 @@ def _percentile(xs, q):
 
 class Replanner:
     """Flies ``scenario`` over ``link`` (see the module doc). ``threat_link``: an optional
-    started :class:`~.threat_link.ThreatLink`; ``events``: an EventLog; ``sleep_hook``:
-    called every loop turn (tests use it to check the vehicle)."""
+    started :class:`~.threat_link.ThreatLink`; ``events``: an EventLog. :meth:`run` flies it all;
+    :meth:`start`, :meth:`step` and :meth:`finish` are its parts, for a caller that acts between turns."""
 
     def __init__(self, scenario, link, *, events: EventLog, threat_link=None,
                  options: FlyOptions | None = None, clock=time.monotonic):
