@@ -1,5 +1,5 @@
 """Vehicle commands over COMMAND_LONG, each confirmed by its COMMAND_ACK (the ground-station
-side): arm, set the flight mode, start the mission, return to launch.
+side): arm, set the flight mode, start the mission.
 
 A command is resent (with ``confirmation`` counting up, as the MAVLink command protocol asks)
 every ``timeout_s`` (1 s) until its COMMAND_ACK comes, ``retries`` times (3). A final
@@ -74,10 +74,6 @@ def arm(link: Link, **kw) -> None:
     send_command(link, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), **kw)
 
 
-def disarm(link: Link, **kw) -> None:
-    send_command(link, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0,), **kw)
-
-
 def set_mode(link: Link, mode: str, **kw) -> None:
     """Set a flight mode by name (``"AUTO"``, ``"RTL"``, ``"LOITER"``, ...) with
     MAV_CMD_DO_SET_MODE, numbered for the link's flavour (:mod:`.modes`)."""
@@ -88,10 +84,6 @@ def mission_start(link: Link, first_seq: int = 0, **kw) -> None:
     """Start the mission (MAV_CMD_MISSION_START; ``first_seq`` 0 means from the vehicle's
     first item)."""
     send_command(link, mavlink.MAV_CMD_MISSION_START, (first_seq, 0), **kw)
-
-
-def return_to_launch(link: Link, **kw) -> None:
-    send_command(link, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, (), **kw)
 
 
 def arm_and_start(link: Link, **kw) -> None:
