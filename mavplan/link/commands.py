@@ -6,7 +6,7 @@ every ``timeout_s`` (1 s) until its COMMAND_ACK comes, ``retries`` times (3). A 
 MAV_RESULT other than ACCEPTED raises :class:`CommandError` with the result's name; no answer
 at all raises it with ``result = None`` (TIMEOUT). MAV_RESULT_IN_PROGRESS keeps waiting.
 
->>> CommandError("MAV_CMD_COMPONENT_ARM_DISARM", 1).result_name
+>>> CommandError("MAV_CMD_COMPONENT_ARM_DISARM", 2).result_name
 'MAV_RESULT_DENIED'
 """
 

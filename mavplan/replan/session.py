@@ -2,8 +2,10 @@
 one when no connection string is given, on a free loopback port), the vehicle link, the
 optional ``--threats`` link, signing, the event log and the :class:`~.loop.Replanner`.
 
->>> # with FlySession(scenario, speedup=200) as fs:   # doctest: +SKIP
->>> #     result = fs.replanner.run()
+Use::
+
+    with FlySession(scenario, speedup=200) as fs:
+        result = fs.replanner.run()
 """
 
 from __future__ import annotations
