@@ -149,6 +149,9 @@ class ThreatLink(ThreadWorker):
                                                     mavlink.MAV_MISSION_UNSUPPORTED, m.mission_type)
                 return
             self._count_sender = (m.get_srcSystem(), m.get_srcComponent())
+        elif t == "MISSION_CLEAR_ALL":
+            # a fence clear commits an empty FENCE: its sender is the one to report
+            self._count_sender = (m.get_srcSystem(), m.get_srcComponent())
         if self.server.handle(m):
             return
         if getattr(m, "target_system", 0) not in (0, self.system_id):
