@@ -25,7 +25,7 @@ from .roadmap import Roadmap, build_roadmap, edge_costs, shortest_route
 from .scenario import Scenario
 from .simultaneous import simultaneous
 from .survivability import ThreatField, path_cost, path_segment_costs
-from .vvco import vvco
+from .vvco import SEARCHES, vvco
 
 METHODS = ("vvco", "simultaneous")
 
@@ -54,7 +54,9 @@ class RouteEval:
 class PlanOptions:
     """How to plan. ``edge_cost``: Dijkstra weights, "exposure" (default) or "length" (paper);
     ``length_weight``: 1/km times path length added to J (the paper's flight-time term, default 0);
-    ``rel_tol``: VVCO stops when a sweep lowers J by less than rel_tol * max(1, J)."""
+    ``rel_tol``: VVCO stops when a sweep lowers J by less than rel_tol * max(1, J);
+    ``search``: VVCO's per-waypoint step, "global" (default) or "nearest" (the paper's section
+    2.4.3 exactly), see :mod:`mavplan.vvco`."""
 
     method: str = "vvco"
     paper: bool = False
@@ -64,14 +66,17 @@ class PlanOptions:
     rel_tol: float = 1e-5
     prune_tol: float = DEFAULT_TOL
     slsqp_jac: bool | str = True
+    search: str = "global"
 
     def resolved(self) -> "PlanOptions":
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.search not in SEARCHES:
+            raise ValueError(f"search must be one of {SEARCHES}, got {self.search!r}")
         edge = self.edge_cost or ("length" if self.paper else "exposure")
         pr = (not self.paper) if self.prune is None else self.prune
         return PlanOptions(self.method, self.paper, edge, pr, self.length_weight, self.rel_tol,
-                           self.prune_tol, self.slsqp_jac)
+                           self.prune_tol, self.slsqp_jac, self.search)
 
 
 @dataclass(frozen=True)
@@ -86,6 +91,7 @@ class PlanResult:
     timing_s: dict
     roadmap: Roadmap | None = None
     history: tuple = dc_field(default_factory=tuple)
+    search: str = "global"  # VVCO's waypoint step (not in the JSON report, whose keys are fixed)
 
     def to_dict(self) -> dict:
         """The report object of ``mavplan plan --json``."""
@@ -123,7 +129,11 @@ def plan_route(field: ThreatField, lower_km, upper_km, start_km, goal_km, *, wor
     initial_path = shortest_route(rm, edge_costs(rm, field, opts.edge_cost, worst))
     t1 = time.perf_counter()
     if opts.method == "vvco":
-        res = vvco(initial_path, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol)
+        # with pruning to follow, the global scan runs on the pruned route only (a few waypoints
+        # instead of some twenty: on paper-400km the plan takes 11 ms instead of 22)
+        first = "nearest" if opts.prune else opts.search
+        res = vvco(initial_path, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol,
+                   search=first)
         path, sweeps, history = res.path_km, res.sweeps, res.history
     else:
         res = simultaneous(initial_path, field, lo, hi, worst=worst, length_weight=lam, jac=opts.slsqp_jac)
@@ -132,8 +142,9 @@ def plan_route(field: ThreatField, lower_km, upper_km, start_km, goal_km, *, wor
     if opts.prune:
         pr = prune(path, field, lo, hi, worst=worst, length_weight=lam, tol=opts.prune_tol,
                    rel_tol=opts.rel_tol)
-        if pr.removed:
-            polished = vvco(pr.path_km, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol)
+        if pr.removed or (opts.method == "vvco" and opts.search == "global"):
+            polished = vvco(pr.path_km, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol,
+                            search=opts.search)
             initial_cost = path_cost(initial_path, field, worst, lam)
             if polished.cost <= initial_cost:  # pruning never makes the plan worse than step 1
                 path, pruned = polished.path_km, pr.removed
@@ -144,5 +155,5 @@ def plan_route(field: ThreatField, lower_km, upper_km, start_km, goal_km, *, wor
         optimized=RouteEval.of(path, field, worst, lam),
         sweeps=int(sweeps), pruned=int(pruned),
         timing_s={"roadmap": t1 - t0, "optimize": t2 - t1, "total": t2 - t0},
-        roadmap=rm, history=tuple(history),
+        roadmap=rm, history=tuple(history), search=opts.search,
     )

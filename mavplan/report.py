@@ -8,7 +8,8 @@ from .planner import PlanResult
 def plan_table(r: PlanResult) -> str:
     """Total and per-segment survivability before and after, waypoints, sweeps and times."""
     lines = [
-        f"scenario {r.scenario}: method {r.method}{' (paper procedure)' if r.paper else ''}",
+        f"scenario {r.scenario}: method {r.method}"
+        f"{f' ({r.search} search)' if r.method == 'vvco' else ''}{', paper procedure' if r.paper else ''}",
         f"waypoints (start and goal included): {len(r.initial.waypoints_km)} initial, "
         f"{len(r.optimized.waypoints_km)} optimised ({r.pruned} pruned); sweeps {r.sweeps}",
         f"time: roadmap {r.timing_s['roadmap'] * 1e3:.1f} ms, optimise {r.timing_s['optimize'] * 1e3:.1f} ms, "

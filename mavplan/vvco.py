@@ -12,7 +12,16 @@ J and a backtracking (Armijo) line search, compiled with numba. A visit takes at
 visited again in the next sweep, so at the end every waypoint is at a local minimum given its
 neighbours, as in the paper, while no time is spent polishing a waypoint whose neighbours are
 about to move (measured on the Fig. 14 cases: 2-3x faster than solving each visit to
-convergence, with the same or lower J). Units: km.
+convergence, with the same or lower J).
+
+``search``: "nearest" is the paper's rule above (section 2.4.3). "global" adds what section
+2.4.2 assumes, that each waypoint is given *the* optimal position with its neighbours fixed:
+once the sweeps have converged, each waypoint scans a grid over the region within
+``scan_margin_km`` of the segment joining its neighbours (clipped to the area) and moves to the
+best grid point, then to the local minimum nearest it, whenever that is lower than where it is;
+then local sweeps again, until a scan moves nothing. It escapes basins the paper's rule is held
+in (paper-400km from the length-weighted start: J 2.94 with "nearest", 1.82 with "global",
+2.24 for SLSQP from the same start; docs/benchmarks.md). Every move still lowers J. Units: km.
 """
 
 from __future__ import annotations
@@ -22,7 +31,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .survivability import ThreatField, candidate_pairs
+from .survivability import ThreatField, _pair_cost, candidate_pairs
+
+SEARCHES = ("nearest", "global")
 
 
 @numba.njit(cache=True)
@@ -277,6 +288,120 @@ def _sweep(P, seg_J, dirty, anchor, tx, ty, kappa, pk, qcut, ptr, idx, worst, la
     return moved
 
 
+@numba.njit(cache=True)
+def _capped_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f, cap):
+    """``f`` plus the cost of segment a -> b over the candidates idx[lo:hi]; stops summing as
+    soon as the total exceeds ``cap`` (every term is >= 0, so the rest cannot bring it back)."""
+    J = 0.0
+    for m in range(lo, hi):
+        j = idx[m]
+        c = _pair_cost(ax, ay, bx, by, tx[j], ty[j], kappa[j], pk[j], qcut[j])[0]
+        if worst:
+            J = max(J, c)
+        else:
+            J += c
+        if f + J > cap:
+            break
+    return f + J
+
+
+@numba.njit(cache=True)
+def _two_segment_cost(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam, cap):
+    """Cost of a -> w -> b over the candidates idx[lo:hi] (one list for both segments), with the
+    length term; a value above ``cap`` is only known to be above it."""
+    f = 0.0
+    if lam > 0.0:
+        f = lam * (np.hypot(wx - ax, wy - ay) + np.hypot(bx - wx, by - wy))
+    if f > cap:
+        return f
+    f = _capped_cost(ax, ay, wx, wy, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f, cap)
+    if f > cap:
+        return f
+    return _capped_cost(wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f, cap)
+
+
+@numba.njit(cache=True)
+def _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam,
+                   xlo, xhi, ylo, yhi, margin, step, max_n, cap):
+    """The best point below ``cap`` of a grid (spacing about ``step``, at most ``max_n`` per
+    axis) over the points within ``margin`` of the segment a -> b and inside the box:
+    (x, y, cost); cost inf when no point is below ``cap``."""
+    x0 = max(min(ax, bx) - margin, xlo)
+    x1 = min(max(ax, bx) + margin, xhi)
+    y0 = max(min(ay, by) - margin, ylo)
+    y1 = min(max(ay, by) + margin, yhi)
+    nx = min(max_n, int(np.ceil((x1 - x0) / step)) + 1)
+    ny = min(max_n, int(np.ceil((y1 - y0) / step)) + 1)
+    ex = bx - ax
+    ey = by - ay
+    L2 = ex * ex + ey * ey
+    best_x = ax
+    best_y = ay
+    best = cap
+    found = False
+    for i in range(nx):
+        gx = x0 + (x1 - x0) * i / max(nx - 1, 1)
+        for j in range(ny):
+            gy = y0 + (y1 - y0) * j / max(ny - 1, 1)
+            t = 0.0
+            if L2 > 0.0:
+                t = min(1.0, max(0.0, ((gx - ax) * ex + (gy - ay) * ey) / L2))
+            if np.hypot(gx - ax - t * ex, gy - ay - t * ey) > margin:
+                continue
+            f = _two_segment_cost(ax, ay, gx, gy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst,
+                                  lam, best)
+            if f < best:
+                best = f
+                best_x = gx
+                best_y = gy
+                found = True
+    if not found:
+        return best_x, best_y, np.inf
+    return best_x, best_y, best
+
+
+@numba.njit(cache=True)
+def _scan_sweep(P, seg_J, todo, tx, ty, kappa, pk, qcut, ptr, idx, worst, lam, xlo, xhi, ylo, yhi,
+                margin, step, max_n, xtol, order, gain_tol):
+    """One global sweep: each waypoint k in ``order`` moves to the best point of its scan grid,
+    polished to the local minimum nearest it, when that lowers the cost of its two segments by
+    more than ``gain_tol``. Only waypoints marked in ``todo`` are scanned (the scan depends on the
+    neighbours only); a move marks its neighbours. The candidates of waypoint k are
+    idx[ptr[k-1]:ptr[k]] (those of the segment P[k-1] -> P[k+1] widened by margin + step). P,
+    seg_J and todo updated in place; returns the number of waypoints moved."""
+    moved = 0
+    for k in order:
+        if not todo[k]:
+            continue
+        todo[k] = False
+        ax = P[k - 1, 0]
+        ay = P[k - 1, 1]
+        bx = P[k + 1, 0]
+        by = P[k + 1, 1]
+        lo = ptr[k - 1]
+        hi = ptr[k]
+        f_old = _two_segment_cost(ax, ay, P[k, 0], P[k, 1], bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi,
+                                  worst, lam, np.inf)
+        if f_old - lam * np.hypot(bx - ax, by - ay) <= gain_tol:
+            continue  # no position can lower the cost by more than gain_tol
+        gx, gy, f_grid = _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam,
+                                        xlo, xhi, ylo, yhi, margin, step, max_n, f_old - gain_tol)
+        if not f_grid < f_old - gain_tol:
+            continue
+        wx, wy, f, c1, c2, _ = _solve_waypoint(ax, ay, gx, gy, bx, by, tx, ty, kappa, pk, qcut, idx,
+                                               lo, hi, lo, hi, worst, lam, xlo, xhi, ylo, yhi, gx, gy,
+                                               step, xtol, 50, 0.0)
+        if f < f_old - gain_tol:
+            P[k, 0] = wx
+            P[k, 1] = wy
+            seg_J[k - 1] = c1
+            seg_J[k] = c2
+            moved += 1
+            todo[k - 1] = True
+            todo[k + 1] = True
+    return moved
+
+
 @dataclass(frozen=True)
 class VVCOResult:
     """Result of :func:`vvco`: the optimised path (km), its cost J (= -ln S + length term), and
@@ -296,20 +421,51 @@ def default_trust_km(field: ThreatField, lower_km, upper_km) -> float:
     return float(min(span, 2.0 * field.sigma_km.max()))
 
 
+def default_scan_km(field: ThreatField, lower_km, upper_km) -> tuple[float, float]:
+    """The global scan's reach and grid step (km): five times the largest sigma (at most the
+    area size) about the segment joining a waypoint's neighbours, in steps of twice the smallest
+    sigma (a basin of the cost is about a sigma across)."""
+    span = float(np.max(np.asarray(upper_km) - np.asarray(lower_km)))
+    if len(field) == 0:
+        return span, span
+    return float(min(span, 5.0 * field.sigma_km.max())), float(min(span, 2.0 * field.sigma_km.min()))
+
+
 def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False,
          length_weight: float = 0.0, rel_tol: float = 1e-5, max_sweeps: int = 200,
          trust_km: float | None = None, xtol_km: float = 1e-6, max_newton: int = 3,
-         waypoints=None) -> VVCOResult:
+         waypoints=None, search: str = "nearest", scan_margin_km: float | None = None,
+         scan_step_km: float | None = None, scan_max_n: int = 64) -> VVCOResult:
     """Optimise the interior waypoints of ``path_km`` ((n, 2), km; the first and last points,
     start and goal, never move) one at a time inside the box ``lower_km``..``upper_km``.
 
     ``waypoints``: optional indices of the interior points to optimise (default: all of them),
     visited in that order. ``length_weight`` (1/km) adds that weight times the path length to J.
+    ``search``: "nearest" (the paper's section 2.4.3) or "global" (see the module doc; the scan
+    reaches ``scan_margin_km`` about the neighbours' segment on a grid of ``scan_step_km``, at
+    most ``scan_max_n`` points per axis; defaults from :func:`default_scan_km`).
+
+    A waypoint on a threat's centre, on the line between its neighbours, sits where the gradient
+    vanishes (both segments pass the centre: J = 2 ln 10): the nearest-minimum step cannot move
+    it, the global scan does.
+
+    >>> f = ThreatField.from_arrays([[50.0, 50.0]], [10.0], [0.9])
+    >>> P0 = [[0.0, 50.0], [50.0, 50.0], [100.0, 50.0]]
+    >>> round(vvco(P0, f, [0, 0], [100, 100], search="nearest").cost, 3)
+    4.605
+    >>> r = vvco(P0, f, [0, 0], [100, 100], search="global")
+    >>> r.cost < 0.01, bool(np.all(np.diff(r.history) <= 0))
+    (True, True)
     """
+    if search not in SEARCHES:
+        raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
     P = np.array(path_km, dtype=float).reshape(-1, 2)
     lo = np.asarray(lower_km, dtype=float)
     hi = np.asarray(upper_km, dtype=float)
     trust = default_trust_km(field, lo, hi) if trust_km is None else float(trust_km)
+    margin, step = default_scan_km(field, lo, hi)
+    margin = margin if scan_margin_km is None else float(scan_margin_km)
+    step = step if scan_step_km is None else float(scan_step_km)
     order = (np.arange(1, len(P) - 1, dtype=np.int64) if waypoints is None
              else np.asarray(waypoints, dtype=np.int64))
     lam = float(length_weight)
@@ -321,33 +477,50 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
         return J
 
     ptr, idx = candidate_pairs(P[:-1], P[1:], field, margin_km=trust)
-    anchor = P.copy()
     seg_J = _seg_J(P, field, ptr, idx, worst)
     history = [total(seg_J)]
-    sweeps = 0
     if len(order) == 0 or (len(field) == 0 and lam == 0.0):
         return VVCOResult(P, history[0], 0, tuple(history))
-    dirty = np.zeros(len(P), dtype=np.bool_)
-    dirty[order] = True
     interior = np.zeros(len(P), dtype=np.bool_)
     interior[order] = True
     tx, ty = field.xy_km[:, 0].copy(), field.xy_km[:, 1].copy()
-    for sweeps in range(1, max_sweeps + 1):
-        if np.max(np.hypot(*(P - anchor).T)) > 0.5 * trust:
-            # rebuild the candidate lists about where the waypoints are now
-            ptr, idx = candidate_pairs(P[:-1], P[1:], field, margin_km=trust)
-            anchor = P.copy()
-            dirty |= interior
-        moved = _sweep(P, seg_J, dirty, anchor, tx, ty, field.kappa, field.pk_max, field.qcut, ptr, idx,
-                       bool(worst), lam, lo[0], hi[0], lo[1], hi[1], trust, xtol_km, max_newton, order,
-                       0.1 * rel_tol * max(1.0, history[-1]) / len(order))
-        dirty &= interior
-        J = total(seg_J)
-        gain = history[-1] - J
-        history.append(J)
-        if moved == 0 or not dirty.any() or gain <= rel_tol * max(1.0, history[-2]):
+    args = (tx, ty, field.kappa, field.pk_max, field.qcut)
+    to_scan = interior.copy()
+    while len(history) <= max_sweeps:
+        # local sweeps (the paper's VVCO) until the gain is below the threshold
+        before = P.copy()
+        anchor = P.copy()
+        dirty = interior.copy()
+        while len(history) <= max_sweeps:
+            moved = _sweep(P, seg_J, dirty, anchor, *args, ptr, idx, bool(worst), lam, lo[0], hi[0], lo[1],
+                           hi[1], trust, xtol_km, max_newton, order,
+                           0.1 * rel_tol * max(1.0, history[-1]) / len(order))
+            dirty &= interior
+            J = total(seg_J)
+            gain = history[-1] - J
+            history.append(J)
+            if moved == 0 or not dirty.any() or gain <= rel_tol * max(1.0, history[-2]):
+                break
+            if np.max(np.hypot(*(P - anchor).T)) > 0.5 * trust:
+                # rebuild the candidate lists about where the waypoints are now
+                ptr, idx = candidate_pairs(P[:-1], P[1:], field, margin_km=trust)
+                anchor = P.copy()
+                dirty |= interior
+        if search == "nearest" or len(field) == 0 or len(history) > max_sweeps:
             break
-    return VVCOResult(P, history[-1], sweeps, tuple(history))
+        # a waypoint's scan changes only when a neighbour has moved since its last one
+        shifted = np.any(P != before, axis=1)
+        to_scan[1:-1] |= shifted[:-2] | shifted[2:]
+        to_scan &= interior
+        # global scan (section 2.4.2): each waypoint to the best position with its neighbours fixed
+        sptr, sidx = candidate_pairs(P[:-2], P[2:], field, margin_km=margin + step)
+        moved = _scan_sweep(P, seg_J, to_scan, *args, sptr, sidx, bool(worst), lam, lo[0], hi[0], lo[1], hi[1],
+                            margin, step, int(scan_max_n), xtol_km, order, rel_tol * max(1.0, history[-1]))
+        history.append(total(seg_J))
+        if moved == 0:
+            break
+        ptr, idx = candidate_pairs(P[:-1], P[1:], field, margin_km=trust)
+    return VVCOResult(P, history[-1], len(history) - 1, tuple(history))
 
 
 def _seg_J(P, field, ptr, idx, worst):

@@ -132,3 +132,61 @@ def test_plan_route_from_a_new_start():
     f = ThreatField.from_scenario(s)
     r = plan_route(f, s.area.lower_km, s.area.upper_km, (200.0, 100.0), s.route.goal_km)
     assert np.allclose(r.optimized.waypoints_km[0], (200.0, 100.0))
+
+
+def _two_basin_case():
+    """One waypoint starting just north of a threat on the straight line; a second threat
+    north of it makes the northern detour (where the nearest local minimum is) the worse one."""
+    f = ThreatField.from_arrays([[50.0, 50.0], [50.0, 72.0]], [10.0, 10.0], [0.9, 0.9])
+    P0 = np.array([[0.0, 50.0], [50.0, 52.0], [100.0, 50.0]])
+    return f, P0
+
+
+def test_nearest_search_stays_in_the_basin_it_starts_in():
+    f, P0 = _two_basin_case()
+    res = vvco(P0, f, [0, 0], [100, 100], search="nearest")
+    assert 52.0 < res.path_km[1, 1] < 72.0  # pushed north, between the two threats
+
+
+def test_global_search_moves_the_waypoint_to_the_better_basin():
+    f, P0 = _two_basin_case()
+    near = vvco(P0, f, [0, 0], [100, 100], search="nearest")
+    glob = vvco(P0, f, [0, 0], [100, 100], search="global")
+    assert glob.path_km[1, 1] < 50.0  # south of the line, away from both threats
+    assert glob.cost < near.cost - 0.1
+    assert np.all(np.diff(glob.history) <= 1e-12)
+    assert glob.cost == pytest.approx(path_cost(glob.path_km, f), rel=1e-9)
+
+
+@pytest.mark.parametrize("worst,lam", [(False, 0.0), (True, 0.0), (False, 2e-3)])
+def test_global_search_never_ends_above_nearest_and_keeps_the_contract(worst, lam):
+    s = field_scenario(60, seed=5)
+    f = ThreatField.from_scenario(s)
+    lo, hi = s.area.lower_km, s.area.upper_km
+    rm = build_roadmap(f.xy_km, lo, hi, s.route.start_km, s.route.goal_km)
+    P0 = shortest_route(rm, edge_costs(rm, f, "length"))
+    near = vvco(P0, f, lo, hi, worst=worst, length_weight=lam, search="nearest")
+    glob = vvco(P0, f, lo, hi, worst=worst, length_weight=lam, search="global")
+    assert glob.cost <= near.cost + 1e-12  # the global search starts where the local one ends
+    assert np.all(np.diff(glob.history) <= 1e-12)
+    assert np.all(glob.path_km >= lo) and np.all(glob.path_km <= hi)
+    assert np.array_equal(glob.path_km[[0, -1]], P0[[0, -1]])
+    assert glob.cost == pytest.approx(path_cost(glob.path_km, f, worst, lam), rel=1e-9)
+
+
+def test_paper_procedure_with_global_search_is_no_worse_than_slsqp_on_paper_400km():
+    # the case where the paper's nearest-minimum rule ends 31% above SLSQP (docs/benchmarks.md)
+    s = load_scenario(MISSIONS / "paper-400km.toml")
+    glob = plan(s, PlanOptions(paper=True)).optimized.cost
+    near = plan(s, PlanOptions(paper=True, search="nearest")).optimized.cost
+    sqp = plan(s, PlanOptions(paper=True, method="simultaneous")).optimized.cost
+    assert glob <= 1.05 * sqp
+    assert glob < near
+
+
+def test_unknown_search_is_refused():
+    with pytest.raises(ValueError, match="search"):
+        PlanOptions(search="everywhere").resolved()
+    f, P0 = _two_basin_case()
+    with pytest.raises(ValueError, match="search"):
+        vvco(P0, f, [0, 0], [100, 100], search="everywhere")

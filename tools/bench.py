@@ -7,11 +7,15 @@
 Every time is the median of several in-process runs (time.perf_counter around the call, after a
 warm-up run that loads the compiled kernels). Ratios compare methods measured in the same run.
 (a) Fig. 14: start and goal varied in the paper-400km field to give 5-40 waypoints; the paper's
-    initial waypoints (length-weighted Dijkstra) optimised by VVCO, by SLSQP with the analytic
+    initial waypoints (length-weighted Dijkstra) optimised by VVCO (the paper's nearest-minimum
+    step, as in the paper's figure, and with the global scan), by SLSQP with the analytic
     gradient and by SLSQP with finite differences; J = -ln S of each.
 (b) the two paper scenarios: the whole default plan (exposure roadmap, VVCO, pruning) and
-    `--paper`, against the best of 50 randomly perturbed VVCO restarts and against SLSQP.
+    `--paper` (both searches), against the best of 50 randomly perturbed restarts and against
+    SLSQP from the same start.
 (c) 1,000 and 10,000 threats in proportionally larger areas (same density as 100 in 400 km).
+(d) `--paper` against SLSQP from the same start over random start/goal pairs in the paper-400km
+    field (one scenario is one draw of which basin each local method ends in).
 """
 
 from __future__ import annotations
@@ -75,20 +79,23 @@ def fig14(quick):
     for key in sorted(cases):
         P = cases[key]
         r = 3 if quick else 7
-        tv, v = timed(lambda: vvco(P, f, lo, hi), r)
+        tv, v = timed(lambda: vvco(P, f, lo, hi, search="nearest"), r)
+        tg, g = timed(lambda: vvco(P, f, lo, hi, search="global"), r)
         ts, sq = timed(lambda: simultaneous(P, f, lo, hi, jac=True), max(1, r // 2))
         tf, fd = timed(lambda: simultaneous(P, f, lo, hi, jac="2-point"), 1)
-        rows.append((len(P) - 2, path_cost(P, f), tv, v.cost, ts, sq.cost, tf, fd.cost))
-    out = ["| waypoints | J initial | VVCO ms | J VVCO | SLSQP (analytic) ms | J | SLSQP (finite diff.) ms | J "
-           "| SLSQP/VVCO | SLSQP-FD/VVCO |", "|" + "---|" * 10]
-    for n, J0, tv, Jv, ts, Js, tf, Jf in rows:
-        out.append(f"| {n} | {J0:.3f} | {tv * 1e3:.2f} | {Jv:.3f} | {ts * 1e3:.1f} | {Js:.3f} | {tf * 1e3:.0f} | "
-                   f"{Jf:.3f} | {ts / tv:.0f}x | {tf / tv:.0f}x |")
+        rows.append((len(P) - 2, path_cost(P, f), tv, v.cost, ts, sq.cost, tf, fd.cost, tg, g.cost))
+    out = ["| waypoints | J initial | VVCO nearest ms | J | VVCO global ms | J | SLSQP (analytic) ms | J "
+           "| SLSQP (finite diff.) ms | J | SLSQP/VVCO nearest | SLSQP-FD/VVCO nearest | SLSQP/VVCO global |",
+           "|" + "---|" * 13]
+    for n, J0, tv, Jv, ts, Js, tf, Jf, tg, Jg in rows:
+        out.append(f"| {n} | {J0:.3f} | {tv * 1e3:.2f} | {Jv:.3f} | {tg * 1e3:.1f} | {Jg:.3f} | {ts * 1e3:.1f} "
+                   f"| {Js:.3f} | {tf * 1e3:.0f} | {Jf:.3f} | {ts / tv:.0f}x | {tf / tv:.0f}x | {ts / tg:.1f}x |")
     return "\n".join(out), rows
 
 
 def restarts_reference(s, n, seed=50):
-    """Best J of n VVCO + pruning runs from the default initial route perturbed at random."""
+    """Best J of n runs of the default pipeline's optimiser (VVCO, pruning, VVCO with the global
+    scan) from the default initial route perturbed at random."""
     f = ThreatField.from_scenario(s)
     lo, hi = s.area.lower_km, s.area.upper_km
     P0 = initial_route(f, lo, hi, s.route.start_km, s.route.goal_km, "exposure")
@@ -98,42 +105,78 @@ def restarts_reference(s, n, seed=50):
     for _ in range(n):
         P = P0.copy()
         P[1:-1] = np.clip(P[1:-1] + rng.normal(0.0, scale, P[1:-1].shape), lo, hi)
-        v = vvco(P, f, lo, hi)
+        v = vvco(P, f, lo, hi, search="nearest")
         pr = prune(v.path_km, f, lo, hi)
-        best = min(best, v.cost, vvco(pr.path_km, f, lo, hi).cost)
+        best = min(best, v.cost, vvco(pr.path_km, f, lo, hi, search="global").cost)
     return best
 
 
 def scenarios(quick):
     out = ["| scenario | plan | waypoints | S initial | S final | J final | median ms (roadmap + optimise + prune) |",
            "|---|---|---|---|---|---|---|"]
-    quality = ["| scenario | J default plan | best J of restarts | gap (target <= 0.5) | J --paper (VVCO) "
-               "| J SLSQP, same start | VVCO/SLSQP - 1 (target within 5%) | SLSQP/VVCO time "
-               "| J SLSQP from VVCO's end | J VVCO from SLSQP's end |", "|" + "---|" * 10]
+    quality = ["| scenario | J default plan | best J of restarts | gap (target <= 0.5) | J --paper "
+               "| J --paper --search nearest | J SLSQP, same start | --paper/SLSQP - 1 (target within 5%) "
+               "| nearest/SLSQP - 1 | J SLSQP from nearest's end | J nearest from SLSQP's end |", "|" + "---|" * 11]
     results = {}
     for name in ("paper-30km", "paper-400km"):
         s = load_scenario(ROOT / "missions" / f"{name}.toml")
         reps = 5 if quick else 21
         t_def, r = timed(lambda: plan(s), reps)
         t_pap, rp = timed(lambda: plan(s, paper=True), reps)
+        t_near, rn = timed(lambda: plan(s, paper=True, search="nearest"), reps)
         t_sq, rs = timed(lambda: plan(s, method="simultaneous", paper=True), max(3, reps // 4))
-        for label, t, res in (("default", t_def, r), ("--paper", t_pap, rp), ("--paper --method simultaneous", t_sq, rs)):
+        for label, t, res in (("default", t_def, r), ("--paper", t_pap, rp), ("--paper --search nearest", t_near, rn),
+                              ("--paper --method simultaneous", t_sq, rs)):
             out.append(f"| {name} | {label} | {len(res.initial.waypoints_km) - 2} -> {len(res.optimized.waypoints_km) - 2} "
                        f"| {res.initial.survivability:.4f} | {res.optimized.survivability:.4f} | {res.optimized.cost:.3f} "
                        f"| {t * 1e3:.1f} |")
         best = restarts_reference(s, 10 if quick else 50)
         gap = r.optimized.cost - best
         rel = rp.optimized.cost / rs.optimized.cost - 1.0
+        rel_near = rn.optimized.cost / rs.optimized.cost - 1.0
         # each local method restarted from the other's end: a J that stays put shows two true
         # local minima (different basins), not a method stopping early
         f = ThreatField.from_scenario(s)
         lo, hi = s.area.lower_km, s.area.upper_km
-        j_sv = simultaneous(rp.optimized.waypoints_km, f, lo, hi, jac=True).cost
-        j_vs = vvco(rs.optimized.waypoints_km, f, lo, hi).cost
+        j_sv = simultaneous(rn.optimized.waypoints_km, f, lo, hi, jac=True).cost
+        j_vs = vvco(rs.optimized.waypoints_km, f, lo, hi, search="nearest").cost
         quality.append(f"| {name} | {r.optimized.cost:.4f} | {best:.4f} | {gap:+.4f} | {rp.optimized.cost:.4f} | "
-                       f"{rs.optimized.cost:.4f} | {rel * 100:+.2f}% | {t_sq / t_pap:.0f}x | {j_sv:.4f} | {j_vs:.4f} |")
-        results[name] = (t_def, gap, rel)
+                       f"{rn.optimized.cost:.4f} | {rs.optimized.cost:.4f} | {rel * 100:+.2f}% | {rel_near * 100:+.2f}% "
+                       f"| {j_sv:.4f} | {j_vs:.4f} |")
+        results[name] = (t_def, gap, rel, rel_near, t_sq / t_pap)
     return "\n".join(out), "\n".join(quality), results
+
+
+def paper_vs_slsqp(quick, n_pairs=None, seed=4):
+    """(d): --paper (both searches) against SLSQP from the same length-weighted start, over
+    random start/goal pairs at least 150 km apart in the paper-400km field."""
+    s = load_scenario(ROOT / "missions" / "paper-400km.toml")
+    f = ThreatField.from_scenario(s)
+    lo, hi = np.asarray(s.area.lower_km), np.asarray(s.area.upper_km)
+    rng = np.random.default_rng(seed)
+    n_pairs = n_pairs or (8 if quick else 40)
+    rel = {"global": [], "nearest": []}
+    times = {"global": [], "nearest": [], "slsqp": []}
+    while len(times["slsqp"]) < n_pairs:
+        a, b = rng.uniform(lo + 10, hi - 10), rng.uniform(lo + 10, hi - 10)
+        if np.hypot(*(a - b)) < 150.0:
+            continue
+        P = initial_route(f, lo, hi, a, b)
+        t, sq = timed(lambda: simultaneous(P, f, lo, hi, jac=True), 1)
+        times["slsqp"].append(t)
+        for search in rel:
+            t, v = timed(lambda: vvco(P, f, lo, hi, search=search), 3)
+            times[search].append(t)
+            rel[search].append(v.cost / sq.cost - 1.0)
+    out = [f"{n_pairs} start/goal pairs (seed {seed}), VVCO/SLSQP - 1 in J (negative: VVCO better):", "",
+           "| VVCO search | median | best | worst | pairs beyond +5% | pairs better than SLSQP by > 5% "
+           "| median ms | SLSQP median ms |", "|" + "---|" * 8]
+    for search, r in rel.items():
+        r = np.asarray(r)
+        out.append(f"| {search} | {np.median(r) * 100:+.1f}% | {r.min() * 100:+.1f}% | {r.max() * 100:+.1f}% "
+                   f"| {(r > 0.05).sum()} | {(r < -0.05).sum()} | {statistics.median(times[search]) * 1e3:.1f} "
+                   f"| {statistics.median(times['slsqp']) * 1e3:.0f} |")
+    return "\n".join(out), {k: float(np.max(v)) for k, v in rel.items()}
 
 
 def large(quick):
@@ -176,6 +219,7 @@ def main(argv=None) -> int:
     t14, rows14 = fig14(args.quick)
     tsc, tq, sres = scenarios(args.quick)
     tl, lres = large(args.quick)
+    tpv, worst_pv = paper_vs_slsqp(args.quick)
     n24 = min(rows14, key=lambda r: abs(r[0] - 24))
     head = (f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
             f"`python tools/bench.py{' --quick' if args.quick else ''}`.")
@@ -183,15 +227,22 @@ def main(argv=None) -> int:
         "| target | measured | met |", "|---|---|---|",
         f"| 400 km / 100 threats: whole default plan <= 20 ms (median) | {sres['paper-400km'][0] * 1e3:.1f} ms "
         f"| {'yes' if sres['paper-400km'][0] <= 0.020 else 'no'} |",
-        f"| VVCO >= 20x faster than SLSQP (analytic gradient), {n24[0]} waypoints | {n24[4] / n24[2]:.0f}x "
-        f"| {'yes' if n24[4] / n24[2] >= 20 else 'no'} |",
-        f"| VVCO >= 200x faster than SLSQP (finite differences), {n24[0]} waypoints | {n24[6] / n24[2]:.0f}x "
+        f"| VVCO (nearest, the paper's Fig. 14) >= 20x faster than SLSQP (analytic gradient), {n24[0]} waypoints "
+        f"| {n24[4] / n24[2]:.0f}x | {'yes' if n24[4] / n24[2] >= 20 else 'no'} |",
+        f"| VVCO (nearest) >= 200x faster than SLSQP (finite differences), {n24[0]} waypoints | {n24[6] / n24[2]:.0f}x "
         f"| {'yes' if n24[6] / n24[2] >= 200 else 'no'} |",
+        f"| (VVCO with the global scan against SLSQP (analytic), {n24[0]} waypoints; no target) "
+        f"| {n24[4] / n24[8]:.1f}x | - |",
     ]
-    for name, (_, gap, rel) in sres.items():
+    for name, (_, gap, rel, rel_near, _) in sres.items():
         summary.append(f"| {name}: default J within 0.5 of best restart | {gap:+.3f} | {'yes' if gap <= 0.5 else 'no'} |")
         summary.append(f"| {name}: --paper J within 5% of SLSQP from the same start | {rel * 100:+.2f}% "
                        f"| {'yes' if rel <= 0.05 else 'no'} |")
+        summary.append(f"| ({name}: --paper --search nearest, the paper's rule exactly, against SLSQP) "
+                       f"| {rel_near * 100:+.2f}% | {'yes' if rel_near <= 0.05 else 'no'} |")
+    summary.append(f"| (d) random pairs: worst --paper/SLSQP - 1 (global; nearest) "
+                   f"| {worst_pv['global'] * 100:+.1f}%; {worst_pv['nearest'] * 100:+.1f}% "
+                   f"| {'yes' if worst_pv['global'] <= 0.05 else 'no'}; {'yes' if worst_pv['nearest'] <= 0.05 else 'no'} |")
     summary.append(f"| 10,000 threats: whole plan <= 1 s | {lres[10000] * 1e3:.0f} ms | {'yes' if lres[10000] <= 1.0 else 'no'} |")
     text = "\n\n".join([head, "### Targets", "\n".join(summary),
                         "### (a) Fig. 14: optimisation time against the number of waypoints (paper-400km field)",
@@ -200,7 +251,8 @@ def main(argv=None) -> int:
                         "waypoints (1,500 random pairs: median 9, 99th percentile 22), so the bins above 25 stay "
                         "empty.", t14,
                         "### (b) The paper scenarios", tsc, tq,
-                        "### (c) Large threat fields", tl]) + "\n"
+                        "### (c) Large threat fields", tl,
+                        "### (d) --paper against SLSQP over random start/goal pairs (paper-400km field)", tpv]) + "\n"
     print(text)
     if args.out:
         args.out.write_text(text)

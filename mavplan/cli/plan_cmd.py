@@ -6,6 +6,7 @@ import json
 import sys
 
 from ..planner import METHODS, PlanOptions, plan, warm_up
+from ..vvco import SEARCHES
 from ..report import plan_table
 from ..scenario import load_scenario
 
@@ -17,7 +18,12 @@ def register(sub) -> None:
     p.add_argument("--method", choices=METHODS, default="vvco",
                    help="vvco (one waypoint at a time, default) or simultaneous (SLSQP on all at once)")
     p.add_argument("--paper", action="store_true",
-                   help="the paper's own procedure: length-weighted Dijkstra, no pruning")
+                   help="the paper's procedure: length-weighted Dijkstra, VVCO, no pruning "
+                        "(add --search nearest for the paper's waypoint step exactly)")
+    p.add_argument("--search", choices=SEARCHES, default="global",
+                   help="VVCO's waypoint step: global (default: each waypoint also checks a grid about "
+                        "its neighbours for a better position, paper section 2.4.2) or nearest (only "
+                        "the local minimum nearest it, section 2.4.3, as the paper)")
     p.add_argument("--json", action="store_true", help="print the plan as one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="draw the threat field, roadmap and routes")
     p.add_argument("--length-weight", type=float, default=0.0, metavar="PER_KM",
@@ -38,7 +44,7 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario)
     warm_up()  # timings in the report are of the planning, not of loading compiled code
     result = plan(scenario, PlanOptions(method=args.method, paper=args.paper,
-                                        length_weight=args.length_weight,
+                                        length_weight=args.length_weight, search=args.search,
                                         prune=False if args.no_prune else None))
     if args.output:
         from ..missionfiles import export_route
