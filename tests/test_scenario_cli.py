@@ -1,6 +1,7 @@
 """Scenario files and `mavplan plan` as a user runs it: errors name the field, exit code 2."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -112,3 +113,18 @@ def test_plan_table_and_plot(tmp_path, capsys):
 def test_console_script_usage_error_exit_2():
     r = subprocess.run([sys.executable, "-m", "mavplan", "plan"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "usage" in r.stderr
+
+
+def test_plan_search_flag_chooses_the_waypoint_step(capsys):
+    # on paper-400km the paper's nearest-minimum rule ends in a worse basin than the global scan
+    def J(*extra):
+        assert main(["plan", str(MISSIONS / "paper-400km.toml"), "--paper", "--json", *extra]) == 0
+        return -math.log(json.loads(capsys.readouterr().out)["optimized"]["survivability"])
+
+    assert J() < J("--search", "nearest") - 0.5
+    assert main(["plan", str(MISSIONS / "paper-400km.toml"), "--paper", "--search", "nearest"]) == 0
+    assert "(nearest search), paper procedure" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as e:
+        main(["plan", str(MISSIONS / "paper-400km.toml"), "--search", "everywhere"])
+    assert e.value.code == 2
+    assert "--search" in capsys.readouterr().err

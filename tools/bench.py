@@ -1,6 +1,6 @@
 """Planner benchmarks: the paper's Fig. 14, its two scenarios, and large threat fields.
 
-    python tools/bench.py                 # prints markdown tables (about 1-2 minutes on 2 cores)
+    python tools/bench.py                 # prints markdown tables (about 30 s on 2 cores)
     python tools/bench.py --quick         # fewer repeats and restarts, for a smoke run
     python tools/bench.py --out docs/benchmarks.md
 
