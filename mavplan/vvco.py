@@ -466,6 +466,9 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
     margin, step = default_scan_km(field, lo, hi)
     margin = margin if scan_margin_km is None else float(scan_margin_km)
     step = step if scan_step_km is None else float(scan_step_km)
+    if not (step > 0.0 and margin >= 0.0 and scan_max_n >= 2):
+        raise ValueError(f"the scan needs scan_step_km > 0, scan_margin_km >= 0 and scan_max_n >= 2, "
+                         f"got {step!r}, {margin!r}, {scan_max_n!r}")
     order = (np.arange(1, len(P) - 1, dtype=np.int64) if waypoints is None
              else np.asarray(waypoints, dtype=np.int64))
     lam = float(length_weight)

@@ -190,3 +190,5 @@ def test_unknown_search_is_refused():
     f, P0 = _two_basin_case()
     with pytest.raises(ValueError, match="search"):
         vvco(P0, f, [0, 0], [100, 100], search="everywhere")
+    with pytest.raises(ValueError, match="scan_step_km"):
+        vvco(P0, f, [0, 0], [100, 100], search="global", scan_step_km=0.0)
