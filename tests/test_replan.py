@@ -446,3 +446,37 @@ def test_the_event_log_is_written_line_by_line_as_it_happens(tmp_path):
         assert [e["event"] for e in lines] == ["connected", "mission_uploaded", "mission_started"]
         assert lines[1]["items"] == len(fs.sim.mission(MISSION))
     assert path.read_text().endswith("\n")
+
+
+@pytest.mark.timeout(30)
+def test_the_threats_link_keeps_only_a_fence(session):
+    from mavplan.link.results import MissionTransferError, TransferResult
+    from mavplan.mission import RALLY
+
+    fs = session()
+    x, y = e7(*SITE_KM)
+    wp = MissionItem(seq=0, frame=6, command=16, x=x, y=y, z=100.0)
+    gcs = open_link(fs.threat_link.connect_string, timeout_s=5.0)
+    try:
+        client = MissionClient(gcs)
+        for mt in (MISSION, RALLY):
+            with pytest.raises(MissionTransferError) as e:
+                client.upload(Mission((MissionItem(**{**wp.__dict__, "mission_type": mt}),), mt))
+            assert e.value.result is TransferResult.UNSUPPORTED
+            with pytest.raises(MissionTransferError) as e:
+                client.clear(mt)
+            assert e.value.result is TransferResult.UNSUPPORTED
+            assert len(client.download(mt)) == 0  # a ground station's read on connecting still works
+        # a clear of every type clears the fence, the one type the link keeps
+        fence = Mission((MissionItem(seq=0, frame=0, command=5004, param1=2500.0, x=x, y=y, mission_type=FENCE),),
+                        FENCE)
+        client.upload(fence, verify=True)
+        assert client.download(FENCE) == fence
+        all_types = 255  # MAV_MISSION_TYPE_ALL, which MissionClient does not send
+        gcs.mav.mission_clear_all_send(gcs.target_system, gcs.target_component, all_types)
+        ack = gcs.recv(5.0, ["MISSION_ACK"])
+        assert ack is not None and (ack.type, ack.mission_type) == (0, all_types)  # MAV_MISSION_ACCEPTED
+        assert len(client.download(FENCE)) == 0
+    finally:
+        gcs.close()
+    assert len(fs.threat_link.store.get(MISSION)) == 0

@@ -129,7 +129,11 @@ class MissionServer:
     MISSION with its home) or ``"px4"`` (MISSION_REQUEST_INT); ``upload_timeout_s``: give-up
     time without a message from the sender (s); ``request_retry_s``: re-request period (s);
     ``fail_result``: the MAV_MISSION_RESULT of a fault mode's error ACK; ``home_item``: returns
-    the home as a MissionItem (or None); ``on_commit(mission)`` runs after each commit.
+    the home as a MissionItem (or None); ``on_commit(mission)`` runs after each commit;
+    ``upload_types``: the MAV_MISSION_TYPEs it takes uploads and clears of (others are answered
+    MAV_MISSION_UNSUPPORTED; a clear of MAV_MISSION_TYPE_ALL clears these); downloads of every
+    type are answered (an empty list for a type it does not take), as ground stations ask for
+    them on connecting.
     """
 
     def __init__(self, mav, store: MissionStore, *, system_id: int = 1, component_id: int = 1,
@@ -139,7 +143,10 @@ class MissionServer:
                  fail_result: int = mavlink.MAV_MISSION_ERROR,
                  home_item: Callable[[], MissionItem | None] | None = None,
                  on_commit: Callable[[Mission], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic,
+                 upload_types: tuple[int, ...] = MISSION_TYPES):
+        if not set(upload_types) <= set(MISSION_TYPES):
+            raise ValueError(f"upload_types must be among {MISSION_TYPES}, got {upload_types!r}")
         self.mav = mav
         self.store = store
         self.system_id = system_id
@@ -154,6 +161,7 @@ class MissionServer:
         self.home_item = home_item or (lambda: None)
         self.on_commit = on_commit
         self.clock = clock
+        self.upload_types = tuple(upload_types)
         self.stats = ServerStats()
         self._uploads: dict[int, _Upload] = {}
         self._finished: dict[int, _Finished] = {}
@@ -229,7 +237,7 @@ class MissionServer:
     # -- upload ----------------------------------------------------------------------------
     def _on_count(self, m, sender, now) -> None:
         mt, n = m.mission_type, m.count
-        if mt not in MISSION_TYPES:
+        if mt not in self.upload_types:
             self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
             return
         if n == 0:
@@ -396,8 +404,8 @@ class MissionServer:
     # -- clear -----------------------------------------------------------------------------
     def _on_clear(self, m, sender, now) -> None:
         mt = getattr(m, "mission_type", MISSION)
-        types = MISSION_TYPES if mt == mavlink.MAV_MISSION_TYPE_ALL else (mt,)
-        if not set(types) <= set(MISSION_TYPES):
+        types = self.upload_types if mt == mavlink.MAV_MISSION_TYPE_ALL else (mt,)
+        if not set(types) <= set(self.upload_types):
             self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
             return
         for t in types:

@@ -32,6 +32,8 @@ from ..mission import FENCE, MISSION, Mission
 from ..signing import guard_of, setup_signing
 from .intake import threat_rejections
 
+#: a MISSION_COUNT or MISSION_CLEAR_ALL of these types may commit the FENCE
+_FENCE_TYPES = (FENCE, mavlink.MAV_MISSION_TYPE_ALL)
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
 
@@ -72,7 +74,7 @@ class ThreatLink(ThreadWorker):
         self.address = bound_address(conn)
         self.server = MissionServer(conn.mav, self.store, system_id=self.system_id,
                                     component_id=self.component_id, flavour=self.flavour,
-                                    on_commit=self._on_commit)
+                                    on_commit=self._on_commit, upload_types=(FENCE,))
         self._spawn(f"ThreatLink[{self.connect}]")
         return self
 
@@ -142,15 +144,8 @@ class ThreatLink(ThreadWorker):
         if t == "THREAT":
             self._put(("threat", self.clock(), m))
             return
-        if t == "MISSION_COUNT":
-            if getattr(m, "mission_type", MISSION) != FENCE:
-                if m.target_system in (0, self.system_id):
-                    self._conn.mav.mission_ack_send(m.get_srcSystem(), m.get_srcComponent(),
-                                                    mavlink.MAV_MISSION_UNSUPPORTED, m.mission_type)
-                return
-            self._count_sender = (m.get_srcSystem(), m.get_srcComponent())
-        elif t == "MISSION_CLEAR_ALL":
-            # a fence clear commits an empty FENCE: its sender is the one to report
+        if t in ("MISSION_COUNT", "MISSION_CLEAR_ALL") and getattr(m, "mission_type", MISSION) in _FENCE_TYPES:
+            # the FENCE upload (or clear) this may start: its sender is the one to report
             self._count_sender = (m.get_srcSystem(), m.get_srcComponent())
         if self.server.handle(m):
             return
