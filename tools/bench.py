@@ -75,6 +75,12 @@ def fig14(quick):
             cases[key] = P
         if len(cases) == len(bins):
             break
+    # length-weighted routes in this field stop at about 26 waypoints; the larger bins get the
+    # longest route found with midpoints inserted in its longest segments (marked "densified")
+    longest = cases[max(cases)]
+    for key in bins:
+        if key not in cases and key > len(longest) - 2:
+            cases[key] = densified(longest, key)
     rows = []
     for key in sorted(cases):
         P = cases[key]
@@ -83,14 +89,26 @@ def fig14(quick):
         tg, g = timed(lambda: vvco(P, f, lo, hi, search="global"), r)
         ts, sq = timed(lambda: simultaneous(P, f, lo, hi, jac=True), max(1, r // 2))
         tf, fd = timed(lambda: simultaneous(P, f, lo, hi, jac="2-point"), 1)
-        rows.append((len(P) - 2, path_cost(P, f), tv, v.cost, ts, sq.cost, tf, fd.cost, tg, g.cost))
+        rows.append((len(P) - 2, path_cost(P, f), tv, v.cost, ts, sq.cost, tf, fd.cost, tg, g.cost,
+                     len(P) > len(longest)))
     out = ["| waypoints | J initial | VVCO nearest ms | J | VVCO global ms | J | SLSQP (analytic) ms | J "
            "| SLSQP (finite diff.) ms | J | SLSQP/VVCO nearest | SLSQP-FD/VVCO nearest | SLSQP/VVCO global |",
            "|" + "---|" * 13]
-    for n, J0, tv, Jv, ts, Js, tf, Jf, tg, Jg in rows:
-        out.append(f"| {n} | {J0:.3f} | {tv * 1e3:.2f} | {Jv:.3f} | {tg * 1e3:.1f} | {Jg:.3f} | {ts * 1e3:.1f} "
+    for n, J0, tv, Jv, ts, Js, tf, Jf, tg, Jg, dense in rows:
+        out.append(f"| {n}{' (densified)' if dense else ''} | {J0:.3f} | {tv * 1e3:.2f} | {Jv:.3f} | {tg * 1e3:.1f} | {Jg:.3f} | {ts * 1e3:.1f} "
                    f"| {Js:.3f} | {tf * 1e3:.0f} | {Jf:.3f} | {ts / tv:.0f}x | {tf / tv:.0f}x | {ts / tg:.1f}x |")
     return "\n".join(out), rows
+
+
+def densified(P, n):
+    """``P`` with midpoints inserted, one at a time in its longest segment, until it has ``n``
+    interior waypoints: the same route, its J a little higher (each new segment counts the
+    threats near it once more)."""
+    P = np.asarray(P, dtype=float)
+    while len(P) - 2 < n:
+        i = int(np.argmax(np.hypot(*np.diff(P, axis=0).T)))
+        P = np.insert(P, i + 1, 0.5 * (P[i] + P[i + 1]), axis=0)
+    return P
 
 
 def restarts_reference(s, n, seed=50):
@@ -248,8 +266,9 @@ def main(argv=None) -> int:
                         "### (a) Fig. 14: optimisation time against the number of waypoints (paper-400km field)",
                         "Start and goal drawn at random in the field until each bin of 5, 10, ... 40 waypoints has a "
                         "case: length-weighted Dijkstra routes in this 100-threat field have at most about 26 "
-                        "waypoints (1,500 random pairs: median 9, 99th percentile 22), so the bins above 25 stay "
-                        "empty.", t14,
+                        "waypoints (1,500 random pairs: median 9, 99th percentile 22). The rows marked densified "
+                        "extend the curve: the longest route found, with midpoints inserted in its longest "
+                        "segments up to 30, 35 and 40 waypoints.", t14,
                         "### (b) The paper scenarios", tsc, tq,
                         "### (c) Large threat fields", tl,
                         "### (d) --paper against SLSQP over random start/goal pairs (paper-400km field)", tpv]) + "\n"
