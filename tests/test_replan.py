@@ -480,3 +480,29 @@ def test_the_threats_link_keeps_only_a_fence(session):
     finally:
         gcs.close()
     assert len(fs.threat_link.store.get(MISSION)) == 0
+
+
+@pytest.mark.timeout(30)
+def test_the_threats_link_on_tcp_greets_each_sender_and_takes_a_second_after_the_first_went_away():
+    from mavplan.replan.threat_link import ThreatLink
+
+    def threats_from(link, n, timeout_s=5.0):
+        got, deadline = [], time.monotonic() + timeout_s
+        while len(got) < n and time.monotonic() < deadline:
+            got += [e for e in link.take() if e[0] == "threat"]
+            time.sleep(0.02)
+        return got
+
+    # with a minute between periodic HEARTBEATs, the one a sender sees at once is its greeting
+    with ThreatLink("tcpin:127.0.0.1:0", heartbeat_period_s=60.0) as link:
+        for i in (1, 2):
+            c = dialect.connect(link.connect_string, source_system=40 + i, source_component=1)
+            try:
+                hb = c.recv_match(type="HEARTBEAT", blocking=True, timeout=5.0)
+                assert hb is not None and hb.get_srcSystem() == 1
+                c.mav.threat_send(0, 0, 0, i, ADD, *e7(*SITE_KM), 1500.0, 0.9)
+                [(_, _, m)] = threats_from(link, 1)
+                assert (m.threat_id, m.get_srcSystem()) == (i, 40 + i)
+            finally:
+                c.close()
+            time.sleep(0.1)

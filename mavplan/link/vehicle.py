@@ -32,8 +32,6 @@ PX4 SITL does on 14540) or ``tcpin:HOST:PORT`` (a TCP server, as ArduPilot SITL 
 from __future__ import annotations
 
 import math
-import select
-import socket
 import threading
 import time
 from dataclasses import dataclass
@@ -47,7 +45,7 @@ from .connection import (ARDUPILOT, PX4, autopilot_of, bound_address, mavlink, o
 from .faults import FaultMode, parse_fault
 from .flight import MISSION_STATE_VALUES, Flight, Home
 from .mission_server import DEFAULT_MAX_ITEMS, MISSION_TYPES, MissionServer, MissionStore
-from .worker import ThreadWorker, peer_connect_string
+from .worker import EndpointWorker, peer_connect_string
 
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
@@ -76,7 +74,7 @@ class VehicleState:
     mission_versions: tuple[int, int, int]
 
 
-class SimVehicle(ThreadWorker):
+class SimVehicle(EndpointWorker):
     """A simulated fixed-wing autopilot on ``listen``; see the module doc.
 
     ``flavour``: ``"ardupilot"`` or ``"px4"``; ``fault``: a :class:`FaultMode` or its name;
@@ -135,7 +133,6 @@ class SimVehicle(ThreadWorker):
         self._started = threading.Event()
         self.address: tuple[str, int] | None = None
         self.error: BaseException | None = None
-        self._known_clients = 0
         self._last_current = None
         self._boot = time.monotonic()
 
@@ -261,49 +258,6 @@ class SimVehicle(ThreadWorker):
                 self._wait(conn, max(0.0, min(wake - time.monotonic(), 0.05)))
         except BaseException as e:  # pragma: no cover - reported through .error
             self.error = e
-
-    def _wait(self, conn, timeout: float) -> None:
-        try:
-            select.select([conn.fd], [], [], timeout)
-        except (OSError, ValueError):
-            time.sleep(timeout)
-
-    def _read_all(self, conn) -> None:
-        if self.endpoint.kind == "tcpin":
-            self._tcp_eof_check(conn)
-        for _ in range(1000):
-            try:
-                m = conn.recv_msg()
-            except OSError:
-                return
-            if m is None:
-                break
-            self._handle(m)
-        if self.endpoint.kind == "tcpin":
-            clients = 0 if getattr(conn, "port", None) is None else 1
-        else:
-            clients = len(getattr(conn, "clients", ()))
-        if clients > self._known_clients:
-            self._send_heartbeat()  # greet a new ground station at once
-        self._known_clients = clients
-
-    def _tcp_eof_check(self, conn) -> None:
-        """pymavlink's tcpin does not notice a client that went away: drop it, accept anew."""
-        port = getattr(conn, "port", None)
-        if port is None:
-            return
-        try:
-            r, _, _ = select.select([port], [], [], 0)
-            if r and port.recv(1, socket.MSG_PEEK) == b"":
-                raise ConnectionResetError
-        except (OSError, ValueError):
-            try:
-                port.close()
-            except OSError:  # pragma: no cover
-                pass
-            conn.port = None
-            conn.fd = conn.listen.fileno()
-            self._known_clients = 0
 
     # -- messages --------------------------------------------------------------------------
     def _handle(self, m) -> None:

@@ -5,11 +5,15 @@ A subclass sets ``self._stop = threading.Event()`` and ``self._conn`` (or overri
 :meth:`_close` for other sockets), opens its sockets in ``start`` and then calls
 :meth:`_spawn`; its ``_run`` loops until ``self._stop`` is set. :meth:`stop` joins the thread
 and closes what it holds, so nothing is left behind; ``with`` starts and stops it.
+:class:`EndpointWorker` adds the reading side of an endpoint that answers as a vehicle.
 """
 
 from __future__ import annotations
 
+import select
+import socket
 import threading
+import time
 
 from .connection import Endpoint
 
@@ -63,3 +67,58 @@ class ThreadWorker:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+class EndpointWorker(ThreadWorker):
+    """A :class:`ThreadWorker` that answers on one pymavlink connection as a vehicle does (the
+    simulated vehicle, the threats link). :meth:`_read_all` hands every waiting message to
+    ``self._handle(m)`` and greets a new ground station at once with ``self._send_heartbeat()``;
+    on ``tcpin`` a client that went away is dropped so that the next one is accepted
+    (pymavlink's tcpin does not notice). A subclass sets ``self.endpoint`` (an Endpoint) and
+    defines ``_handle`` and ``_send_heartbeat``."""
+
+    _known_clients = 0
+
+    def _read_all(self, conn, limit: int = 1000) -> None:
+        if self.endpoint.kind == "tcpin":
+            self._tcp_eof_check(conn)
+        for _ in range(limit):
+            try:
+                m = conn.recv_msg()
+            except OSError:
+                break
+            if m is None:
+                break
+            self._handle(m)
+        if self.endpoint.kind == "tcpin":
+            clients = 0 if getattr(conn, "port", None) is None else 1
+        else:
+            clients = len(getattr(conn, "clients", ()) or ())
+        if clients > self._known_clients:
+            self._send_heartbeat()
+        self._known_clients = clients
+
+    def _tcp_eof_check(self, conn) -> None:
+        port = getattr(conn, "port", None)
+        if port is None:
+            return
+        try:
+            r, _, _ = select.select([port], [], [], 0)
+            if r and port.recv(1, socket.MSG_PEEK) == b"":
+                raise ConnectionResetError
+        except (OSError, ValueError):
+            try:
+                port.close()
+            except OSError:  # pragma: no cover
+                pass
+            conn.port = None
+            conn.fd = conn.listen.fileno()
+            self._known_clients = 0
+
+    @staticmethod
+    def _wait(conn, timeout_s: float) -> None:
+        """Sleep until the connection has data or ``timeout_s`` has passed."""
+        try:
+            select.select([conn.fd], [], [], timeout_s)
+        except (OSError, ValueError):
+            time.sleep(timeout_s)

@@ -19,7 +19,6 @@ Rejection)`` for each THREAT refused by the signing check. ``t_s`` is the monoto
 
 from __future__ import annotations
 
-import select
 import threading
 import time
 from collections import deque
@@ -27,7 +26,7 @@ from collections import deque
 from .. import dialect
 from ..link.connection import autopilot_of, bound_address, mavlink, open_mavfile, parse_connection
 from ..link.mission_server import MissionServer, MissionStore
-from ..link.worker import ThreadWorker, peer_connect_string
+from ..link.worker import EndpointWorker, peer_connect_string
 from ..mission import FENCE, MISSION, Mission
 from ..signing import guard_of, setup_signing
 from .intake import threat_rejections
@@ -38,7 +37,7 @@ _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTO
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
 
 
-class ThreatLink(ThreadWorker):
+class ThreatLink(EndpointWorker):
     """See the module doc. ``connect``: a pymavlink connection string (``udpin:127.0.0.1:14551``,
     ``tcpin:...``, ``udpout:...``, serial). Use :meth:`start` / :meth:`stop` or ``with``."""
 
@@ -61,7 +60,6 @@ class ThreatLink(ThreadWorker):
         self.server: MissionServer | None = None
         self._stop = threading.Event()
         self._count_sender = None
-        self._known_clients = 0
         self._rejected_seen = 0
 
     # -- lifecycle -------------------------------------------------------------------------
@@ -106,26 +104,14 @@ class ThreatLink(ThreadWorker):
         next_hb = 0.0
         try:
             while not self._stop.is_set():
-                for _ in range(1000):
-                    try:
-                        m = conn.recv_msg()
-                    except OSError:
-                        m = None
-                    if m is None:
-                        break
-                    self._handle(m)
+                self._read_all(conn)
                 self._signing_rejections()
                 now = time.monotonic()
-                clients = len(getattr(conn, "clients", ()) or ())
-                if now >= next_hb or clients > self._known_clients:
-                    self._heartbeat()
+                if now >= next_hb:
+                    self._send_heartbeat()
                     next_hb = now + self.heartbeat_period_s
-                self._known_clients = clients
                 self.server.tick(now)
-                try:
-                    select.select([conn.fd], [], [], 0.02)
-                except (OSError, ValueError):
-                    time.sleep(0.02)
+                self._wait(conn, 0.02)
         except BaseException as e:  # pragma: no cover - reported through .error
             self.error = e
 
@@ -173,9 +159,9 @@ class ThreatLink(ThreadWorker):
         if version:
             self._conn.mav.autopilot_version_send(_CAPABILITIES, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0)
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE and result == mavlink.MAV_RESULT_ACCEPTED:
-            self._heartbeat()
+            self._send_heartbeat()
 
-    def _heartbeat(self) -> None:
+    def _send_heartbeat(self) -> None:
         self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, autopilot_of(self.flavour), 0, 0,
                                       mavlink.MAV_STATE_ACTIVE)
 
