@@ -96,6 +96,17 @@ class Mission:
                    mission_type)
 
 
+def home_item(lat_deg: float, lon_deg: float, alt_amsl_m: float) -> MissionItem:
+    """A home item as a file holds it: seq 0, NAV_WAYPOINT, frame GLOBAL (altitude AMSL, m).
+
+    >>> it = home_item(36.0, 127.0, 52.5)
+    >>> (it.x, it.y, it.z, frame_name(it.frame))
+    (360000000, 1270000000, 52.5, 'GLOBAL')
+    """
+    return MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
+                       x=round(lat_deg * 1e7), y=round(lon_deg * 1e7), z=float(alt_amsl_m))
+
+
 def frame_name(frame: int) -> str:
     """'GLOBAL_RELATIVE_ALT_INT' for 6; the number as text when unknown."""
     e = mavlink.enums["MAV_FRAME"].get(frame)

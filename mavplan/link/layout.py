@@ -18,9 +18,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from pymavlink.dialects.v20 import common as mavlink
-
-from ..mission import MISSION, Mission, MissionItem
+from ..mission import MISSION, Mission, MissionItem, home_item
 from ..mission_builder import drop_home
 from .connection import ARDUPILOT, GENERIC, check_flavour
 
@@ -37,12 +35,6 @@ def to_vehicle(mission: Mission, flavour: str) -> Mission:
     if mission.mission_type != MISSION or has_home_item(flavour) or not len(mission):
         return mission
     return drop_home(mission)
-
-
-def home_item(lat_deg: float, lon_deg: float, alt_amsl_m: float) -> MissionItem:
-    """A home item as a file holds it: seq 0, NAV_WAYPOINT, frame GLOBAL (altitude AMSL, m)."""
-    return MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
-                       x=round(lat_deg * 1e7), y=round(lon_deg * 1e7), z=float(alt_amsl_m))
 
 
 def add_home(mission: Mission, home: MissionItem) -> Mission:

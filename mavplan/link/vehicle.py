@@ -37,7 +37,7 @@ import time
 from dataclasses import dataclass
 
 from ..errors import InputError
-from ..mission import MISSION, Mission, MissionItem
+from ..mission import MISSION, Mission, MissionItem, home_item
 from ..signing import setup_signing
 from . import modes
 from .connection import (ARDUPILOT, PX4, autopilot_of, bound_address, mavlink, open_mavfile,
@@ -214,10 +214,7 @@ class SimVehicle(EndpointWorker):
     # -- internals -------------------------------------------------------------------------
     def _home_item(self) -> MissionItem | None:
         h = self.flight.home
-        if h is None:
-            return None
-        return MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
-                           x=round(h.lat_deg * 1e7), y=round(h.lon_deg * 1e7), z=h.alt_m)
+        return None if h is None else home_item(h.lat_deg, h.lon_deg, h.alt_m)
 
     def _on_commit(self, mission: Mission) -> None:
         if mission.mission_type == MISSION:
