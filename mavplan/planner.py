@@ -20,14 +20,14 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from .prune import DEFAULT_TOL, prune
+from .options import PlanOptions
+from .prune import prune
 from .roadmap import Roadmap, build_roadmap, edge_costs, shortest_route
 from .scenario import Scenario
 from .simultaneous import simultaneous
 from .survivability import ThreatField, path_cost, path_segment_costs
-from .vvco import SEARCHES, vvco
+from .vvco import vvco
 
-METHODS = ("vvco", "simultaneous")
 
 
 @dataclass(frozen=True)
@@ -48,35 +48,6 @@ class RouteEval:
     def to_dict(self) -> dict:
         return {"waypoints_km": self.waypoints_km.tolist(), "survivability": self.survivability,
                 "segments": self.segments.tolist()}
-
-
-@dataclass(frozen=True)
-class PlanOptions:
-    """How to plan. ``edge_cost``: Dijkstra weights, "exposure" (default) or "length" (paper);
-    ``length_weight``: 1/km times path length added to J (the paper's flight-time term, default 0);
-    ``rel_tol``: VVCO stops when a sweep lowers J by less than rel_tol * max(1, J);
-    ``search``: VVCO's per-waypoint step, "global" (default) or "nearest" (the paper's section
-    2.4.3 exactly), see :mod:`mavplan.vvco`."""
-
-    method: str = "vvco"
-    paper: bool = False
-    edge_cost: str | None = None
-    prune: bool | None = None
-    length_weight: float = 0.0
-    rel_tol: float = 1e-5
-    prune_tol: float = DEFAULT_TOL
-    slsqp_jac: bool | str = True
-    search: str = "global"
-
-    def resolved(self) -> "PlanOptions":
-        if self.method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
-        if self.search not in SEARCHES:
-            raise ValueError(f"search must be one of {SEARCHES}, got {self.search!r}")
-        edge = self.edge_cost or ("length" if self.paper else "exposure")
-        pr = (not self.paper) if self.prune is None else self.prune
-        return PlanOptions(self.method, self.paper, edge, pr, self.length_weight, self.rel_tol,
-                           self.prune_tol, self.slsqp_jac, self.search)
 
 
 @dataclass(frozen=True)

@@ -20,11 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .options import DEFAULT_PRUNE_TOL
 from .survivability import ThreatField, path_cost, segments_cost
 from .vvco import vvco
-
-DEFAULT_TOL = 1e-3
-
 
 @dataclass(frozen=True)
 class PruneResult:
@@ -79,7 +77,7 @@ class _Path:
 
 
 def prune(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False,
-          length_weight: float = 0.0, tol: float = DEFAULT_TOL, rel_tol: float = 1e-5) -> PruneResult:
+          length_weight: float = 0.0, tol: float = DEFAULT_PRUNE_TOL, rel_tol: float = 1e-5) -> PruneResult:
     """Remove redundant waypoints of ``path_km`` ((n, 2) km; start and goal stay)."""
     n0 = len(path_km)
 

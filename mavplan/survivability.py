@@ -1,54 +1,19 @@
-"""Threat model and path survivability (Park et al., eq. 1, 2, 4), in -ln form.
+"""Path survivability (Park et al., eq. 2, 4) against the threat model of
+:mod:`mavplan.threat_model` (eq. 1), in -ln form: a segment i survives threat j with
+``S_ij = 1 - Pk_j(d_ij)``, d_ij its closest approach.
 
-Pure numpy: arrays in, arrays out. Units: km throughout.
-
-A threat j at c_j with size sigma_j and peak kill probability pk_j kills a vehicle whose
-straight segment i passes at closest distance d_ij with probability
-``Pk_j(d) = pk_j * exp(-d^2 / (2 sigma_j^2))``; the segment survives it with
-``S_ij = 1 - Pk_j(d_ij)``.
+Pure: arrays in, arrays out (numba kernels, a k-d tree for culling). Units: km throughout.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+import numba
 import numpy as np
-
-#: Kill probability at the edge of a threat's exclusion circle in exported fences (.plan, FENCE).
-DEFAULT_FENCE_PK = 0.05
-
-
-def exclusion_radius_km(sigma_km, pk_max, level=DEFAULT_FENCE_PK):
-    """Radius (km) where ``pk_max * exp(-r^2 / (2 sigma^2))`` falls to ``level``; 0 if it never exceeds it.
-
-    >>> round(float(exclusion_radius_km(10.0, 1.0, 0.05)), 4)
-    24.4775
-    """
-    sigma_km = np.asarray(sigma_km, dtype=float)
-    pk_max = np.asarray(pk_max, dtype=float)
-    ratio = np.maximum(pk_max / level, 1.0)
-    return sigma_km * np.sqrt(2.0 * np.log(ratio))
-
-
-def sigma_from_exclusion_radius_km(radius_km, pk_max=1.0, level=DEFAULT_FENCE_PK):
-    """Inverse of :func:`exclusion_radius_km`: the sigma (km) whose circle at ``level`` has ``radius_km``.
-
-    Needs ``pk_max > level``.
-
-    >>> round(float(sigma_from_exclusion_radius_km(24.4775, 1.0, 0.05)), 3)
-    10.0
-    """
-    radius_km = np.asarray(radius_km, dtype=float)
-    pk_max = np.asarray(pk_max, dtype=float)
-    if np.any(pk_max <= level):
-        raise ValueError(f"pk_max must exceed the fence level {level}")
-    return radius_km / np.sqrt(2.0 * np.log(pk_max / level))
-
+from scipy.spatial import cKDTree
 
 # --------------------------------------------------------------------------- threat field
-
-from dataclasses import dataclass  # noqa: E402
-
-import numba  # noqa: E402
-from scipy.spatial import cKDTree  # noqa: E402
 
 #: Pairs whose kill probability is below this at closest approach are culled: each culled pair
 #: changes J = -ln S by less than this, so J is exact to (number of threats) * PK_CUTOFF.
@@ -99,16 +64,6 @@ class ThreatField:
     @property
     def rcut_max_km(self) -> float:
         return float(self.rcut_km.max()) if len(self) else 0.0
-
-
-def kill_probability(d_km, sigma_km, pk_max=1.0):
-    """Pk(d) = pk_max * exp(-d^2 / (2 sigma^2)) for a distance d (km) from a threat of size sigma (km).
-
-    >>> round(float(kill_probability(10.0, 10.0, 0.9)), 6)
-    0.545878
-    """
-    d_km = np.asarray(d_km, dtype=float)
-    return np.asarray(pk_max, dtype=float) * np.exp(-(d_km**2) / (2.0 * np.asarray(sigma_km, dtype=float) ** 2))
 
 
 # --------------------------------------------------------------------------- kernels (numba)

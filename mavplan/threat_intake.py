@@ -35,7 +35,7 @@ import numpy as np
 
 from .mission import GLOBAL_FRAMES
 from .scenario import Area, Threat
-from .survivability import DEFAULT_FENCE_PK, sigma_from_exclusion_radius_km
+from .threat_model import DEFAULT_FENCE_PK, sigma_from_exclusion_radius_km
 
 #: MAVPLAN_THREAT_ACTION values (as in ``mavplan/dialects/mavplan.xml``) and their names here.
 ACTIONS = {1: "add", 2: "update", 3: "remove", 4: "clear"}

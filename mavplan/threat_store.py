@@ -37,7 +37,7 @@ from typing import Hashable, Iterable
 import numpy as np
 
 from .scenario import Threat
-from .survivability import DEFAULT_FENCE_PK, exclusion_radius_km
+from .threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
 from .threat_intake import FenceCircle, ThreatUpdate
 
 #: Outcome kinds; the first four change the set.

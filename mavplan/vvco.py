@@ -31,9 +31,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from .options import SEARCHES
 from .survivability import ThreatField, _pair_cost, candidate_pairs
 
-SEARCHES = ("nearest", "global")
 
 
 @numba.njit(cache=True)

@@ -20,7 +20,7 @@ from mavplan.missionfiles import (MissionFile, export_route, read_mission, read_
                                   write_mission, write_mission_file)
 from mavplan.missionfiles.model import circles_from_scenario
 from mavplan.scenario import scenario_from_dict
-from mavplan.survivability import exclusion_radius_km
+from mavplan.threat_model import exclusion_radius_km
 
 ROUTE = np.array([[20.0, 20.0], [95.123456, 160.25], [210.0, 230.987654], [310.75, 300.5], [380.0, 380.0]])
 SUFFIXES = [".waypoints", ".plan", ".geojson"]

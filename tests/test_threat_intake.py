@@ -13,7 +13,7 @@ import pytest
 from mavplan import dialect
 from mavplan.mission import FENCE, MissionItem
 from mavplan.scenario import Threat, scenario_from_dict
-from mavplan.survivability import exclusion_radius_km, sigma_from_exclusion_radius_km
+from mavplan.threat_model import exclusion_radius_km, sigma_from_exclusion_radius_km
 from mavplan.threat_feed import Batch, Coalescer, RateLimiter, ThreatFeed, TokenBucket
 from mavplan.threat_intake import REASONS, ThreatValidator
 from mavplan.threat_store import ThreatSet

@@ -10,6 +10,7 @@ import math
 import sys
 
 from ..errors import InputError, MavplanError
+from ..options import SEARCHES
 
 
 def register(sub) -> None:
@@ -36,6 +37,8 @@ def register(sub) -> None:
                    help="give up when the goal is not reached after S seconds (default: from the route)")
     p.add_argument("--length-weight", type=float, default=0.0, metavar="PER_KM",
                    help="weight (1/km) of path length added to -ln S, as in `mavplan plan` (default 0)")
+    p.add_argument("--search", choices=SEARCHES, default="global",
+                   help="VVCO's waypoint step for every plan, as in `mavplan plan` (default global)")
     p.add_argument("--no-replan", action="store_true",
                    help="take and log threats but fly the first mission as it is (for comparison)")
     p.add_argument("--quiet", action="store_true", help="no status lines, only the summary")
@@ -81,7 +84,7 @@ def run(args) -> int:
     say = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     events = EventLog(args.events)
     options = FlyOptions(replan=not args.no_replan, timeout_s=timeout_s,
-                         plan=PlanOptions(length_weight=args.length_weight))
+                         plan=PlanOptions(length_weight=args.length_weight, search=args.search))
     session = FlySession(scenario, connect=args.connect, threats=args.threats, signing_key=key, events=events,
                          options=options, speedup=speedup, flavour=args.flavour, status=say)
     with session:

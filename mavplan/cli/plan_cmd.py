@@ -5,10 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from ..planner import METHODS, PlanOptions, plan, warm_up
-from ..vvco import SEARCHES
-from ..report import plan_table
-from ..scenario import load_scenario
+from ..options import METHODS, SEARCHES
 
 
 def register(sub) -> None:
@@ -38,6 +35,10 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..errors import InputError
+    from ..options import PlanOptions
+    from ..planner import plan, warm_up
+    from ..report import plan_table
+    from ..scenario import load_scenario
 
     if not (args.length_weight >= 0.0):
         raise InputError("--length-weight", args.length_weight, "must be a number >= 0")

@@ -1,0 +1,43 @@
+"""How a plan is made: :class:`PlanOptions` and the names it takes, with no planning imports
+(the CLI builds its parsers from these without loading numba and scipy)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: Step 2's optimisers: VVCO (one waypoint at a time) or SLSQP on all waypoints at once.
+METHODS = ("vvco", "simultaneous")
+#: VVCO's waypoint step: the local minimum nearest the waypoint (the paper's section 2.4.3), or
+#: that and then a scan for a better basin with the neighbours fixed (section 2.4.2).
+SEARCHES = ("nearest", "global")
+#: Pruning drops a waypoint when that raises J by less than this.
+DEFAULT_PRUNE_TOL = 1e-3
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """How to plan. ``edge_cost``: Dijkstra weights, "exposure" (default) or "length" (paper);
+    ``length_weight``: 1/km times path length added to J (the paper's flight-time term, default 0);
+    ``rel_tol``: VVCO stops when a sweep lowers J by less than rel_tol * max(1, J);
+    ``search``: VVCO's per-waypoint step, "global" (default) or "nearest" (the paper's section
+    2.4.3 exactly), see :mod:`mavplan.vvco`."""
+
+    method: str = "vvco"
+    paper: bool = False
+    edge_cost: str | None = None
+    prune: bool | None = None
+    length_weight: float = 0.0
+    rel_tol: float = 1e-5
+    prune_tol: float = DEFAULT_PRUNE_TOL
+    slsqp_jac: bool | str = True
+    search: str = "global"
+
+    def resolved(self) -> "PlanOptions":
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.search not in SEARCHES:
+            raise ValueError(f"search must be one of {SEARCHES}, got {self.search!r}")
+        edge = self.edge_cost or ("length" if self.paper else "exposure")
+        pr = (not self.paper) if self.prune is None else self.prune
+        return PlanOptions(self.method, self.paper, edge, pr, self.length_weight, self.rel_tol,
+                           self.prune_tol, self.slsqp_jac, self.search)
