@@ -128,3 +128,12 @@ def test_plan_search_flag_chooses_the_waypoint_step(capsys):
         main(["plan", str(MISSIONS / "paper-400km.toml"), "--search", "everywhere"])
     assert e.value.code == 2
     assert "--search" in capsys.readouterr().err
+
+
+def test_the_cli_builds_its_parser_without_loading_the_planning_kernels():
+    # `mavplan upload`, `sitl`, `show` ... start without numba and scipy (0.2 s instead of 0.55)
+    code = ("import sys; from mavplan.cli import build_parser; build_parser(); "
+            "print(sorted(m for m in ('numba', 'scipy') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]"
