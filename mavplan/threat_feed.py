@@ -279,8 +279,10 @@ class ThreatFeed:
             else:
                 self._omitted += 1
 
-    def offer(self, msg, now_s: float | None = None) -> Verdict:
-        """Take one received THREAT message (decoded by the mavplan dialect)."""
+    def offer(self, msg, now_s: float | None = None, own: tuple[int, int] | None = None) -> Verdict:
+        """Take one received THREAT message (decoded by the mavplan dialect); ``own``: the
+        planner's (system, component) on the link it came in on (a THREAT addressed to other ids
+        is refused as ``not_for_us``; None: the validator's own ids)."""
         if msg.get_type() != "THREAT":
             raise ValueError(f"ThreatFeed.offer takes THREAT messages, not {msg.get_type()}")
         now = self._now(now_s)
@@ -292,7 +294,7 @@ class ThreatFeed:
         if not self.limiter.allow(source, now):
             self.stats.rate_limited += 1
             return Verdict(False, now, source, reason="rate_limited")
-        checked = self.validator.threat_message(msg)
+        checked = self.validator.threat_message(msg, own)
         if isinstance(checked, Rejected):
             self.stats.rejected[checked.reason] += 1
             return Verdict(False, now, source, checked.threat_id, reason=checked.reason, rejected=checked)

@@ -185,16 +185,19 @@ class ThreatValidator:
 
     # ------------------------------------------------------------------ THREAT
 
-    def threat_message(self, msg) -> ThreatUpdate | Rejected:
+    def threat_message(self, msg, own: tuple[int, int] | None = None) -> ThreatUpdate | Rejected:
         """Check a decoded THREAT message (pymavlink's object, or anything with its fields and
-        ``get_srcSystem()``/``get_srcComponent()``)."""
+        ``get_srcSystem()``/``get_srcComponent()``). ``own``: the planner's (system, component)
+        on the link the message came in on, in place of ``own_system``/``own_component``."""
         source = (int(msg.get_srcSystem()), int(msg.get_srcComponent()))
         tid = int(msg.threat_id)
         who = {"source": source, "threat_id": tid}
-        for name, own in (("target_system", self.own_system), ("target_component", self.own_component)):
+        ids = own if own is not None else (self.own_system, self.own_component)
+        for name, mine in zip(("target_system", "target_component"), ids):
             target = int(getattr(msg, name, 0) or 0)
-            if own is not None and target not in (0, own):
-                return Rejected("not_for_us", f"THREAT.{name}", target, f"is addressed to {target}, not to {own}", **who)
+            if mine is not None and target not in (0, mine):
+                return Rejected("not_for_us", f"THREAT.{name}", target, f"is addressed to {target}, not to {mine}",
+                                **who)
         action = ACTIONS.get(int(msg.action))
         if action is None:
             return Rejected("unknown_action", "THREAT.action", int(msg.action),

@@ -506,3 +506,21 @@ def test_the_threats_link_on_tcp_greets_each_sender_and_takes_a_second_after_the
             finally:
                 c.close()
             time.sleep(0.1)
+
+
+@pytest.mark.timeout(40)
+def test_a_threat_addressed_to_another_planner_is_refused_on_the_threats_link(session):
+    fs = session()
+    rp = fs.replanner
+    rp.start()
+    tx = sender(fs)
+    try:
+        tx.mav.threat_send(0, 7, 1, 90, ADD, *e7(*SITE_KM), 1500.0, 0.9)   # for system 7
+        tx.mav.threat_send(0, 1, 5, 91, ADD, *e7(*SITE_KM), 1500.0, 0.9)   # system 1, component 5
+        tx.mav.threat_send(0, 1, 1, 92, ADD, *e7(*SITE_KM), 1500.0, 0.9)   # this planner here
+        fly_until(fs, lambda: len(fs.events.of("threat_accepted")) + len(fs.events.of("threat_rejected")) >= 3)
+    finally:
+        tx.close()
+    rejected = fs.events.of("threat_rejected")
+    assert sorted((e["threat_id"], e["reason"]) for e in rejected) == [(90, "not_for_us"), (91, "not_for_us")]
+    assert [e["threat_id"] for e in fs.events.of("threat_accepted")] == [92]

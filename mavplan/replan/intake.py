@@ -64,13 +64,16 @@ class ThreatIntake:
 
     def take(self) -> None:
         """Take everything waiting."""
+        # a THREAT is for this planner when addressed to 0 or to its ids on the link it came in on
+        own = (self.link.source_system, self.link.source_component)
         for t, m in self.inbox.take_threats():
-            self._log([self.feed.offer(m, now_s=t)], "vehicle")
+            self._log([self.feed.offer(m, now_s=t, own=own)], "vehicle")
         if self.threat_link is not None:
+            own = (self.threat_link.system_id, self.threat_link.component_id)
             for entry in self.threat_link.take():
                 kind, t = entry[0], entry[1]
                 if kind == "threat":
-                    self._log([self.feed.offer(entry[2], now_s=t)], "threats")
+                    self._log([self.feed.offer(entry[2], now_s=t, own=own)], "threats")
                 elif kind == "fence":
                     self.events.emit("fence_received", items=len(entry[2]), source=entry[3])
                     self._log(self.feed.offer_fence(entry[2], source=entry[3], now_s=t), "threats")
