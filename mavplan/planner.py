@@ -100,8 +100,9 @@ def plan_route(field: ThreatField, lower_km, upper_km, start_km, goal_km, *, wor
     initial_path = shortest_route(rm, edge_costs(rm, field, opts.edge_cost, worst))
     t1 = time.perf_counter()
     if opts.method == "vvco":
-        # with pruning to follow, the global scan runs on the pruned route only (a few waypoints
-        # instead of some twenty: on paper-400km the plan takes 11 ms instead of 22)
+        # with pruning to follow, the global scan runs on the pruned route only, a few waypoints
+        # instead of some twenty (on paper-400km, scanning this first stage too took the plan
+        # from 11 to 22 ms for a J lower by 0.004)
         first = "nearest" if opts.prune else opts.search
         res = vvco(initial_path, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol,
                    search=first)

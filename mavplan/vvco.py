@@ -511,8 +511,9 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
                 dirty |= interior
         if search == "nearest" or len(field) == 0 or len(history) > max_sweeps:
             break
-        # a waypoint's scan changes only when a neighbour has moved since its last one
-        shifted = np.any(P != before, axis=1)
+        # a waypoint's scan changes only when a neighbour has moved since its last one; moves
+        # shorter than a quarter of the grid step (the local sweeps' polishing) are left out
+        shifted = np.hypot(*(P - before).T) > 0.25 * step
         to_scan[1:-1] |= shifted[:-2] | shifted[2:]
         to_scan &= interior
         # global scan (section 2.4.2): each waypoint to the best position with its neighbours fixed
