@@ -196,8 +196,8 @@ class ThreatValidator:
         for name, mine in zip(("target_system", "target_component"), ids):
             target = int(getattr(msg, name, 0) or 0)
             if mine is not None and target not in (0, mine):
-                return Rejected("not_for_us", f"THREAT.{name}", target, f"is addressed to {target}, not to {mine}",
-                                **who)
+                return Rejected("not_for_us", f"THREAT.{name}", target,
+                                f"names another planner (this one is {mine} on that link)", **who)
         action = ACTIONS.get(int(msg.action))
         if action is None:
             return Rejected("unknown_action", "THREAT.action", int(msg.action),

@@ -524,3 +524,33 @@ def test_a_threat_addressed_to_another_planner_is_refused_on_the_threats_link(se
     rejected = fs.events.of("threat_rejected")
     assert sorted((e["threat_id"], e["reason"]) for e in rejected) == [(90, "not_for_us"), (91, "not_for_us")]
     assert [e["threat_id"] for e in fs.events.of("threat_accepted")] == [92]
+
+
+@pytest.mark.timeout(30)
+def test_the_fence_event_names_the_uploader_whatever_others_send_meanwhile():
+    from mavplan.replan.threat_link import ThreatLink
+
+    all_types = 255  # MAV_MISSION_TYPE_ALL
+    x, y = e7(*SITE_KM)
+    with ThreatLink("udpin:127.0.0.1:0") as link:
+        c = dialect.connect(link.connect_string, source_system=200, source_component=190)
+        try:
+            c.mav.heartbeat_send(6, 8, 0, 0, 0)                      # a GCS HEARTBEAT: the link now knows us
+            assert c.recv_match(type="HEARTBEAT", blocking=True, timeout=5.0) is not None
+            c.mav.mission_count_send(1, 1, 1, FENCE)                 # A starts a one-item fence
+            req = c.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT"], blocking=True, timeout=5.0)
+            assert req is not None and req.seq == 0
+            c.mav.srcSystem = 201                                    # B, meanwhile: refused or other
+            c.mav.mission_count_send(1, 1, 1, all_types)             # a count of ALL (refused)
+            c.mav.mission_count_send(1, 1, 1, MISSION)               # a MISSION upload (refused)
+            c.mav.mission_count_send(42, 1, 1, FENCE)                # a fence upload to another system
+            c.mav.srcSystem = 200
+            c.mav.mission_item_int_send(1, 1, 0, 0, 5004, 0, 1, 2500.0, 0, 0, 0, x, y, 0, FENCE)
+            deadline, fences = time.monotonic() + 5.0, []
+            while not fences and time.monotonic() < deadline:
+                fences = [e for e in link.take() if e[0] == "fence"]
+                time.sleep(0.02)
+        finally:
+            c.close()
+    [(_, _, items, sender)] = fences
+    assert len(items) == 1 and sender == (200, 190)

@@ -24,7 +24,8 @@ def register(sub) -> None:
                    help="where the planner listens, e.g. udpout:127.0.0.1:14551")
     p.add_argument("--signing-key", metavar="FILE", help="signing key file; default $MAVPLAN_SIGNING_KEY")
     p.add_argument("--sysid", type=int, default=255, help="our MAVLink system id (default 255, a GCS)")
-    p.add_argument("--target-system", type=int, default=0, help="the planner's system id (0: any)")
+    p.add_argument("--target-system", type=int, default=0, help="THREAT.target_system: 0 (any planner, the default) or the planner's system id "
+                        "on that link (1 on `mavplan fly --threats`)")
     p.add_argument("--wait", type=float, default=3.0, metavar="S",
                    help="seconds to wait for the planner's HEARTBEAT first (0: send without waiting)")
     p.add_argument("--repeat", type=int, default=1, metavar="N",

@@ -129,7 +129,7 @@ class MissionServer:
     MISSION with its home) or ``"px4"`` (MISSION_REQUEST_INT); ``upload_timeout_s``: give-up
     time without a message from the sender (s); ``request_retry_s``: re-request period (s);
     ``fail_result``: the MAV_MISSION_RESULT of a fault mode's error ACK; ``home_item``: returns
-    the home as a MissionItem (or None); ``on_commit(mission)`` runs after each commit;
+    the home as a MissionItem (or None); ``on_commit(mission, sender)`` runs after each commit (``sender``: the (system, component) whose upload or clear it was);
     ``upload_types``: the MAV_MISSION_TYPEs it takes uploads and clears of (others are answered
     MAV_MISSION_UNSUPPORTED; a clear of MAV_MISSION_TYPE_ALL clears these); downloads of every
     type are answered (an empty list for a type it does not take), as ground stations ask for
@@ -142,7 +142,7 @@ class MissionServer:
                  max_items: int = DEFAULT_MAX_ITEMS, legacy_requests: bool | None = None,
                  fail_result: int = mavlink.MAV_MISSION_ERROR,
                  home_item: Callable[[], MissionItem | None] | None = None,
-                 on_commit: Callable[[Mission], None] | None = None,
+                 on_commit: Callable[[Mission, tuple[int, int]], None] | None = None,
                  clock: Callable[[], float] = time.monotonic,
                  upload_types: tuple[int, ...] = MISSION_TYPES):
         if not set(upload_types) <= set(MISSION_TYPES):
@@ -242,7 +242,7 @@ class MissionServer:
             return
         if n == 0:
             self._uploads.pop(mt, None)
-            self._commit(Mission((), mt))
+            self._commit(Mission((), mt), sender)
             self._finished[mt] = _Finished(sender, 0, mavlink.MAV_MISSION_ACCEPTED)
             self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
             return
@@ -319,16 +319,16 @@ class MissionServer:
             self._reject(mt, sender, self.fail_result)
             return
         del self._uploads[mt]
-        self._commit(Mission.renumbered(up.items, mt))
+        self._commit(Mission.renumbered(up.items, mt), sender)
         self._finished[mt] = _Finished(sender, up.count, mavlink.MAV_MISSION_ACCEPTED)
         if self.fault is not FaultMode.NO_FINAL_ACK:
             self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
 
-    def _commit(self, mission: Mission) -> None:
+    def _commit(self, mission: Mission, sender: tuple[int, int]) -> None:
         self.store.set(mission)
         self.stats.commits += 1
         if self.on_commit is not None:
-            self.on_commit(mission)
+            self.on_commit(mission, sender)
 
     def _on_ack(self, m, sender, now) -> None:
         mt = getattr(m, "mission_type", MISSION)
@@ -411,7 +411,7 @@ class MissionServer:
         for t in types:
             self._uploads.pop(t, None)
             if len(self.store.get(t)):
-                self._commit(Mission((), t))
+                self._commit(Mission((), t), sender)
         self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
 
 

@@ -216,7 +216,7 @@ class SimVehicle(EndpointWorker):
         h = self.flight.home
         return None if h is None else home_item(h.lat_deg, h.lon_deg, h.alt_m)
 
-    def _on_commit(self, mission: Mission) -> None:
+    def _on_commit(self, mission: Mission, sender: tuple[int, int]) -> None:
         if mission.mission_type == MISSION:
             with self._lock:
                 self.flight.load(mission)

@@ -64,10 +64,11 @@ class ThreatIntake:
 
     def take(self) -> None:
         """Take everything waiting."""
-        # a THREAT is for this planner when addressed to 0 or to its ids on the link it came in on
-        own = (self.link.source_system, self.link.source_component)
+        # on the vehicle link the planner is one ground station among others and a THREAT may be
+        # addressed to the vehicle it flies: any target is taken (unless the feed's validator was
+        # given own ids). On the threats link the planner is the addressee: 0 or its ids.
         for t, m in self.inbox.take_threats():
-            self._log([self.feed.offer(m, now_s=t, own=own)], "vehicle")
+            self._log([self.feed.offer(m, now_s=t)], "vehicle")
         if self.threat_link is not None:
             own = (self.threat_link.system_id, self.threat_link.component_id)
             for entry in self.threat_link.take():

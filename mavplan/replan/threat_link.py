@@ -6,7 +6,9 @@ It runs in a thread of its own and owns its connection (mavplan dialect, MAVLink
 when a key is given). It sends HEARTBEAT every second (``system_id``, component 1, a fixed-wing
 of the vehicle's flavour; at once to a new sender); speaks the vehicle side of the mission
 protocol for the FENCE type (:class:`mavplan.link.mission_server.MissionServer`: atomic commit,
-download of the fence it holds, clear); answers MISSION and RALLY uploads MAV_MISSION_UNSUPPORTED;
+download of the fence it holds, clear); answers MISSION and RALLY uploads and clears
+MAV_MISSION_UNSUPPORTED (a clear of MAV_MISSION_TYPE_ALL clears the fence; reads of MISSION and
+RALLY answer an empty list);
 answers REQUEST_MESSAGE / REQUEST_AUTOPILOT_CAPABILITIES with AUTOPILOT_VERSION (MAVLink 2,
 MISSION_INT and MISSION_FENCE capabilities), PARAM_REQUEST_LIST with one parameter
 (SYSID_THISMAV), other commands with MAV_RESULT_UNSUPPORTED.
@@ -27,12 +29,10 @@ from .. import dialect
 from ..link.connection import autopilot_of, bound_address, mavlink, open_mavfile, parse_connection
 from ..link.mission_server import MissionServer, MissionStore
 from ..link.worker import EndpointWorker, peer_connect_string
-from ..mission import FENCE, MISSION, Mission
+from ..mission import FENCE, Mission
 from ..signing import guard_of, setup_signing
 from .intake import threat_rejections
 
-#: a MISSION_COUNT or MISSION_CLEAR_ALL of these types may commit the FENCE
-_FENCE_TYPES = (FENCE, mavlink.MAV_MISSION_TYPE_ALL)
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
 
@@ -59,7 +59,6 @@ class ThreatLink(EndpointWorker):
         self.address = None
         self.server: MissionServer | None = None
         self._stop = threading.Event()
-        self._count_sender = None
         self._rejected_seen = 0
 
     # -- lifecycle -------------------------------------------------------------------------
@@ -130,9 +129,6 @@ class ThreatLink(EndpointWorker):
         if t == "THREAT":
             self._put(("threat", self.clock(), m))
             return
-        if t in ("MISSION_COUNT", "MISSION_CLEAR_ALL") and getattr(m, "mission_type", MISSION) in _FENCE_TYPES:
-            # the FENCE upload (or clear) this may start: its sender is the one to report
-            self._count_sender = (m.get_srcSystem(), m.get_srcComponent())
         if self.server.handle(m):
             return
         if getattr(m, "target_system", 0) not in (0, self.system_id):
@@ -165,6 +161,6 @@ class ThreatLink(EndpointWorker):
         self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, autopilot_of(self.flavour), 0, 0,
                                       mavlink.MAV_STATE_ACTIVE)
 
-    def _on_commit(self, mission: Mission) -> None:
+    def _on_commit(self, mission: Mission, sender: tuple[int, int]) -> None:
         if mission.mission_type == FENCE:
-            self._put(("fence", self.clock(), tuple(mission.items), self._count_sender))
+            self._put(("fence", self.clock(), tuple(mission.items), sender))
