@@ -16,11 +16,13 @@ convergence, with the same or lower J).
 
 ``search``: "nearest" is the paper's rule above (section 2.4.3). "global" adds what section
 2.4.2 assumes, that each waypoint is given *the* optimal position with its neighbours fixed:
-once the sweeps have converged, each waypoint scans a grid over the region within
-``scan_margin_km`` of the segment joining its neighbours (clipped to the area) and moves to the
-best grid point, then to the local minimum nearest it, whenever that is lower than where it is;
-then local sweeps again, until a scan moves nothing. It escapes basins the paper's rule is held
-in (paper-400km from the length-weighted start: J 2.94 with "nearest", 1.82 with "global",
+once the sweeps have converged, each waypoint scans a grid (``scan_step_km``, at most
+``scan_max_n`` points per axis) over the region within ``scan_margin_km`` of the segment joining
+its neighbours (clipped to the area) and moves to the best grid point, then to the local minimum
+nearest it, whenever that is lower than where it is; odd and even waypoints take turns, so that
+no waypoint's neighbours move while it scans. Then local sweeps again, until a scan moves
+nothing. It escapes basins the paper's rule is held
+in (paper-400km from the length-weighted start: J 2.94 with "nearest", 1.80 with "global",
 2.24 for SLSQP from the same start; docs/benchmarks.md). Every move still lowers J. Units: km.
 """
 
@@ -330,8 +332,9 @@ def _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, 
     x1 = min(max(ax, bx) + margin, xhi)
     y0 = max(min(ay, by) - margin, ylo)
     y1 = min(max(ay, by) + margin, yhi)
-    nx = min(max_n, int(np.ceil((x1 - x0) / step)) + 1)
-    ny = min(max_n, int(np.ceil((y1 - y0) / step)) + 1)
+    # (counts in floats first: a tiny step must not overflow the integer)
+    nx = int(min(float(max_n), np.ceil(max(x1 - x0, 0.0) / step) + 1.0))
+    ny = int(min(float(max_n), np.ceil(max(y1 - y0, 0.0) / step) + 1.0))
     ex = bx - ax
     ey = by - ay
     L2 = ex * ex + ey * ey
@@ -340,9 +343,9 @@ def _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, 
     best = cap
     found = False
     for i in range(nx):
-        gx = x0 + (x1 - x0) * i / max(nx - 1, 1)
+        gx = min(max(x0 + (x1 - x0) * i / max(nx - 1, 1), xlo), xhi)
         for j in range(ny):
-            gy = y0 + (y1 - y0) * j / max(ny - 1, 1)
+            gy = min(max(y0 + (y1 - y0) * j / max(ny - 1, 1), ylo), yhi)
             t = 0.0
             if L2 > 0.0:
                 t = min(1.0, max(0.0, ((gx - ax) * ex + (gy - ay) * ey) / L2))
@@ -367,8 +370,10 @@ def _scan_sweep(P, seg_J, todo, tx, ty, kappa, pk, qcut, ptr, idx, worst, lam, x
     polished to the local minimum nearest it, when that lowers the cost of its two segments by
     more than ``gain_tol``. Only waypoints marked in ``todo`` are scanned (the scan depends on the
     neighbours only); a move marks its neighbours. The candidates of waypoint k are
-    idx[ptr[k-1]:ptr[k]] (those of the segment P[k-1] -> P[k+1] widened by margin + step). P,
-    seg_J and todo updated in place; returns the number of waypoints moved."""
+    idx[ptr[k-1]:ptr[k]], built for the segment P[k-1] -> P[k+1] widened by margin + step: they
+    hold only while the neighbours stay put, so ``order`` must not hold two adjacent waypoints
+    (the caller scans odd and even ones in turn, with lists rebuilt between). P, seg_J and todo
+    updated in place; returns the number of waypoints moved."""
     moved = 0
     for k in order:
         if not todo[k]:
@@ -380,8 +385,10 @@ def _scan_sweep(P, seg_J, todo, tx, ty, kappa, pk, qcut, ptr, idx, worst, lam, x
         by = P[k + 1, 1]
         lo = ptr[k - 1]
         hi = ptr[k]
-        f_old = _two_segment_cost(ax, ay, P[k, 0], P[k, 1], bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi,
-                                  worst, lam, np.inf)
+        # the current cost from seg_J (exact): the neighbours' list need not cover where w is now
+        f_old = seg_J[k - 1] + seg_J[k]
+        if lam > 0.0:
+            f_old += lam * (np.hypot(P[k, 0] - ax, P[k, 1] - ay) + np.hypot(bx - P[k, 0], by - P[k, 1]))
         if f_old - lam * np.hypot(bx - ax, by - ay) <= gain_tol:
             continue  # no position can lower the cost by more than gain_tol
         gx, gy, f_grid = _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam,
@@ -466,8 +473,8 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
     margin, step = default_scan_km(field, lo, hi)
     margin = margin if scan_margin_km is None else float(scan_margin_km)
     step = step if scan_step_km is None else float(scan_step_km)
-    if not (step > 0.0 and margin >= 0.0 and scan_max_n >= 2):
-        raise ValueError(f"the scan needs scan_step_km > 0, scan_margin_km >= 0 and scan_max_n >= 2, "
+    if not (step > 0.0 and 0.0 <= margin < np.inf and scan_max_n >= 2):
+        raise ValueError(f"the scan needs scan_step_km > 0, a finite scan_margin_km >= 0 and scan_max_n >= 2, "
                          f"got {step!r}, {margin!r}, {scan_max_n!r}")
     order = (np.arange(1, len(P) - 1, dtype=np.int64) if waypoints is None
              else np.asarray(waypoints, dtype=np.int64))
@@ -516,10 +523,17 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
         shifted = np.hypot(*(P - before).T) > 0.25 * step
         to_scan[1:-1] |= shifted[:-2] | shifted[2:]
         to_scan &= interior
-        # global scan (section 2.4.2): each waypoint to the best position with its neighbours fixed
-        sptr, sidx = candidate_pairs(P[:-2], P[2:], field, margin_km=margin + step)
-        moved = _scan_sweep(P, seg_J, to_scan, *args, sptr, sidx, bool(worst), lam, lo[0], hi[0], lo[1], hi[1],
-                            margin, step, int(scan_max_n), xtol_km, order, rel_tol * max(1.0, history[-1]))
+        # global scan (section 2.4.2): each waypoint to the best position with its neighbours
+        # fixed; odd and even waypoints in turn, so that no neighbour moves while a waypoint's
+        # candidate list (built about its neighbours) is in use
+        moved = 0
+        for half in (order[order % 2 == 1], order[order % 2 == 0]):
+            if not to_scan[half].any():
+                continue
+            sptr, sidx = candidate_pairs(P[:-2], P[2:], field, margin_km=margin + step)
+            moved += _scan_sweep(P, seg_J, to_scan, *args, sptr, sidx, bool(worst), lam, lo[0], hi[0], lo[1],
+                                 hi[1], margin, step, int(scan_max_n), xtol_km, half,
+                                 rel_tol * max(1.0, history[-1]))
         history.append(total(seg_J))
         if moved == 0:
             break

@@ -167,7 +167,8 @@ def test_global_search_never_ends_above_nearest_and_keeps_the_contract(worst, la
     P0 = shortest_route(rm, edge_costs(rm, f, "length"))
     near = vvco(P0, f, lo, hi, worst=worst, length_weight=lam, search="nearest")
     glob = vvco(P0, f, lo, hi, worst=worst, length_weight=lam, search="global")
-    assert glob.cost <= near.cost + 1e-12  # the global search starts where the local one ends
+    # the global search starts where the local one ends (true costs, not the reported ones)
+    assert path_cost(glob.path_km, f, worst, lam) <= path_cost(near.path_km, f, worst, lam) + 1e-12
     assert np.all(np.diff(glob.history) <= 1e-12)
     assert np.all(glob.path_km >= lo) and np.all(glob.path_km <= hi)
     assert np.array_equal(glob.path_km[[0, -1]], P0[[0, -1]])
@@ -192,3 +193,36 @@ def test_unknown_search_is_refused():
         vvco(P0, f, [0, 0], [100, 100], search="everywhere")
     with pytest.raises(ValueError, match="scan_step_km"):
         vvco(P0, f, [0, 0], [100, 100], search="global", scan_step_km=0.0)
+
+
+def test_global_search_reports_the_true_cost_and_never_raises_it_on_random_cases():
+    # a scan move changes the neighbours of the next waypoint: its candidate list must follow
+    rng = np.random.default_rng(11)
+    for _ in range(150):
+        m = int(rng.integers(1, 60))
+        f = ThreatField.from_arrays(rng.uniform(0, 100, (m, 2)), rng.uniform(0.5, 8, m), rng.uniform(0.2, 1, m))
+        P0 = rng.uniform(0, 100, (int(rng.integers(4, 12)), 2))
+        worst, lam = bool(rng.random() < 0.3), float(rng.choice([0.0, 0.0, 1e-3, 1e-2]))
+        glob = vvco(P0, f, [0, 0], [100, 100], search="global", worst=worst, length_weight=lam)
+        near = vvco(P0, f, [0, 0], [100, 100], search="nearest", worst=worst, length_weight=lam)
+        true = path_cost(glob.path_km, f, worst, lam)
+        assert glob.cost == pytest.approx(true, rel=1e-9, abs=1e-12)
+        assert np.all(np.diff(glob.history) <= 1e-12)
+        assert true <= path_cost(near.path_km, f, worst, lam) + 1e-9
+
+
+def test_global_search_sees_the_threats_around_a_waypoint_far_from_its_neighbours_segment():
+    # a ring of threats about the waypoint, none near the line between its neighbours
+    ring = [[50 + 6 * np.cos(a), 95 + 6 * np.sin(a)] for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)]
+    f = ThreatField.from_arrays(ring, [1.5] * 12, [0.9] * 12)
+    P0 = [[0.0, 50.0], [50.0, 95.0], [100.0, 50.0]]
+    assert vvco(P0, f, [0, 0], [100, 100], search="nearest").cost > 1.0  # held inside the ring
+    assert vvco(P0, f, [0, 0], [100, 100], search="global").cost < 1e-6
+
+
+def test_the_default_plan_is_no_worse_than_the_nearest_rule_and_reports_its_true_cost():
+    s = field_scenario(120, seed=5)  # a scan here once moved two neighbours on stale threat lists
+    f = ThreatField.from_scenario(s)
+    glob, near = plan(s), plan(s, search="nearest")
+    assert glob.optimized.cost == pytest.approx(path_cost(glob.optimized.waypoints_km, f), rel=1e-9)
+    assert glob.optimized.cost <= near.optimized.cost + 1e-9
