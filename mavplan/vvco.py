@@ -477,7 +477,9 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
         raise ValueError(f"the scan needs scan_step_km > 0, a finite scan_margin_km >= 0 and scan_max_n >= 2, "
                          f"got {step!r}, {margin!r}, {scan_max_n!r}")
     order = (np.arange(1, len(P) - 1, dtype=np.int64) if waypoints is None
-             else np.asarray(waypoints, dtype=np.int64))
+             else np.asarray(waypoints, dtype=np.int64).reshape(-1))
+    if np.any((order < 1) | (order > len(P) - 2)):
+        raise ValueError(f"waypoints must be interior indices 1 .. {len(P) - 2}, got {order.tolist()}")
     lam = float(length_weight)
 
     def total(seg_J):

@@ -193,6 +193,8 @@ def test_unknown_search_is_refused():
         vvco(P0, f, [0, 0], [100, 100], search="everywhere")
     with pytest.raises(ValueError, match="scan_step_km"):
         vvco(P0, f, [0, 0], [100, 100], search="global", scan_step_km=0.0)
+    with pytest.raises(ValueError, match="waypoints"):
+        vvco(P0, f, [0, 0], [100, 100], waypoints=[0])  # the start never moves
 
 
 def test_global_search_reports_the_true_cost_and_never_raises_it_on_random_cases():
