@@ -248,6 +248,16 @@ def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1,
 
 
 @numba.njit(cache=True)
+def _waypoint_cost(P, seg_J, k, lam):
+    """Cost of waypoint k's two segments as they stand: their J (seg_J) plus the length term."""
+    f = seg_J[k - 1] + seg_J[k]
+    if lam > 0.0:
+        f += lam * (np.hypot(P[k, 0] - P[k - 1, 0], P[k, 1] - P[k - 1, 1])
+                    + np.hypot(P[k + 1, 0] - P[k, 0], P[k + 1, 1] - P[k, 1]))
+    return f
+
+
+@numba.njit(cache=True)
 def _sweep(P, seg_J, dirty, anchor, tx, ty, kappa, pk, qcut, ptr, idx, worst, lam, xlo, xhi, ylo, yhi,
            trust, xtol, max_iter, order, gain_tol):
     """One VVCO sweep over the interior waypoints in ``order``; P, seg_J and dirty updated in place.
@@ -269,9 +279,7 @@ def _sweep(P, seg_J, dirty, anchor, tx, ty, kappa, pk, qcut, ptr, idx, worst, la
         by = P[k + 1, 1]
         wx0 = P[k, 0]
         wy0 = P[k, 1]
-        f_old = seg_J[k - 1] + seg_J[k]
-        if lam > 0.0:
-            f_old += lam * (np.hypot(wx0 - ax, wy0 - ay) + np.hypot(bx - wx0, by - wy0))
+        f_old = _waypoint_cost(P, seg_J, k, lam)
         wx, wy, f, c1, c2, converged = _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx,
                                             ptr[k - 1], ptr[k], ptr[k], ptr[k + 1], worst, lam,
                                             xlo, xhi, ylo, yhi, anchor[k, 0], anchor[k, 1], trust,
@@ -386,9 +394,7 @@ def _scan_sweep(P, seg_J, todo, tx, ty, kappa, pk, qcut, ptr, idx, worst, lam, x
         lo = ptr[k - 1]
         hi = ptr[k]
         # the current cost from seg_J (exact): the neighbours' list need not cover where w is now
-        f_old = seg_J[k - 1] + seg_J[k]
-        if lam > 0.0:
-            f_old += lam * (np.hypot(P[k, 0] - ax, P[k, 1] - ay) + np.hypot(bx - P[k, 0], by - P[k, 1]))
+        f_old = _waypoint_cost(P, seg_J, k, lam)
         if f_old - lam * np.hypot(bx - ax, by - ay) <= gain_tol:
             continue  # no position can lower the cost by more than gain_tol
         gx, gy, f_grid = _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam,
@@ -500,8 +506,7 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
     to_scan = interior.copy()
     while len(history) <= max_sweeps:
         # local sweeps (the paper's VVCO) until the gain is below the threshold
-        before = P.copy()
-        anchor = P.copy()
+        before = anchor = P.copy()  # (anchor is replaced, never written, when the lists are rebuilt)
         dirty = interior.copy()
         while len(history) <= max_sweeps:
             moved = _sweep(P, seg_J, dirty, anchor, *args, ptr, idx, bool(worst), lam, lo[0], hi[0], lo[1],
