@@ -41,7 +41,7 @@ _local = threading.local()
 def origin_tuple(origin: Any) -> tuple[float, float, float]:
     """(lat_deg, lon_deg, alt_m) of an origin, checked.
 
-    ``origin`` is a :class:`mavplan.scenario.Origin` (or anything with ``lat_deg``, ``lon_deg``
+    ``origin`` is a :class:`mavplan.planning.scenario.Origin` (or anything with ``lat_deg``, ``lon_deg``
     and optionally ``alt_m``) or a sequence ``(lat_deg, lon_deg[, alt_m])``. Raises
     :class:`GeodesyError` for NaN or infinite values, ``|lat| > 90`` or ``lon`` outside
     [-180, 180].
@@ -111,7 +111,7 @@ def enu_km_to_geodetic(east_km, north_km, origin):
     Returns ``(lat_deg, lon_deg)``, arrays of the broadcast shape (floats for scalar input):
     the foot of the ellipsoid normal through each point.
 
-    >>> from mavplan.scenario import Origin
+    >>> from mavplan.planning.scenario import Origin
     >>> lat, lon = enu_km_to_geodetic(0.0, 0.0, Origin(36.0, 127.0, 0.0))
     >>> round(lat, 9), round(lon, 9)
     (36.0, 127.0)

@@ -9,7 +9,7 @@ import io
 
 from .atomic import write_atomic
 from .errors import InputError
-from .survivability import ThreatField
+from .planning.survivability import ThreatField
 
 
 def pyplot():

@@ -10,7 +10,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common
 
-from mavplan import dialect
+from mavplan.mavlink import dialect
 
 mod = dialect.load()
 

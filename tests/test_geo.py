@@ -7,7 +7,7 @@ import pytest
 
 from mavplan import geo
 from mavplan.errors import GeodesyError
-from mavplan.scenario import Origin
+from mavplan.planning.scenario import Origin
 
 A = 6378137.0
 F = 1.0 / 298.257223563

@@ -14,12 +14,12 @@ from pathlib import Path
 import pytest
 
 from mavplan.cli import main
-from mavplan.link.compare import missions_equal
-from mavplan.link.connection import open_link
-from mavplan.link.testkit import free_udp_port
-from mavplan.link.transfer import MissionClient
-from mavplan.link.vehicle import SimVehicle
-from mavplan.mission import FENCE, MISSION, RALLY
+from mavplan.mavlink.compare import missions_equal
+from mavplan.mavlink.connection import open_link
+from mavplan.sim.testkit import free_udp_port
+from mavplan.mavlink.transfer import MissionClient
+from mavplan.sim.vehicle import SimVehicle
+from mavplan.mission.items import FENCE, MISSION, RALLY
 from mavplan.missionfiles import read_mission_file
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -100,7 +100,7 @@ def test_upload_scenario_is_planned_and_built_for_the_flavour(vehicle, capsys):
 @pytest.mark.timeout(15)
 @pytest.mark.parametrize("vehicle", ["px4"], indirect=True)
 def test_rally_and_fence_round_trip_through_files(vehicle, tmp_path):
-    from mavplan.link.testkit import sample_mission
+    from mavplan.sim.testkit import sample_mission
 
     with open_link(vehicle.connect_string, timeout_s=5) as link:
         c = MissionClient(link, timeout_s=0.3, retries=2)
@@ -193,7 +193,7 @@ def test_sitl_subprocess_serves_and_exits_cleanly(sig):
             assert link.flavour == "px4"
             c = MissionClient(link, timeout_s=0.3, retries=2)
             mf = read_mission_file(WAYPOINTS)
-            from mavplan.link.layout import to_vehicle
+            from mavplan.mission.layout import to_vehicle
 
             assert c.upload(to_vehicle(mf.mission, "px4"), verify=True).verified
         _wait_line(proc, "mission v1", 5)

@@ -8,11 +8,11 @@ import time
 
 import pytest
 
-from mavplan.link.connection import mavlink, open_mavfile
-from mavplan.link.faults import DOWNLOAD_FAULTS, UPLOAD_FAULTS, FaultMode, parse_fault
-from mavplan.link.results import MissionTransferError, TransferResult
-from mavplan.link.testkit import sample_mission, vehicle_link
-from mavplan.mission import FENCE, MISSION
+from mavplan.mavlink.connection import mavlink, open_mavfile
+from mavplan.sim.faults import DOWNLOAD_FAULTS, UPLOAD_FAULTS, FaultMode, parse_fault
+from mavplan.mavlink.results import MissionTransferError, TransferResult
+from mavplan.sim.testkit import sample_mission, vehicle_link
+from mavplan.mission.items import FENCE, MISSION
 from mavplan.errors import InputError
 
 CLIENT = dict(timeout_s=0.2, retries=2)  # gives up after 0.6 s without progress

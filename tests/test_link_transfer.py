@@ -12,14 +12,14 @@ from dataclasses import replace
 import pytest
 
 from mavplan.errors import InputError
-from mavplan.link import layout
-from mavplan.link.connection import LinkError, mavlink, open_link, open_mavfile, parse_connection
-from mavplan.link.results import MissionTransferError, TransferResult
-from mavplan.link.testkit import free_udp_port, sample_mission, vehicle_link
-from mavplan.link.transfer import MissionClient
-from mavplan.link.vehicle import SimVehicle
-from mavplan.mission import FENCE, MISSION, RALLY, Mission
-from mavplan.mission_builder import drop_home
+from mavplan.mission import layout
+from mavplan.mavlink.connection import LinkError, mavlink, open_link, open_mavfile, parse_connection
+from mavplan.mavlink.results import MissionTransferError, TransferResult
+from mavplan.sim.testkit import free_udp_port, sample_mission, vehicle_link
+from mavplan.mavlink.transfer import MissionClient
+from mavplan.sim.vehicle import SimVehicle
+from mavplan.mission.items import FENCE, MISSION, RALLY, Mission
+from mavplan.mission.builder import drop_home
 
 FAST_CLIENT = dict(timeout_s=0.3, retries=2)
 FAST_VEHICLE = dict(upload_timeout_s=1.0, request_retry_s=0.1)
@@ -341,7 +341,7 @@ def test_legacy_request_answered_and_accept_counts():
 def test_flight_telemetry_after_arm_and_start():
     """Arm, AUTO and MISSION_START over COMMAND_LONG; the vehicle flies and reports
     GLOBAL_POSITION_INT, MISSION_CURRENT, MISSION_ITEM_REACHED and HOME_POSITION."""
-    from mavplan.link import commands
+    from mavplan.mavlink import commands
 
     with vehicle_link(client_kw=FAST_CLIENT, speedup=200.0, **FAST_VEHICLE) as (v, link, c):
         m = sample_mission(4)

@@ -8,10 +8,10 @@ from pymavlink.dialects.v20 import common as mav
 
 from mavplan import geo
 from mavplan.errors import InputError
-from mavplan.mission import FENCE, MISSION
-from mavplan.mission_builder import build_mission, drop_home, fence_from_scenario, route_from_mission
-from mavplan.scenario import scenario_from_dict
-from mavplan.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
+from mavplan.mission.items import FENCE, MISSION
+from mavplan.mission.builder import build_mission, drop_home, fence_from_scenario, route_from_mission
+from mavplan.planning.scenario import scenario_from_dict
+from mavplan.planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
 
 ROUTE = np.array([[20.0, 20.0], [95.5, 160.25], [210.0, 230.0], [310.75, 300.5], [380.0, 380.0]])
 

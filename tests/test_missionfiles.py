@@ -14,13 +14,13 @@ from pymavlink.dialects.v20 import common as mav
 from mavplan import geo
 from mavplan.cli import main
 from mavplan.errors import InputError, MissionFileError
-from mavplan.mission import Mission, MissionItem
-from mavplan.mission_builder import build_mission, route_from_mission
+from mavplan.mission.items import Mission, MissionItem
+from mavplan.mission.builder import build_mission, route_from_mission
 from mavplan.missionfiles import (MissionFile, export_route, read_mission, read_mission_file,
                                   write_mission, write_mission_file)
 from mavplan.missionfiles.model import circles_from_scenario
-from mavplan.scenario import scenario_from_dict
-from mavplan.threat_model import exclusion_radius_km
+from mavplan.planning.scenario import scenario_from_dict
+from mavplan.planning.threat_model import exclusion_radius_km
 
 ROUTE = np.array([[20.0, 20.0], [95.123456, 160.25], [210.0, 230.987654], [310.75, 300.5], [380.0, 380.0]])
 SUFFIXES = [".waypoints", ".plan", ".geojson"]
@@ -488,7 +488,7 @@ def test_exported_files_get_ordinary_permissions(tmp_path, sc):
 @pytest.mark.parametrize("toml", sorted((Path(__file__).resolve().parent.parent / "missions").glob("*.toml")),
                          ids=lambda p: p.stem)
 def test_shipped_examples_match_their_scenario(toml):
-    from mavplan.scenario import load_scenario
+    from mavplan.planning.scenario import load_scenario
 
     s = load_scenario(toml)
     files = [toml.with_suffix(x) for x in SUFFIXES]

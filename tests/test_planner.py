@@ -5,13 +5,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavplan.planner import PlanOptions, plan, plan_route
-from mavplan.prune import prune
-from mavplan.roadmap import build_roadmap, edge_costs, shortest_route
-from mavplan.scenario import load_scenario, scenario_from_dict
-from mavplan.simultaneous import simultaneous
-from mavplan.survivability import ThreatField, path_cost
-from mavplan.vvco import vvco
+from mavplan.planning.pipeline import PlanOptions, plan, plan_route
+from mavplan.planning.prune import prune
+from mavplan.planning.roadmap import build_roadmap, edge_costs, shortest_route
+from mavplan.planning.scenario import load_scenario, scenario_from_dict
+from mavplan.planning.simultaneous import simultaneous
+from mavplan.planning.survivability import ThreatField, path_cost
+from mavplan.planning.vvco import vvco
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 

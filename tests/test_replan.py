@@ -14,16 +14,16 @@ import time
 import numpy as np
 import pytest
 
-from mavplan import dialect
+from mavplan.mavlink import dialect
 from mavplan.geo import enu_km_to_geodetic
-from mavplan.link.connection import open_link
-from mavplan.link.transfer import MissionClient
-from mavplan.mission import FENCE, MISSION, Mission, MissionItem
-from mavplan.planner import PlanOptions
+from mavplan.mavlink.connection import open_link
+from mavplan.mavlink.transfer import MissionClient
+from mavplan.mission.items import FENCE, MISSION, Mission, MissionItem
+from mavplan.planning.pipeline import PlanOptions
 from mavplan.replan import EventLog, FlyOptions, FlySession
 from mavplan.replan.splice import _point_to_polyline_km
-from mavplan.scenario import scenario_from_dict
-from mavplan.signing import guard_of, setup_signing
+from mavplan.planning.scenario import scenario_from_dict
+from mavplan.mavlink.signing import guard_of, setup_signing
 
 mod = dialect.load()
 ADD, REMOVE = mod.MAVPLAN_THREAT_ACTION_ADD, mod.MAVPLAN_THREAT_ACTION_REMOVE
@@ -450,8 +450,8 @@ def test_the_event_log_is_written_line_by_line_as_it_happens(tmp_path):
 
 @pytest.mark.timeout(30)
 def test_the_threats_link_keeps_only_a_fence(session):
-    from mavplan.link.results import MissionTransferError, TransferResult
-    from mavplan.mission import RALLY
+    from mavplan.mavlink.results import MissionTransferError, TransferResult
+    from mavplan.mission.items import RALLY
 
     fs = session()
     x, y = e7(*SITE_KM)

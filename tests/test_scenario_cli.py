@@ -10,7 +10,7 @@ import pytest
 
 from mavplan.cli import main
 from mavplan.errors import ScenarioError
-from mavplan.scenario import load_scenario, scenario_from_dict
+from mavplan.planning.scenario import load_scenario, scenario_from_dict
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 

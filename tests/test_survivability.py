@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from mavplan.survivability import (ThreatField, path_cost, path_cost_grad, path_segment_costs,
+from mavplan.planning.survivability import (ThreatField, path_cost, path_cost_grad, path_segment_costs,
                                    path_survivability)
-from mavplan.threat_model import exclusion_radius_km, kill_probability, sigma_from_exclusion_radius_km
+from mavplan.planning.threat_model import exclusion_radius_km, kill_probability, sigma_from_exclusion_radius_km
 
 
 def random_field(rng, m=30, size=100.0):

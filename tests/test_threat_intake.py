@@ -10,13 +10,13 @@ import time
 import numpy as np
 import pytest
 
-from mavplan import dialect
-from mavplan.mission import FENCE, MissionItem
-from mavplan.scenario import Threat, scenario_from_dict
-from mavplan.threat_model import exclusion_radius_km, sigma_from_exclusion_radius_km
-from mavplan.threat_feed import Batch, Coalescer, RateLimiter, ThreatFeed, TokenBucket
-from mavplan.threat_intake import REASONS, ThreatValidator
-from mavplan.threat_store import ThreatSet
+from mavplan.mavlink import dialect
+from mavplan.mission.items import FENCE, MissionItem
+from mavplan.planning.scenario import Threat, scenario_from_dict
+from mavplan.planning.threat_model import exclusion_radius_km, sigma_from_exclusion_radius_km
+from mavplan.threats.feed import Batch, Coalescer, RateLimiter, ThreatFeed, TokenBucket
+from mavplan.threats.intake import REASONS, ThreatValidator
+from mavplan.threats.store import ThreatSet
 
 mod = dialect.load()
 ADD, UPDATE, REMOVE, CLEAR = (mod.MAVPLAN_THREAT_ACTION_ADD, mod.MAVPLAN_THREAT_ACTION_UPDATE,
@@ -193,7 +193,7 @@ def test_other_fence_items_and_bad_circles_are_rejected(validator):
 
 
 def test_mavplans_own_fence_export_sent_back_adds_no_threat():
-    builder = pytest.importorskip("mavplan.mission_builder")
+    builder = pytest.importorskip("mavplan.mission.builder")
     fence = builder.fence_from_scenario(SCENARIO)
     assert len(fence) == 2
     f = ThreatFeed(SCENARIO, clock=lambda: 0.0)  # mavplan.geo, as in flight
@@ -518,7 +518,7 @@ def test_threats_over_udp_flood_is_shed_and_the_loop_keeps_up(udp_link):
 
 
 def test_with_signing_only_signed_threats_reach_the_feed(udp_link):
-    from mavplan import signing
+    from mavplan.mavlink import signing
 
     rx, tx = udp_link
     key = bytes(range(7, 39))

@@ -34,13 +34,13 @@ sys.path.insert(0, str(ROOT / "tools"))
 
 from make_scenarios import random_field, scenario_dict  # noqa: E402
 
-from mavplan.planner import plan, plan_route  # noqa: E402
-from mavplan.prune import prune  # noqa: E402
-from mavplan.roadmap import build_roadmap, edge_costs, shortest_route  # noqa: E402
-from mavplan.scenario import load_scenario, scenario_from_dict  # noqa: E402
-from mavplan.simultaneous import simultaneous  # noqa: E402
-from mavplan.survivability import ThreatField, path_cost  # noqa: E402
-from mavplan.vvco import vvco  # noqa: E402
+from mavplan.planning.pipeline import plan, plan_route  # noqa: E402
+from mavplan.planning.prune import prune  # noqa: E402
+from mavplan.planning.roadmap import build_roadmap, edge_costs, shortest_route  # noqa: E402
+from mavplan.planning.scenario import load_scenario, scenario_from_dict  # noqa: E402
+from mavplan.planning.simultaneous import simultaneous  # noqa: E402
+from mavplan.planning.survivability import ThreatField, path_cost  # noqa: E402
+from mavplan.planning.vvco import vvco  # noqa: E402
 
 
 def timed(fn, repeats):

@@ -32,12 +32,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from mavplan.link.compare import mission_differences  # noqa: E402
-from mavplan.link.connection import open_link  # noqa: E402
-from mavplan.link.layout import to_vehicle  # noqa: E402
-from mavplan.link.testkit import free_udp_port, sample_mission  # noqa: E402
-from mavplan.link.transfer import MissionClient  # noqa: E402
-from mavplan.mission import FENCE, MISSION, RALLY, Mission, MissionItem  # noqa: E402
+from mavplan.mavlink.compare import mission_differences  # noqa: E402
+from mavplan.mavlink.connection import open_link  # noqa: E402
+from mavplan.mission.layout import to_vehicle  # noqa: E402
+from mavplan.sim.testkit import free_udp_port, sample_mission  # noqa: E402
+from mavplan.mavlink.transfer import MissionClient  # noqa: E402
+from mavplan.mission.items import FENCE, MISSION, RALLY, Mission, MissionItem  # noqa: E402
 from mavplan.missionfiles import read_mission_file  # noqa: E402
 
 MISSION_FILE = ROOT / "missions" / "paper-30km.waypoints"

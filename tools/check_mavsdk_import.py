@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pymavlink import mavutil  # noqa: E402
 
-from mavplan.mission_builder import drop_home  # noqa: E402
+from mavplan.mission.builder import drop_home  # noqa: E402
 from mavplan.missionfiles import read_mission_file  # noqa: E402
 
 PORT = 14599

@@ -32,9 +32,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from mavplan import dialect  # noqa: E402
 from mavplan.atomic import write_atomic  # noqa: E402
 from mavplan.geo import enu_km_to_geodetic  # noqa: E402
-from mavplan.planner import plan  # noqa: E402
+from mavplan.planning.pipeline import plan  # noqa: E402
 from mavplan.replan import EventLog, FlyOptions, FlySession  # noqa: E402
-from mavplan.scenario import load_scenario  # noqa: E402
+from mavplan.planning.scenario import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 ADD = dialect.THREAT_ADD

@@ -22,8 +22,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from mavplan.missionfiles import SUFFIXES, export_route  # noqa: E402
-from mavplan.planner import plan  # noqa: E402
-from mavplan.scenario import load_scenario  # noqa: E402
+from mavplan.planning.pipeline import plan  # noqa: E402
+from mavplan.planning.scenario import load_scenario  # noqa: E402
 
 
 def make(scenario_path: Path, flavour: str = "ardupilot") -> list[Path]:

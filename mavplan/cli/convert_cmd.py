@@ -12,7 +12,7 @@ import argparse
 from dataclasses import replace
 
 from ..missionfiles import read_mission_file, suffix_of, write_mission_file
-from ..mission_builder import FLAVOURS
+from ..mission.builder import FLAVOURS
 
 
 def register(subparsers) -> None:

@@ -10,7 +10,7 @@ import math
 import sys
 
 from ..errors import InputError, MavplanError
-from ..options import SEARCHES
+from ..planning.options import SEARCHES
 
 
 def register(sub) -> None:
@@ -60,10 +60,10 @@ def _default_timeout_s(scenario, speedup: float) -> float:
 
 
 def run(args) -> int:
-    from ..planner import PlanOptions
+    from ..planning.pipeline import PlanOptions
     from ..replan import EventLog, FlyOptions, FlySession
-    from ..scenario import load_scenario
-    from ..signing import load_key
+    from ..planning.scenario import load_scenario
+    from ..mavlink.signing import load_key
 
     if args.speedup is not None:
         _positive("--speedup", args.speedup)

@@ -1,7 +1,7 @@
 """``mavplan upload``, ``download``, ``clear`` and ``sitl``: missions over a MAVLink link.
 
 - ``mavplan upload FILE|SCENARIO --connect STR``: a mission file (.waypoints, .plan, .geojson)
-  is sent as its items, in the vehicle's layout (:mod:`mavplan.link.layout`: PX4 without the
+  is sent as its items, in the vehicle's layout (:mod:`mavplan.mission.layout`: PX4 without the
   home item); a scenario (.toml, .json) is planned first and built in the vehicle's layout.
   The read-back check is on (``--no-verify`` skips it); ``--fence`` also sends the fence (the
   scenario's threats as exclusion circles, or the file's fence), ``--rally`` the file's rally
@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from ..mission import FENCE, MISSION, MISSION_TYPE_NAMES, RALLY, Mission
+from ..mission.items import FENCE, MISSION, MISSION_TYPE_NAMES, RALLY, Mission
 
 DEFAULT_CONNECT = "udpout:127.0.0.1:14550"
 DEFAULT_LISTEN = "udpin:127.0.0.1:14550"
@@ -62,8 +62,8 @@ def _check_positive(name: str, value: float | None) -> None:
 
 def _open(args):
     """Parse the connection string (InputError, exit 2), then open the link (LinkError, exit 1)."""
-    from ..link.connection import open_link
-    from ..link.transfer import MissionClient
+    from ..mavlink.connection import open_link
+    from ..mavlink.transfer import MissionClient
 
     _check_positive("--wait", args.wait)
     _check_positive("--timeout", args.timeout)
@@ -116,12 +116,12 @@ def _source_kind(path: str) -> str:
 def _prepare(args):
     """What to send, before any link is opened (so bad input exits 2 without a vehicle):
     ``(build(flavour) -> [missions], label)``."""
-    from ..mission_builder import build_mission, fence_from_scenario
+    from ..mission.builder import build_mission, fence_from_scenario
 
     kind = _source_kind(args.source)
     if kind == "scenario":
-        from ..planner import plan
-        from ..scenario import load_scenario
+        from ..planning.pipeline import plan
+        from ..planning.scenario import load_scenario
 
         scenario = load_scenario(args.source)
         result = plan(scenario)
@@ -138,7 +138,7 @@ def _prepare(args):
         label = (f"scenario {scenario.name!r}: planned route of {len(route)} points, "
                  f"survivability {result.optimized.survivability:.4f}")
         return build, label
-    from ..link.layout import to_vehicle
+    from ..mission.layout import to_vehicle
     from ..missionfiles import read_mission_file
 
     mf = read_mission_file(args.source)
@@ -192,8 +192,8 @@ _DOWNLOAD_SUFFIXES = {"mission": MISSION_FILE_SUFFIXES, "fence": (".plan", ".geo
 def _vehicle_home(link, wait_s: float = 1.5):
     """The vehicle's home as a file's home item, from HOME_POSITION (asked for with
     MAV_CMD_REQUEST_MESSAGE when none has been seen); None when it does not say."""
-    from ..link.connection import mavlink
-    from ..link.layout import home_item
+    from ..mavlink.connection import mavlink
+    from ..mission.layout import home_item
 
     m = link.conn.messages.get("HOME_POSITION")
     if m is None or m.get_srcSystem() != link.target_system:
@@ -209,7 +209,7 @@ def _vehicle_home(link, wait_s: float = 1.5):
 def _fence_shapes(fence: Mission):
     """FENCE items as the file model's circles and polygons (consecutive vertices of one kind
     with the same vertex count make a polygon)."""
-    from ..link.connection import mavlink
+    from ..mavlink.connection import mavlink
     from ..missionfiles import FenceCircle, FencePolygon
 
     circles, polygons, run, run_cmd = [], [], [], None
@@ -239,7 +239,7 @@ def _fence_shapes(fence: Mission):
 
 
 def run_download(args) -> int:
-    from ..link.layout import add_home, to_file
+    from ..mission.layout import add_home, to_file
     from ..missionfiles import MissionFile, suffix_of, write_mission_file
 
     suffix = suffix_of(args.output, "--output")
@@ -264,7 +264,7 @@ def run_download(args) -> int:
         else:
             home = _vehicle_home(link)
             if home is None and len(got):
-                from ..link.layout import home_item
+                from ..mission.layout import home_item
 
                 home = home_item(got[0].lat_deg, got[0].lon_deg, 0.0)
             if home is None:
@@ -322,8 +322,8 @@ def _status_line(v, s) -> str:
 
 
 def run_sitl(args) -> int:
-    from ..link.faults import parse_fault
-    from ..link.vehicle import SimVehicle
+    from ..sim.faults import parse_fault
+    from ..sim.vehicle import SimVehicle
 
     fault = parse_fault(args.fail, "--fail")
     home = _parse_home(args.home)
@@ -388,7 +388,7 @@ def register(sub) -> None:
     _add_link_options(p, types=("mission", "fence", "rally", "all"))
     p.set_defaults(func=run_clear)
 
-    from ..link.faults import fault_names
+    from ..sim.faults import fault_names
 
     p = sub.add_parser("sitl", help="run the simulated vehicle (a MAVLink fixed-wing) until Ctrl-C",
                        description="A simulated fixed-wing autopilot: mission protocol with atomic commit, "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from ..options import METHODS, SEARCHES
+from ..planning.options import METHODS, SEARCHES
 
 
 def register(sub) -> None:
@@ -35,10 +35,10 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..errors import InputError
-    from ..options import PlanOptions
-    from ..planner import plan, warm_up
-    from ..report import plan_table
-    from ..scenario import load_scenario
+    from ..planning.options import PlanOptions
+    from ..planning.pipeline import plan, warm_up
+    from ..planning.report import plan_table
+    from ..planning.scenario import load_scenario
 
     if not (args.length_weight >= 0.0):
         raise InputError("--length-weight", args.length_weight, "must be a number >= 0")

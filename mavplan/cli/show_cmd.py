@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..mission import Mission, command_name, frame_name
+from ..mission.items import Mission, command_name, frame_name
 from ..missionfiles import read_mission_file
 
 

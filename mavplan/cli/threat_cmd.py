@@ -68,9 +68,9 @@ def _check(args) -> None:
 
 
 def run(args) -> int:
-    from .. import dialect
-    from ..link.connection import open_mavfile, parse_connection, wait_autopilot
-    from ..signing import load_key, setup_signing
+    from ..mavlink import dialect
+    from ..mavlink.connection import open_mavfile, parse_connection, wait_autopilot
+    from ..mavlink.signing import load_key, setup_signing
 
     _check(args)
     endpoint = parse_connection(args.connect, "--connect")

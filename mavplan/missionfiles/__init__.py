@@ -14,9 +14,9 @@ from dataclasses import fields
 from pathlib import Path
 
 from ..errors import InputError
-from ..mission import Mission
-from ..mission_builder import build_mission, check_flavour
-from ..threat_model import DEFAULT_FENCE_PK
+from ..mission.items import Mission
+from ..mission.builder import build_mission, check_flavour
+from ..planning.threat_model import DEFAULT_FENCE_PK
 from . import geojson, qgcplan, waypoints
 from .model import FenceCircle, FencePolygon, MissionFile, circles_from_scenario
 
@@ -78,10 +78,10 @@ def export_route(path: str | Path, scenario, route_km, flavour: str = "ardupilot
     """Build the mission of a planned route and write it in the format of ``path``'s suffix.
 
     ``route_km``: (N, 2) km in the scenario's ENU frame, start and goal included. The file
-    holds the file layout (home at seq 0, the items of :func:`mavplan.mission_builder.build_mission`
+    holds the file layout (home at seq 0, the items of :func:`mavplan.mission.builder.build_mission`
     in the ArduPilot flavour); ``flavour`` is recorded where the format has a place for it (the
     .plan ``firmwareType``, the GeoJSON ``mavplan.flavour``). The fence is every threat as an
-    exclusion circle at kill probability :data:`mavplan.threat_model.DEFAULT_FENCE_PK` (0.05).
+    exclusion circle at kill probability :data:`mavplan.planning.threat_model.DEFAULT_FENCE_PK` (0.05).
     An unknown suffix is an InputError naming it (checked before anything is built).
     """
     suffix_of(path, "output")

@@ -36,8 +36,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from ..atomic import write_atomic
 from ..errors import MissionFileError
 from ..geo import enu_km_to_geodetic, geodetic_to_enu_km
-from ..mission import MISSION, Mission, MissionItem, command_name, frame_name
-from ..threat_model import DEFAULT_FENCE_PK
+from ..mission.items import MISSION, Mission, MissionItem, command_name, frame_name
+from ..planning.threat_model import DEFAULT_FENCE_PK
 from .model import FenceCircle, FencePolygon, MissionFile, check_item_numbers, position_from_file
 
 CIRCLE_VERTICES = 72

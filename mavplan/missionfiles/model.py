@@ -17,8 +17,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..errors import MissionFileError
 from ..geo import deg_to_e7, enu_km_to_geodetic
-from ..mission import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
-from ..threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
+from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
+from ..planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
 
 #: MAV_AUTOPILOT values of the flavours (the .plan ``firmwareType``).
 FIRMWARE_TYPES = {"ardupilot": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, "px4": mavlink.MAV_AUTOPILOT_PX4}
@@ -121,7 +121,7 @@ class MissionFile:
 def circles_from_scenario(scenario, level: float = DEFAULT_FENCE_PK) -> tuple[FenceCircle, ...]:
     """Every threat of ``scenario`` as an exclusion circle: centre from the ENU position, radius
     where ``pk_max * exp(-r^2 / (2 sigma^2))`` falls to ``level`` (default
-    :data:`mavplan.threat_model.DEFAULT_FENCE_PK` = 0.05). A threat whose ``pk_max`` never
+    :data:`mavplan.planning.threat_model.DEFAULT_FENCE_PK` = 0.05). A threat whose ``pk_max`` never
     exceeds ``level`` has radius 0 and is left out (no zone to avoid)."""
     if not scenario.threats:
         return ()

@@ -38,7 +38,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..atomic import write_atomic
 from ..errors import MissionFileError
-from ..mission import MISSION, Mission, MissionItem
+from ..mission.items import MISSION, Mission, MissionItem
 from .model import (FIRMWARE_TYPES, FenceCircle, FencePolygon, MissionFile, check_item_numbers,
                     flavour_of_firmware, position_from_file, position_to_file)
 

@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..atomic import write_atomic
 from ..errors import MissionFileError
-from ..mission import MISSION, Mission, MissionItem
+from ..mission.items import MISSION, Mission, MissionItem
 from .model import MissionFile, check_item_numbers, position_from_file, position_to_file
 
 HEADER = "QGC WPL 110"

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import time
 
-from ..dialect import MSG_ID_THREAT
-from ..signing import guard_of
+from ..mavlink.dialect import MSG_ID_THREAT
+from ..mavlink.signing import guard_of
 
 
 def threat_rejections(guard, seen: int) -> tuple[list, int]:

@@ -3,12 +3,12 @@
 :class:`Replanner` flies one scenario: it plans, uploads the mission (verified by read-back),
 arms and starts it, then, until the goal is reached or time runs out, follows the vehicle
 (:class:`~.vehicle_link.Inbox`), feeds every THREAT message (vehicle link and ``--threats``
-link) and FENCE upload into a :class:`mavplan.threat_feed.ThreatFeed`, and on each batch the
+link) and FENCE upload into a :class:`mavplan.threats.feed.ThreatFeed`, and on each batch the
 feed makes:
 
 1. takes the vehicle's present position (ENU km, clamped into the area) and current item;
 2. evaluates the remaining route against the new threat set (``survivability_before``);
-3. plans from the position to the goal with the new threats (:func:`mavplan.planner.plan_route`);
+3. plans from the position to the goal with the new threats (:func:`mavplan.planning.pipeline.plan_route`);
 4. skips the upload when the new route lies within ``tolerance_km`` of the remaining one, or
    when it is not better against the new threats than the remaining one (``skipped``);
 5. else splices the new route into the mission (:mod:`.splice`), uploads it verified (the
@@ -34,12 +34,12 @@ from pymavlink.dialects.v20.common import MISSION_STATE_NOT_STARTED as NOT_START
 
 from ..errors import MavplanError
 from ..geo import geodetic_to_enu_km
-from ..link import commands
-from ..link.transfer import MissionClient
-from ..planner import PlanOptions, plan_route, warm_up
-from ..signing import guard_of
-from ..survivability import path_cost, path_survivability
-from ..threat_feed import ThreatFeed
+from ..mavlink import commands
+from ..mavlink.transfer import MissionClient
+from ..planning.pipeline import PlanOptions, plan_route, warm_up
+from ..mavlink.signing import guard_of
+from ..planning.survivability import path_cost, path_survivability
+from ..threats.feed import ThreatFeed
 from .events import EventLog
 from .intake import ThreatIntake
 from .splice import FlyingPlan, initial_plan, route_distance_km, splice

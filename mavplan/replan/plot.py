@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..plot import field_axes, pyplot, save_map
-from ..threat_model import exclusion_radius_km
+from ..planning.threat_model import exclusion_radius_km
 from .track import field_of
 
 

@@ -10,9 +10,9 @@ Use::
 
 from __future__ import annotations
 
-from .. import dialect
-from ..link.connection import open_link, parse_connection
-from ..link.vehicle import SimVehicle
+from ..mavlink import dialect
+from ..mavlink.connection import open_link, parse_connection
+from ..sim.vehicle import SimVehicle
 from .events import EventLog, status_line
 from .loop import FlightResult, FlyOptions, Replanner
 from .threat_link import ThreatLink

@@ -5,7 +5,7 @@ threats.
 It runs in a thread of its own and owns its connection (mavplan dialect, MAVLink 2, signed
 when a key is given). It sends HEARTBEAT every second (``system_id``, component 1, a fixed-wing
 of the vehicle's flavour; at once to a new sender); speaks the vehicle side of the mission
-protocol for the FENCE type (:class:`mavplan.link.mission_server.MissionServer`: atomic commit,
+protocol for the FENCE type (:class:`mavplan.mavlink.mission_server.MissionServer`: atomic commit,
 download of the fence it holds, clear); answers MISSION and RALLY uploads and clears
 MAV_MISSION_UNSUPPORTED (a clear of MAV_MISSION_TYPE_ALL clears the fence; reads of MISSION and
 RALLY answer an empty list);
@@ -25,12 +25,12 @@ import threading
 import time
 from collections import deque
 
-from .. import dialect
-from ..link.connection import autopilot_of, bound_address, mavlink, open_mavfile, parse_connection
-from ..link.mission_server import MissionServer, MissionStore
-from ..link.worker import EndpointWorker, peer_connect_string
-from ..mission import FENCE, Mission
-from ..signing import guard_of, setup_signing
+from ..mavlink import dialect
+from ..mavlink.connection import autopilot_of, bound_address, mavlink, open_mavfile, parse_connection
+from ..mavlink.mission_server import MissionServer, MissionStore
+from ..mavlink.worker import EndpointWorker, peer_connect_string
+from ..mission.items import FENCE, Mission
+from ..mavlink.signing import guard_of, setup_signing
 from .intake import threat_rejections
 
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2

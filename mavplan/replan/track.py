@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geo import geodetic_to_enu_km
-from ..survivability import ThreatField, path_survivability
+from ..planning.survivability import ThreatField, path_survivability
 
 
 class Track:
@@ -87,6 +87,6 @@ def track_survivability(track_km: np.ndarray, field: ThreatField, worst: bool = 
 
 
 def field_of(threats) -> ThreatField:
-    """A ThreatField from a tuple of :class:`mavplan.scenario.Threat` (empty too)."""
+    """A ThreatField from a tuple of :class:`mavplan.planning.scenario.Threat` (empty too)."""
     return ThreatField.from_arrays([(t.x_km, t.y_km) for t in threats], [t.sigma_km for t in threats],
                                    [t.pk_max for t in threats])

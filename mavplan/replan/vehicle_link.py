@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 from collections import deque
 
-from ..link.connection import Link
+from ..mavlink.connection import Link
 from .track import Track
 
 

@@ -43,10 +43,10 @@ from dataclasses import replace
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from .errors import InputError
-from .geo import deg_to_e7, enu_km_to_geodetic, geodetic_to_enu_km
-from .mission import FENCE, MISSION, Mission, MissionItem
-from .threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
+from ..errors import InputError
+from ..geo import deg_to_e7, enu_km_to_geodetic, geodetic_to_enu_km
+from .items import FENCE, MISSION, Mission, MissionItem
+from ..planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
 
 FLAVOURS = ("ardupilot", "px4")
 
@@ -163,7 +163,7 @@ def route_from_mission(mission: Mission, origin, has_home: bool = True) -> np.nd
 def fence_from_scenario(scenario, level: float = DEFAULT_FENCE_PK) -> Mission:
     """The scenario's threats as a FENCE mission: one NAV_FENCE_CIRCLE_EXCLUSION per threat
     (frame GLOBAL, param1 = radius in m where its kill probability falls to ``level``,
-    :func:`mavplan.threat_model.exclusion_radius_km`), in threat order. Threats whose
+    :func:`mavplan.planning.threat_model.exclusion_radius_km`), in threat order. Threats whose
     ``pk_max`` never exceeds ``level`` (radius 0) are left out.
     """
     if not scenario.threats:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .planner import PlanResult
+from .pipeline import PlanResult
 
 
 def plan_table(r: PlanResult) -> str:

@@ -14,7 +14,7 @@ import struct
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..mission import Mission, MissionItem, command_name
+from ..mission.items import Mission, MissionItem, command_name
 
 #: Frames that mean the same in MISSION_ITEM_INT (MAVLink deprecates the *_INT ones there;
 #: ArduPilot answers with the plain ones whichever was sent).

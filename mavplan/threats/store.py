@@ -1,6 +1,6 @@
 """The live threat set: the scenario's threats plus what the link added, updated or removed.
 
-:class:`ThreatSet` holds :class:`mavplan.scenario.Threat` s under keys -- the threat id for
+:class:`ThreatSet` holds :class:`mavplan.planning.scenario.Threat` s under keys -- the threat id for
 threats that have one (scenario threats with ``id``, THREAT messages), ``("scenario", i)`` for
 scenario threats without an id, ``("fence", seq)`` for circles of the last FENCE upload -- and
 gives them back as a tuple in a stable order (first insertion first; an update keeps its
@@ -36,9 +36,9 @@ from typing import Hashable, Iterable
 
 import numpy as np
 
-from .scenario import Threat
-from .threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
-from .threat_intake import FenceCircle, ThreatUpdate
+from ..planning.scenario import Threat
+from ..planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
+from .intake import FenceCircle, ThreatUpdate
 
 #: Outcome kinds; the first four change the set.
 CHANGING = ("added", "replaced", "removed", "cleared")
@@ -195,7 +195,7 @@ class ThreatSet:
         return Outcome("cleared", count=n)
 
     def apply(self, update: ThreatUpdate) -> Outcome:
-        """Apply one checked THREAT message (:class:`mavplan.threat_intake.ThreatUpdate`)."""
+        """Apply one checked THREAT message (:class:`mavplan.threats.intake.ThreatUpdate`)."""
         if update.action == "clear":
             return self.clear(update.source, update.time_usec)
         if update.action == "remove":

@@ -2,7 +2,7 @@
 
 Two kinds of input (``docs/threats.md``):
 
-* a THREAT message of the mavplan dialect (:mod:`mavplan.dialect`): :meth:`ThreatValidator.threat_message`
+* a THREAT message of the mavplan dialect (:mod:`mavplan.mavlink.dialect`): :meth:`ThreatValidator.threat_message`
   gives a :class:`ThreatUpdate` (add, update, remove, clear) or a :class:`Rejected`;
 * the items of a FENCE upload: each MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION is a threat at the
   circle's centre with ``sigma_km = sigma_from_exclusion_radius_km(radius_km, pk_max=1.0)``,
@@ -33,9 +33,9 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from .mission import GLOBAL_FRAMES
-from .scenario import Area, Threat
-from .threat_model import DEFAULT_FENCE_PK, sigma_from_exclusion_radius_km
+from ..mission.items import GLOBAL_FRAMES
+from ..planning.scenario import Area, Threat
+from ..planning.threat_model import DEFAULT_FENCE_PK, sigma_from_exclusion_radius_km
 
 #: MAVPLAN_THREAT_ACTION values (as in ``mavplan/dialects/mavplan.xml``) and their names here.
 ACTIONS = {1: "add", 2: "update", 3: "remove", 4: "clear"}
@@ -104,7 +104,7 @@ def _is_finite(v) -> bool:
 
 def default_to_enu_km(origin) -> ToEnu:
     """``(lat_deg, lon_deg) -> (east_km, north_km)`` about ``origin`` with :mod:`mavplan.geo`."""
-    from .geo import geodetic_to_enu_km
+    from ..geo import geodetic_to_enu_km
 
     def to_enu_km(lat_deg, lon_deg):
         return geodetic_to_enu_km(lat_deg, lon_deg, origin)
@@ -230,7 +230,7 @@ class ThreatValidator:
                     ) -> tuple[list[FenceCircle], list[Rejected]]:
         """The exclusion circles of a fence upload as threats, and a Rejected for every other item.
 
-        ``items``: :class:`mavplan.mission.MissionItem` s (or MISSION_ITEM_INT messages) of the
+        ``items``: :class:`mavplan.mission.items.MissionItem` s (or MISSION_ITEM_INT messages) of the
         FENCE mission type: ``param1`` the radius in m, ``x``/``y`` the centre in degE7, a global
         frame (GLOBAL, GLOBAL_INT, GLOBAL_RELATIVE_ALT(_INT), GLOBAL_TERRAIN_ALT(_INT)).
         Positions are converted in one vectorised call.

@@ -6,7 +6,7 @@ and MAVProxy write it). Sent to a vehicle:
 
 - ArduPilot: the items as they are (ArduPilot keeps item 0 as its home);
 - PX4: the home item dropped and the sequence numbers shifted down, as QGroundControl does
-  (:func:`mavplan.mission_builder.drop_home`; the first remaining item becomes ``current``);
+  (:func:`mavplan.mission.builder.drop_home`; the first remaining item becomes ``current``);
 - GENERIC (any other autopilot): the items as they are.
 
 Only a MISSION has a home item; FENCE and RALLY items always go as they are. Frames are never
@@ -18,9 +18,9 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from ..mission import MISSION, Mission, MissionItem, home_item
-from ..mission_builder import drop_home
-from .connection import ARDUPILOT, GENERIC, check_flavour
+from .items import MISSION, Mission, MissionItem, home_item
+from .builder import drop_home
+from ..mavlink.connection import ARDUPILOT, GENERIC, check_flavour
 
 
 def has_home_item(flavour: str) -> bool:
@@ -39,7 +39,7 @@ def to_vehicle(mission: Mission, flavour: str) -> Mission:
 
 def add_home(mission: Mission, home: MissionItem) -> Mission:
     """``home`` at seq 0 followed by the items of ``mission`` renumbered (the inverse of
-    :func:`~mavplan.mission_builder.drop_home`: home becomes ``current``, the rest not)."""
+    :func:`~mavplan.mission.builder.drop_home`: home becomes ``current``, the rest not)."""
     items = [replace(home, current=1)] + [replace(it, current=0) for it in mission.items]
     return Mission.renumbered(items, MISSION)
 

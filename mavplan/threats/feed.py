@@ -1,7 +1,7 @@
 """The threat pipeline the replanner calls: rate limit, check, apply, coalesce into replan batches.
 
-:class:`ThreatFeed` ties :class:`RateLimiter`, :class:`mavplan.threat_intake.ThreatValidator`,
-:class:`mavplan.threat_store.ThreatSet` and :class:`Coalescer` together:
+:class:`ThreatFeed` ties :class:`RateLimiter`, :class:`mavplan.threats.intake.ThreatValidator`,
+:class:`mavplan.threats.store.ThreatSet` and :class:`Coalescer` together:
 
 * :meth:`ThreatFeed.offer` takes one received THREAT message and returns a :class:`Verdict` at
   once (accepted and what it changed, or refused with the reason) for the event log. The rate
@@ -26,9 +26,9 @@ from collections import Counter, OrderedDict
 from dataclasses import dataclass, field
 from typing import Hashable, Iterable
 
-from .scenario import Threat
-from .threat_intake import Rejected, ThreatValidator, ToEnu
-from .threat_store import Outcome, ThreatSet
+from ..planning.scenario import Threat
+from .intake import Rejected, ThreatValidator, ToEnu
+from .store import Outcome, ThreatSet
 
 
 class TokenBucket:
@@ -131,7 +131,7 @@ class Verdict:
     threat set took it (``outcome.kind``: ``added``, ``replaced``, ``removed``, ``cleared``,
     ``matched`` or, for a repeat, ``unchanged``). ``reason`` of a refused report:
     ``rate_limited``, ``stale`` or ``full`` (then ``outcome`` says what the set did), or a code of
-    :data:`mavplan.threat_intake.REASONS` (then ``rejected`` has the field and the details).
+    :data:`mavplan.threats.intake.REASONS` (then ``rejected`` has the field and the details).
     ``received_s``: when it was offered (monotonic s)."""
 
     accepted: bool

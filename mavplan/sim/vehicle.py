@@ -37,15 +37,15 @@ import time
 from dataclasses import dataclass
 
 from ..errors import InputError
-from ..mission import MISSION, Mission, MissionItem, home_item
-from ..signing import setup_signing
-from . import modes
-from .connection import (ARDUPILOT, PX4, autopilot_of, bound_address, mavlink, open_mavfile,
+from ..mission.items import MISSION, Mission, MissionItem, home_item
+from ..mavlink.signing import setup_signing
+from ..mavlink import modes
+from ..mavlink.connection import (ARDUPILOT, PX4, autopilot_of, bound_address, mavlink, open_mavfile,
                          parse_connection)
 from .faults import FaultMode, parse_fault
 from .flight import MISSION_STATE_VALUES, Flight, Home
-from .mission_server import DEFAULT_MAX_ITEMS, MISSION_TYPES, MissionServer, MissionStore
-from .worker import EndpointWorker, peer_connect_string
+from ..mavlink.mission_server import DEFAULT_MAX_ITEMS, MISSION_TYPES, MissionServer, MissionStore
+from ..mavlink.worker import EndpointWorker, peer_connect_string
 
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                  | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
@@ -83,7 +83,7 @@ class SimVehicle(EndpointWorker):
     ``request_retry_s``: how soon a missing item is asked for again (0.25 s, PX4's);
     ``default_speed_m_s``: cruise speed when the mission has no DO_CHANGE_SPEED;
     ``signing_key``: 32 bytes to sign with and to require of what it receives (MAVLink 2
-    signing, :mod:`mavplan.signing`; counters in ``signing_guard`` once started).
+    signing, :mod:`mavplan.mavlink.signing`; counters in ``signing_guard`` once started).
 
     Use :meth:`start` / :meth:`stop` (or ``with``); :meth:`mission` and :meth:`state` read the
     committed missions and the position from any thread.

@@ -22,7 +22,7 @@ def peer_connect_string(endpoint: Endpoint, address: tuple[str, int] | None) -> 
     """The connection string a peer on this machine uses to reach ``endpoint``, bound at
     ``address`` (a ``udpin``/``tcpin`` on port 0 is reached at the port it got).
 
-    >>> from mavplan.link.connection import parse_connection
+    >>> from mavplan.mavlink.connection import parse_connection
     >>> peer_connect_string(parse_connection("udpin:127.0.0.1:0"), ("127.0.0.1", 40123))
     'udpout:127.0.0.1:40123'
     """

@@ -25,7 +25,7 @@ import time
 from dataclasses import dataclass, field
 
 from ..errors import InputError
-from .worker import ThreadWorker
+from ..mavlink.worker import ThreadWorker
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import enum
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..errors import MavplanError
-from ..mission import MISSION_TYPE_NAMES
+from ..mission.items import MISSION_TYPE_NAMES
 
 
 class TransferResult(enum.Enum):

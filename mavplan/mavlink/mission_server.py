@@ -39,9 +39,9 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..mission import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
+from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
 from .connection import ARDUPILOT
-from .faults import EARLY_ACCEPT_AFTER, FaultMode
+from ..sim.faults import EARLY_ACCEPT_AFTER, FaultMode
 from .transfer import MISSION_TYPES, item_from_message, legacy_xy_scale
 
 FENCE_COMMANDS = frozenset({

@@ -18,7 +18,7 @@ MISSION_REQUEST_INT. The transfer gives up when nothing new has come for
 ``timeout_s * (retries + 1)`` (9 s by default: QGC's five retries of 1.5 s). Items are sent
 again whenever the vehicle asks for them again. The whole operation is bounded by a deadline
 (by default 30 s + 0.25 s per item). Failure raises
-:class:`~mavplan.link.results.MissionTransferError` naming the :class:`TransferResult`; an
+:class:`~mavplan.mavlink.results.MissionTransferError` naming the :class:`TransferResult`; an
 upload that fails is cancelled at the vehicle with MISSION_ACK OPERATION_CANCELLED, as the
 protocol allows, so it keeps its old mission.
 
@@ -47,7 +47,7 @@ from typing import Callable
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..errors import InputError
-from ..mission import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
+from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
 from .compare import mission_differences
 from .connection import ARDUPILOT, Link, LinkError
 from .results import MissionTransferError, TransferResult

@@ -9,7 +9,7 @@ Where the code comes from
     pymavlink version and mavgen's Python generator), so a change to any of them regenerates it
     and two installs never share a stale module. Generation takes about 0.2 s, offline. If the
     cache directory cannot be written, the code is generated into a temporary directory, imported
-    and the directory removed. ``python -m mavplan.dialect`` prints the cached file's path,
+    and the directory removed. ``python -m mavplan.mavlink.dialect`` prints the cached file's path,
     (re)generating it.
 
     ``common.xml`` (with ``standard.xml`` and ``minimal.xml`` it includes) is taken from the
@@ -29,7 +29,7 @@ How it meets mavutil
     connection the process opens afterwards, and pick v1.0 or v2.0 from the ``MAVLINK20``
     environment variable. :func:`connect` is ``mavlink_connection`` followed by :func:`attach`.
 
-Attach before any traffic and before setting up signing (:mod:`mavplan.signing`): the
+Attach before any traffic and before setting up signing (:mod:`mavplan.mavlink.signing`): the
 ``MAVLink`` object carries the parser state and the signing state.
 """
 
@@ -47,13 +47,13 @@ import threading
 from pathlib import Path
 from types import ModuleType
 
-from .atomic import write_atomic
-from .errors import MavplanError
+from ..atomic import write_atomic
+from ..errors import MavplanError
 
 #: The dialect's XML, shipped as package data.
 DIALECT_XML = Path(__file__).resolve().parent / "dialects" / "mavplan.xml"
 #: Name the generated module is registered under in ``sys.modules``.
-MODULE_NAME = "mavplan.dialects.mavplan_v20"
+MODULE_NAME = "mavplan.mavlink.dialects.mavplan_v20"
 #: Environment variable naming the cache directory for the generated code.
 CACHE_ENV = "MAVPLAN_CACHE_DIR"
 
@@ -244,7 +244,7 @@ def attach(conn):
     component, sequence number, callbacks and parsing mode, and marks the connection as
     MAVLink 2 so that mavutil's automatic version switch (on the first MAVLink 2 byte it
     receives) does not swap the object back to its global dialect. Call it right after opening
-    the connection, before reading and before :func:`mavplan.signing.setup_signing`.
+    the connection, before reading and before :func:`mavplan.mavlink.signing.setup_signing`.
     """
     mod = load()
     old = conn.mav
@@ -278,7 +278,7 @@ def is_attached(conn) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m mavplan.dialect``: print the generated module's path, generating it."""
+    """``python -m mavplan.mavlink.dialect``: print the generated module's path, generating it."""
     files = source_files()
     path = _ensure_cached(files)
     if path is None:

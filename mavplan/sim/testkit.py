@@ -10,7 +10,7 @@ import socket
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..mission import FENCE, MISSION, RALLY, Mission, MissionItem
+from ..mission.items import FENCE, MISSION, RALLY, Mission, MissionItem
 
 #: Zurich-ish, like PX4's default SITL home.
 BASE_LAT_E7 = 473_977_420
@@ -61,9 +61,9 @@ def vehicle_link(*, flavour: str = "ardupilot", relay=None, client_kw=None, link
     """``(vehicle, link, client)``: a SimVehicle on ``udpin:127.0.0.1:0``, optionally behind a
     LossyRelay (``relay``: dict of LossyRelay keyword arguments), a Link and a MissionClient
     (``client_kw``). All are stopped and closed on exit, whatever happens."""
-    from .connection import open_link
+    from ..mavlink.connection import open_link
     from .relay import LossyRelay
-    from .transfer import MissionClient
+    from ..mavlink.transfer import MissionClient
     from .vehicle import SimVehicle
 
     v = SimVehicle("udpin:127.0.0.1:0", flavour=flavour, **vehicle_kw)

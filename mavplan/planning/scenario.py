@@ -25,7 +25,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import ScenarioError
+from ..errors import ScenarioError
 
 try:  # Python 3.11+
     import tomllib as _toml

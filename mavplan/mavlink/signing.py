@@ -9,7 +9,7 @@ Keys
     (``chmod 600``); :func:`load_key` warns when others may read one. Ground stations that
     derive the key from a passphrase (MAVProxy's ``signing setup PASSPHRASE``, Mission Planner)
     use SHA-256 of the passphrase: :func:`key_from_passphrase`, or
-    ``python -m mavplan.signing`` which reads a passphrase on stdin and prints the hex key.
+    ``python -m mavplan.mavlink.signing`` which reads a passphrase on stdin and prints the hex key.
     Error messages never show a key.
 
 On a connection
@@ -35,7 +35,7 @@ On a connection
     timestamp then locks the genuine sender out), and before pymavlink PR #1087 (2025) it
     never advanced a stream's timestamp after its first packet, which let replays through.
 
-Set up signing after :func:`mavplan.dialect.attach`: both act on ``conn.mav``.
+Set up signing after :func:`mavplan.mavlink.dialect.attach`: both act on ``conn.mav``.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Collection, Mapping
 
-from .errors import InputError
+from ..errors import InputError
 
 #: Environment variable holding the signing key as 64 hexadecimal digits.
 ENV_VAR = "MAVPLAN_SIGNING_KEY"
@@ -238,7 +238,7 @@ class SigningGuard:
         if getattr(module, "WIRE_PROTOCOL_VERSION", None) != "2.0" or conn.WIRE_PROTOCOL_VERSION != "2.0":
             # a MAVLink 1 object cannot sign, and mavutil would replace it (signing state and
             # all) on the first MAVLink 2 byte received
-            raise RuntimeError("signing needs a MAVLink 2 connection: mavplan.dialect.attach() it first")
+            raise RuntimeError("signing needs a MAVLink 2 connection: mavplan.mavlink.dialect.attach() it first")
         if getattr(mav, "_mavplan_signing_guard", None) is not None:
             raise RuntimeError("signing is already set up on this connection")
         conn.setup_signing(self._key, sign_outgoing=sign_outgoing,
@@ -289,12 +289,12 @@ def guard_of(conn) -> SigningGuard | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m mavplan.signing``: read a passphrase on stdin, print its key in hex."""
+    """``python -m mavplan.mavlink.signing``: read a passphrase on stdin, print its key in hex."""
     line = sys.stdin.readline().rstrip("\r\n")
     try:
         print(key_from_passphrase(line).hex())
     except SigningKeyError as e:
-        print(f"mavplan.signing: {e}", file=sys.stderr)
+        print(f"mavplan.mavlink.signing: {e}", file=sys.stderr)
         return 2
     return 0
 

@@ -20,7 +20,7 @@ class PlanOptions:
     ``length_weight``: 1/km times path length added to J (the paper's flight-time term, default 0);
     ``rel_tol``: VVCO stops when a sweep lowers J by less than rel_tol * max(1, J);
     ``search``: VVCO's per-waypoint step, "global" (default) or "nearest" (the paper's section
-    2.4.3 exactly), see :mod:`mavplan.vvco`; with pruning, the first VVCO runs "nearest" and the
+    2.4.3 exactly), see :mod:`mavplan.planning.vvco`; with pruning, the first VVCO runs "nearest" and the
     pruned route is polished with ``search`` (with ``method="simultaneous"``, VVCO polishes the
     pruned route when pruning removed waypoints)."""
 

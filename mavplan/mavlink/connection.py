@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Iterable
 
 from ..errors import InputError, MavplanError
-from ..signing import setup_signing
+from .signing import setup_signing
 
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402  (must follow MAVLINK20)
@@ -318,7 +318,7 @@ def open_link(connect: str, *, timeout_s: float = 10.0, target_system: int | Non
     """Open ``connect`` (a connection string), wait up to ``timeout_s`` for the autopilot's
     HEARTBEAT and return the :class:`Link`. With ``signing_key`` (32 bytes) the link signs from
     its first byte and refuses unsigned, badly signed and replayed messages
-    (:func:`mavplan.signing.setup_signing`). Raises InputError for a malformed string (naming
+    (:func:`mavplan.mavlink.signing.setup_signing`). Raises InputError for a malformed string (naming
     ``field_name``) and LinkError when the port cannot be opened or no autopilot answers in time."""
     ep = parse_connection(connect, field_name, baud=baud)
     conn = open_mavfile(ep, source_system=source_system, source_component=source_component,

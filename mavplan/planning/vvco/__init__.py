@@ -33,8 +33,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .options import SEARCHES
-from .survivability import ThreatField, _pair_cost, candidate_pairs
+from ..options import SEARCHES
+from ..survivability import ThreatField, _pair_cost, candidate_pairs
 
 
 
@@ -549,6 +549,6 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
 
 
 def _seg_J(P, field, ptr, idx, worst):
-    from .survivability import segments_cost
+    from ..survivability import segments_cost
 
     return segments_cost(P[:-1], P[1:], field, worst, pairs=(ptr, idx))[0].copy()

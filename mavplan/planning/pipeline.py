@@ -1,9 +1,9 @@
 """The planning pipeline: roadmap (step 1) -> optimiser (step 2) -> pruning, timed.
 
-Pure: a :class:`~mavplan.scenario.Scenario` (or arrays) in, a :class:`PlanResult` out; no I/O.
+Pure: a :class:`~mavplan.planning.scenario.Scenario` (or arrays) in, a :class:`PlanResult` out; no I/O.
 Units: km in the scenario's local ENU frame.
 
->>> from mavplan.scenario import scenario_from_dict
+>>> from mavplan.planning.scenario import scenario_from_dict
 >>> s = scenario_from_dict({"origin": {"lat_deg": 36.0, "lon_deg": 127.0},
 ...     "area": {"x_km": [0, 30], "y_km": [0, 30]},
 ...     "route": {"start_km": [2, 2], "goal_km": [28, 28], "altitude_m": 500},

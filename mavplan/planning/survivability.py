@@ -1,5 +1,5 @@
 """Path survivability (Park et al., eq. 2, 4) against the threat model of
-:mod:`mavplan.threat_model` (eq. 1), in -ln form: a segment i survives threat j with
+:mod:`mavplan.planning.threat_model` (eq. 1), in -ln form: a segment i survives threat j with
 ``S_ij = 1 - Pk_j(d_ij)``, d_ij its closest approach.
 
 Pure: arrays in, arrays out (numba kernels, a k-d tree for culling). Units: km throughout.
