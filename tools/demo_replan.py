@@ -29,7 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from mavplan import dialect  # noqa: E402
+from mavplan.mavlink import dialect  # noqa: E402
 from mavplan.atomic import write_atomic  # noqa: E402
 from mavplan.geo import enu_km_to_geodetic  # noqa: E402
 from mavplan.planning.pipeline import plan  # noqa: E402
