@@ -1,0 +1,130 @@
+"""VVCO's global scan kernels (numba): a waypoint's two-segment cost on a grid about the
+segment joining its neighbours, with early exit once a partial sum exceeds the best so far,
+and one scan sweep over the waypoints (the paper's section 2.4.2: *the* best position with the
+neighbours fixed). Positions in km; see :mod:`._newton` for the array arguments.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ..survivability import _pair_cost
+from ._newton import _solve_waypoint, _waypoint_cost
+
+
+@numba.njit(cache=True)
+def _capped_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f, cap):
+    """``f`` plus the cost of segment a -> b over the candidates idx[lo:hi]; stops summing as
+    soon as the total exceeds ``cap`` (every term is >= 0, so the rest cannot bring it back)."""
+    J = 0.0
+    for m in range(lo, hi):
+        j = idx[m]
+        c = _pair_cost(ax, ay, bx, by, tx[j], ty[j], kappa[j], pk[j], qcut[j])[0]
+        if worst:
+            J = max(J, c)
+        else:
+            J += c
+        if f + J > cap:
+            break
+    return f + J
+
+
+@numba.njit(cache=True)
+def _two_segment_cost(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam, cap):
+    """Cost of a -> w -> b over the candidates idx[lo:hi] (one list for both segments), with the
+    length term; a value above ``cap`` is only known to be above it."""
+    f = 0.0
+    if lam > 0.0:
+        f = lam * (np.hypot(wx - ax, wy - ay) + np.hypot(bx - wx, by - wy))
+    if f > cap:
+        return f
+    f = _capped_cost(ax, ay, wx, wy, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f, cap)
+    if f > cap:
+        return f
+    return _capped_cost(wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f, cap)
+
+
+@numba.njit(cache=True)
+def _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam,
+                   xlo, xhi, ylo, yhi, margin, step, max_n, cap):
+    """The best point below ``cap`` of a grid (spacing about ``step``, at most ``max_n`` per
+    axis) over the points within ``margin`` of the segment a -> b and inside the box:
+    (x, y, cost); cost inf when no point is below ``cap``."""
+    x0 = max(min(ax, bx) - margin, xlo)
+    x1 = min(max(ax, bx) + margin, xhi)
+    y0 = max(min(ay, by) - margin, ylo)
+    y1 = min(max(ay, by) + margin, yhi)
+    # (counts in floats first: a tiny step must not overflow the integer)
+    nx = int(min(float(max_n), np.ceil(max(x1 - x0, 0.0) / step) + 1.0))
+    ny = int(min(float(max_n), np.ceil(max(y1 - y0, 0.0) / step) + 1.0))
+    ex = bx - ax
+    ey = by - ay
+    L2 = ex * ex + ey * ey
+    best_x = ax
+    best_y = ay
+    best = cap
+    found = False
+    for i in range(nx):
+        gx = min(max(x0 + (x1 - x0) * i / max(nx - 1, 1), xlo), xhi)
+        for j in range(ny):
+            gy = min(max(y0 + (y1 - y0) * j / max(ny - 1, 1), ylo), yhi)
+            t = 0.0
+            if L2 > 0.0:
+                t = min(1.0, max(0.0, ((gx - ax) * ex + (gy - ay) * ey) / L2))
+            if np.hypot(gx - ax - t * ex, gy - ay - t * ey) > margin:
+                continue
+            f = _two_segment_cost(ax, ay, gx, gy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst,
+                                  lam, best)
+            if f < best:
+                best = f
+                best_x = gx
+                best_y = gy
+                found = True
+    if not found:
+        return best_x, best_y, np.inf
+    return best_x, best_y, best
+
+
+@numba.njit(cache=True)
+def _scan_sweep(P, seg_J, todo, tx, ty, kappa, pk, qcut, ptr, idx, worst, lam, xlo, xhi, ylo, yhi,
+                margin, step, max_n, xtol, order, gain_tol):
+    """One global sweep: each waypoint k in ``order`` moves to the best point of its scan grid,
+    polished to the local minimum nearest it, when that lowers the cost of its two segments by
+    more than ``gain_tol``. Only waypoints marked in ``todo`` are scanned (the scan depends on the
+    neighbours only); a move marks its neighbours. The candidates of waypoint k are
+    idx[ptr[k-1]:ptr[k]], built for the segment P[k-1] -> P[k+1] widened by margin + step: they
+    hold only while the neighbours stay put, so ``order`` must not hold two adjacent waypoints
+    (the caller scans odd and even ones in turn, with lists rebuilt between). P, seg_J and todo
+    updated in place; returns the number of waypoints moved."""
+    moved = 0
+    for k in order:
+        if not todo[k]:
+            continue
+        todo[k] = False
+        ax = P[k - 1, 0]
+        ay = P[k - 1, 1]
+        bx = P[k + 1, 0]
+        by = P[k + 1, 1]
+        lo = ptr[k - 1]
+        hi = ptr[k]
+        # the current cost from seg_J (exact): the neighbours' list need not cover where w is now
+        f_old = _waypoint_cost(P, seg_J, k, lam)
+        if f_old - lam * np.hypot(bx - ax, by - ay) <= gain_tol:
+            continue  # no position can lower the cost by more than gain_tol
+        gx, gy, f_grid = _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam,
+                                        xlo, xhi, ylo, yhi, margin, step, max_n, f_old - gain_tol)
+        if not f_grid < f_old - gain_tol:
+            continue
+        wx, wy, f, c1, c2, _ = _solve_waypoint(ax, ay, gx, gy, bx, by, tx, ty, kappa, pk, qcut, idx,
+                                               lo, hi, lo, hi, worst, lam, xlo, xhi, ylo, yhi, gx, gy,
+                                               step, xtol, 50, 0.0)
+        if f < f_old - gain_tol:
+            P[k, 0] = wx
+            P[k, 1] = wy
+            seg_J[k - 1] = c1
+            seg_J[k] = c2
+            moved += 1
+            todo[k - 1] = True
+            todo[k + 1] = True
+    return moved
