@@ -27,7 +27,8 @@ with an empty MISSION answers a one-item list, its home, as ArduPilot does.
 
 Clear: MISSION_CLEAR_ALL (MISSION, FENCE, RALLY or ALL) empties the type and ACKs ACCEPTED.
 
-Failure modes (:mod:`.faults`) bend these rules as QGroundControl's MockLink does.
+A :class:`Deviations` object bends these rules at named points (the simulated vehicle's
+failure modes, after QGroundControl's MockLink); the default bends none.
 """
 
 from __future__ import annotations
@@ -41,8 +42,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
 from .connection import ARDUPILOT
-from ..sim.faults import EARLY_ACCEPT_AFTER, FaultMode
-from .transfer import MISSION_TYPES, item_from_message, legacy_xy_scale
+from .server_rules import NO_DEVIATIONS, Deviations
+from ..mission.wire import MISSION_TYPES, item_float_fields, item_from_message, item_int_fields
 
 FENCE_COMMANDS = frozenset({
     mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
@@ -104,7 +105,7 @@ class _Finished:
 class _Download:
     mission: Mission
     last_rx: float
-    item1_ignored: bool = False
+    flags: set = field(default_factory=set)
 
 
 @dataclass
@@ -128,7 +129,7 @@ class MissionServer:
     (asks with legacy MISSION_REQUEST unless ``legacy_requests=False``; answers an empty
     MISSION with its home) or ``"px4"`` (MISSION_REQUEST_INT); ``upload_timeout_s``: give-up
     time without a message from the sender (s); ``request_retry_s``: re-request period (s);
-    ``fail_result``: the MAV_MISSION_RESULT of a fault mode's error ACK; ``home_item``: returns
+    ``deviations``: a :class:`Deviations` (default: none); ``home_item``: returns
     the home as a MissionItem (or None); ``on_commit(mission, sender)`` runs after each commit (``sender``: the (system, component) whose upload or clear it was);
     ``upload_types``: the MAV_MISSION_TYPEs it takes uploads and clears of (others are answered
     MAV_MISSION_UNSUPPORTED; a clear of MAV_MISSION_TYPE_ALL clears these); downloads of every
@@ -137,10 +138,9 @@ class MissionServer:
     """
 
     def __init__(self, mav, store: MissionStore, *, system_id: int = 1, component_id: int = 1,
-                 flavour: str = ARDUPILOT, fault: FaultMode = FaultMode.NONE,
+                 flavour: str = ARDUPILOT, deviations: Deviations = NO_DEVIATIONS,
                  upload_timeout_s: float = 5.0, request_retry_s: float = 0.25,
                  max_items: int = DEFAULT_MAX_ITEMS, legacy_requests: bool | None = None,
-                 fail_result: int = mavlink.MAV_MISSION_ERROR,
                  home_item: Callable[[], MissionItem | None] | None = None,
                  on_commit: Callable[[Mission, tuple[int, int]], None] | None = None,
                  clock: Callable[[], float] = time.monotonic,
@@ -152,12 +152,11 @@ class MissionServer:
         self.system_id = system_id
         self.component_id = component_id
         self.flavour = flavour
-        self.fault = fault
+        self.deviations = deviations
         self.upload_timeout_s = float(upload_timeout_s)
         self.request_retry_s = float(request_retry_s)
         self.max_items = int(max_items)
         self.legacy_requests = (flavour == ARDUPILOT) if legacy_requests is None else legacy_requests
-        self.fail_result = int(fail_result)
         self.home_item = home_item or (lambda: None)
         self.on_commit = on_commit
         self.clock = clock
@@ -166,8 +165,6 @@ class MissionServer:
         self._uploads: dict[int, _Upload] = {}
         self._finished: dict[int, _Finished] = {}
         self._downloads: dict[tuple, _Download] = {}
-        self._ignore_next_count = {t: True for t in MISSION_TYPES}
-        self._ignore_next_list = {t: True for t in MISSION_TYPES}
 
     # -- dispatch --------------------------------------------------------------------------
     def handle(self, m) -> bool:
@@ -216,17 +213,16 @@ class MissionServer:
         self._ack(sender, result, mission_type)
 
     def _request(self, up: _Upload, seq: int, *, first: bool, now: float) -> None:
-        f = self.fault
+        dev = self.deviations
+        ask = seq
         if first:
-            if f is FaultMode.NO_REQUEST_1 and seq == 1:
+            if dev.stall_at(seq):
                 up.stalled = True
                 return
-            if (f is FaultMode.ERROR_ACK_0 and seq == 0) or (f is FaultMode.ERROR_ACK_1 and seq == 1):
-                self._reject(up.mission_type, up.sender, self.fail_result)
+            if dev.error_at(seq):
+                self._reject(up.mission_type, up.sender, dev.fail_result)
                 return
-        ask = seq
-        if first and ((f is FaultMode.WRONG_SEQ_0 and seq == 0) or (f is FaultMode.WRONG_SEQ_1 and seq == 1)):
-            ask = seq + 1
+            ask = dev.ask_first(seq)
         if self.legacy_requests:
             self.mav.mission_request_send(up.sender[0], up.sender[1], ask, up.mission_type)
         else:
@@ -249,19 +245,12 @@ class MissionServer:
         if n > self.max_items:
             self._reject(mt, sender, mavlink.MAV_MISSION_NO_SPACE)
             return
-        if self.fault is FaultMode.COUNT_NO_RESPONSE:
+        if not self.deviations.take_count(mt):
             return
-        if self.fault is FaultMode.COUNT_FIRST_IGNORED and self._ignore_next_count[mt]:
-            self._ignore_next_count[mt] = False
-            return
-        self._ignore_next_count[mt] = True
         up = _Upload(mt, n, sender, last_rx=now)
         self._uploads[mt] = up
         self._finished.pop(mt, None)
         self.stats.uploads_started += 1
-        if self.fault is FaultMode.NO_REQUEST_0:
-            up.stalled = True
-            return
         self._request(up, 0, first=True, now=now)
 
     def _check_item(self, it: MissionItem) -> int:
@@ -287,7 +276,7 @@ class MissionServer:
         if up is None or up.sender != sender:
             fin = self._finished.get(mt)
             if (fin is not None and fin.sender == sender and fin.count and m.seq == fin.count - 1
-                    and self.fault is not FaultMode.NO_FINAL_ACK):
+                    and self.deviations.final_ack() != "silent"):
                 self._ack(sender, fin.result, mt)  # the ground station lost our final ACK
             return
         up.last_rx = now
@@ -309,19 +298,21 @@ class MissionServer:
         up.items.append(item)
         up.expected += 1
         if up.expected < up.count:
-            if self.fault is FaultMode.EARLY_ACCEPT and up.expected == EARLY_ACCEPT_AFTER:
+            if self.deviations.accept_early(up.expected):
                 self._reject(mt, sender, mavlink.MAV_MISSION_ACCEPTED)
                 return
             self._request(up, up.expected, first=True, now=now)
             return
-        if self.fault is FaultMode.ERROR_FINAL_ACK:
-            self._finished[mt] = _Finished(sender, up.count, self.fail_result)
-            self._reject(mt, sender, self.fail_result)
+        final = self.deviations.final_ack()
+        if final == "error":
+            fail = self.deviations.fail_result
+            self._finished[mt] = _Finished(sender, up.count, fail)
+            self._reject(mt, sender, fail)
             return
         del self._uploads[mt]
         self._commit(Mission.renumbered(up.items, mt), sender)
         self._finished[mt] = _Finished(sender, up.count, mavlink.MAV_MISSION_ACCEPTED)
-        if self.fault is not FaultMode.NO_FINAL_ACK:
+        if final != "silent":
             self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
 
     def _commit(self, mission: Mission, sender: tuple[int, int]) -> None:
@@ -354,12 +345,8 @@ class MissionServer:
         if mt not in MISSION_TYPES:
             self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
             return
-        if self.fault is FaultMode.LIST_NO_RESPONSE:
+        if not self.deviations.take_list(mt):
             return
-        if self.fault is FaultMode.LIST_FIRST_IGNORED and self._ignore_next_list[mt]:
-            self._ignore_next_list[mt] = False
-            return
-        self._ignore_next_list[mt] = True
         d = _Download(self._snapshot(mt), now)
         self._downloads[(sender, mt)] = d
         self.stats.downloads += 1
@@ -377,29 +364,19 @@ class MissionServer:
         if seq >= n:
             self._ack(sender, mavlink.MAV_MISSION_INVALID_SEQUENCE, mt)
             return
-        f = self.fault
-        if seq == 1:
-            if f is FaultMode.READ_NO_ITEM_1:
-                return
-            if f is FaultMode.READ_ITEM_1_FIRST_IGNORED and not d.item1_ignored:
-                d.item1_ignored = True
-                return
-            if f is FaultMode.READ_ERROR_ACK_1:
-                self._ack(sender, self.fail_result, mt)
-                return
-            if f is FaultMode.READ_WRONG_SEQ_1:
-                seq = min(seq + 1, n - 1)
+        how = self.deviations.read(seq, d)
+        if how == "ignore":
+            return
+        if how == "error":
+            self._ack(sender, self.deviations.fail_result, mt)
+            return
+        if isinstance(how, int):
+            seq = min(how, n - 1)
         it = d.mission[seq]
         if m.get_type() == "MISSION_REQUEST":
-            scale = legacy_xy_scale(it.frame)
-            x, y = it.x / scale, it.y / scale
-            self.mav.mission_item_send(sender[0], sender[1], it.seq, it.frame, it.command,
-                                       it.current, it.autocontinue, it.param1, it.param2,
-                                       it.param3, it.param4, x, y, it.z, mt)
+            self.mav.mission_item_send(sender[0], sender[1], *item_float_fields(it))
         else:
-            self.mav.mission_item_int_send(sender[0], sender[1], it.seq, it.frame, it.command,
-                                           it.current, it.autocontinue, it.param1, it.param2,
-                                           it.param3, it.param4, int(it.x), int(it.y), it.z, mt)
+            self.mav.mission_item_int_send(sender[0], sender[1], *item_int_fields(it))
 
     # -- clear -----------------------------------------------------------------------------
     def _on_clear(self, m, sender, now) -> None:

@@ -47,15 +47,16 @@ from typing import Callable
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..errors import InputError
-from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
+from ..mission.items import MISSION, Mission, MissionItem
+from ..mission.wire import check_mission_type, item_from_message, item_int_fields
 from .compare import mission_differences
 from .connection import ARDUPILOT, Link, LinkError
 from .results import MissionTransferError, TransferResult
+from .retry import Exchange, RttEstimator
 
 #: progress(phase, done, total): phase is "upload", "download" or "verify"; done/total in items.
 ProgressFn = Callable[[str, int, int], None]
 
-MISSION_TYPES = (MISSION, FENCE, RALLY)
 _REQUESTS = ("MISSION_REQUEST_INT", "MISSION_REQUEST")
 _ITEMS = ("MISSION_ITEM_INT", "MISSION_ITEM")
 MAX_ITEMS = 65535
@@ -80,75 +81,6 @@ class TransferReport:
     verified: bool = False
     verify_s: float = 0.0
     warnings: list[str] = field(default_factory=list)
-
-
-def legacy_xy_scale(frame: int) -> float:
-    """MISSION_ITEM_INT x/y over the legacy float MISSION_ITEM x/y in ``frame``: 1e7 (degE7)
-    for global frames, 1 for MAV_FRAME_MISSION, 1e4 (metres * 1e4) for the others."""
-    if frame in GLOBAL_FRAMES:
-        return 1e7
-    return 1.0 if frame == mavlink.MAV_FRAME_MISSION else 1e4
-
-
-def item_from_message(m) -> MissionItem:
-    """A MissionItem from a MISSION_ITEM_INT (or a legacy float MISSION_ITEM, converted with
-    :func:`legacy_xy_scale`, as MISSION_ITEM_INT defines x/y)."""
-    x, y = m.x, m.y
-    if m.get_type() == "MISSION_ITEM":
-        scale = legacy_xy_scale(m.frame)
-        x, y = round(x * scale), round(y * scale)
-    return MissionItem(seq=m.seq, frame=m.frame, command=m.command, current=m.current,
-                       autocontinue=m.autocontinue, param1=m.param1, param2=m.param2,
-                       param3=m.param3, param4=m.param4, x=int(x), y=int(y), z=m.z,
-                       mission_type=getattr(m, "mission_type", MISSION))
-
-
-def check_mission_type(mission_type: int) -> int:
-    if mission_type not in MISSION_TYPES:
-        raise InputError("mission_type", mission_type, "must be MISSION (0), FENCE (1) or RALLY (2)")
-    return mission_type
-
-
-class RttEstimator:
-    """Retry timeout from measured round trips (RFC 6298: srtt + 4 * rttvar), in seconds,
-    clamped to [min_s, max_s]; ``max_s`` until the first sample."""
-
-    def __init__(self, min_s: float, max_s: float):
-        self.min_s, self.max_s = float(min_s), float(max_s)
-        self.srtt: float | None = None
-        self.rttvar = 0.0
-
-    def sample(self, rtt_s: float) -> None:
-        if self.srtt is None:
-            self.srtt, self.rttvar = rtt_s, rtt_s / 2
-        else:
-            self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt_s)
-            self.srtt = 0.875 * self.srtt + 0.125 * rtt_s
-
-    @property
-    def rto_s(self) -> float:
-        if self.srtt is None:
-            return self.max_s
-        return min(self.max_s, max(self.min_s, self.srtt + 4 * self.rttvar))
-
-
-class _Exchange:
-    """One request that waits for an answer: when it was last sent, whether it was resent
-    (no RTT sample then: Karn's rule), and when the transfer last made progress."""
-
-    def __init__(self, now: float):
-        self.sent_at = now
-        self.resent = False
-        self.progress_at = now
-        self.backoff = 1.0
-
-    def sent(self, now: float, resend: bool, backoff: bool = False) -> None:
-        """Note a send; ``backoff`` doubles the wait before the next resend (MISSION_COUNT:
-        a vehicle that asks for a wrong item first must get to ask again before our next
-        COUNT restarts its upload)."""
-        self.sent_at = now
-        self.resent = resend
-        self.backoff = min(self.backoff * 2.0, 64.0) if backoff else 1.0
 
 
 class MissionClient:
@@ -189,7 +121,7 @@ class MissionClient:
         span = self.deadline_s if self.deadline_s is not None else 30.0 + 0.25 * count
         return time.monotonic() + span
 
-    def _recv(self, ex: _Exchange, deadline: float, types, mission_type: int):
+    def _recv(self, ex: Exchange, deadline: float, types, mission_type: int):
         """The next message of ``types`` about ``mission_type`` (another type's are dropped),
         waiting until a resend is due (the adaptive timeout), the patience runs out, or the
         deadline; None then."""
@@ -208,11 +140,11 @@ class MissionClient:
             if getattr(m, "mission_type", MISSION) == mission_type or m.get_type() == "MISSION_CURRENT":
                 return m
 
-    def _answered(self, ex: _Exchange, now: float) -> None:
+    def _answered(self, ex: Exchange, now: float) -> None:
         if not ex.resent:
             self.rtt.sample(now - ex.sent_at)
 
-    def _out_of_time(self, ex: _Exchange, deadline: float) -> str | None:
+    def _out_of_time(self, ex: Exchange, deadline: float) -> str | None:
         now = time.monotonic()
         if now >= deadline:
             return "deadline"
@@ -224,10 +156,7 @@ class MissionClient:
         return self.link.target_system, self.link.target_component
 
     def _send_item(self, item: MissionItem) -> None:
-        self.link.mav.mission_item_int_send(*self._ts(), item.seq, item.frame, item.command,
-                                            item.current, item.autocontinue, item.param1,
-                                            item.param2, item.param3, item.param4, int(item.x),
-                                            int(item.y), item.z, item.mission_type)
+        self.link.mav.mission_item_int_send(*self._ts(), *item_int_fields(item))
 
     def _cancel(self, mission_type: int, copies: int = 1) -> None:
         """Tell the vehicle we abandon the operation (MISSION_ACK OPERATION_CANCELLED),
@@ -258,7 +187,7 @@ class MissionClient:
             return "within the deadline"
         return f"for {self.patience_s:g} s"
 
-    def _await(self, ex: _Exchange, deadline: float, types, mt: int, rep: TransferReport, resend,
+    def _await(self, ex: Exchange, deadline: float, types, mt: int, rep: TransferReport, resend,
                timeout_detail: str, cancel: bool = False):
         """The next message of ``types``; on silence ``resend()`` (counted in ``rep``) until the
         patience or the deadline runs out, then fail with TIMEOUT and ``timeout_detail``, in
@@ -289,7 +218,7 @@ class MissionClient:
         deadline = self._deadline(n)
         rep = TransferReport("upload", mt, n)
         self.link.drain()
-        ex = _Exchange(t0)
+        ex = Exchange(t0)
         if mt in self._abandoned:
             # Our last upload of this type failed: the vehicle may still hold it open (if every
             # MISSION_ACK OPERATION_CANCELLED was lost); end it, it must not take our new items.
@@ -330,7 +259,7 @@ class MissionClient:
         return rep
 
     def _upload_items(self, mission: Mission, mt: int, n: int, rep: TransferReport,
-                      ex: _Exchange, deadline: float, progress) -> bool:
+                      ex: Exchange, deadline: float, progress) -> bool:
         """The protocol of an upload up to the final ACK; True when that ACK never came."""
         sent: set[int] = set()
         last_sent: int | None = None
@@ -412,7 +341,7 @@ class MissionClient:
         self.link.drain()
         rep = TransferReport("download", mt, 0)
         deadline = self._deadline(0)
-        ex = _Exchange(t0)
+        ex = Exchange(t0)
 
         def request_list():
             self.link.mav.mission_request_list_send(*self._ts(), mt)
@@ -437,7 +366,7 @@ class MissionClient:
                 self.link.mav.mission_request_int_send(*self._ts(), seq, mt)
 
             request_item()
-            ex = _Exchange(time.monotonic())
+            ex = Exchange(time.monotonic())
             rep.sent += 1
             while True:
                 m = self._await(ex, deadline, _ITEMS + ("MISSION_ACK",), mt, rep, request_item,
@@ -470,7 +399,7 @@ class MissionClient:
         self.link.drain()
         rep = TransferReport("clear", mt, 0)
         deadline = self._deadline(0)
-        ex = _Exchange(t0)
+        ex = Exchange(t0)
 
         def clear_all():
             self.link.mav.mission_clear_all_send(*self._ts(), mt)
@@ -497,7 +426,7 @@ class MissionClient:
         t0 = time.monotonic()
         rep = TransferReport("set_current", MISSION, 0)
         deadline = self._deadline(0)
-        ex = _Exchange(t0)
+        ex = Exchange(t0)
 
         def send_set_current():
             self.link.mav.mission_set_current_send(*self._ts(), seq)

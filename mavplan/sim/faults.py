@@ -49,7 +49,10 @@ from __future__ import annotations
 
 import enum
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from ..errors import InputError
+from ..mavlink.server_rules import Deviations
 
 
 class FaultMode(enum.Enum):
@@ -155,3 +158,66 @@ def parse_fault(name: "str | FaultMode | None", field_name: str = "fail") -> Fau
         if m.value == key:
             return m
     raise InputError(field_name, name, "unknown failure mode; one of " + ", ".join(fault_names()))
+
+
+class FaultDeviations(Deviations):
+    """The mission server's :class:`~mavplan.mavlink.server_rules.Deviations` for ``mode``;
+    error ACKs carry ``fail_result``. The "first ignored" modes keep, per mission type, whether
+    the next COUNT or REQUEST_LIST is to be ignored."""
+
+    def __init__(self, mode: FaultMode = FaultMode.NONE, fail_result: int = mavlink.MAV_MISSION_ERROR):
+        self.mode = mode
+        self.fail_result = int(fail_result)
+        self._ignore_next_count: dict[int, bool] = {}
+        self._ignore_next_list: dict[int, bool] = {}
+
+    @staticmethod
+    def _alternate(state: dict, mission_type: int) -> bool:
+        """True (take it) every other call per mission type, starting with False."""
+        ignore = state.get(mission_type, True)
+        state[mission_type] = not ignore
+        return not ignore
+
+    def take_count(self, mission_type: int) -> bool:
+        if self.mode is FaultMode.COUNT_NO_RESPONSE:
+            return False
+        if self.mode is FaultMode.COUNT_FIRST_IGNORED:
+            return self._alternate(self._ignore_next_count, mission_type)
+        return True
+
+    def stall_at(self, seq: int) -> bool:
+        return (self.mode is FaultMode.NO_REQUEST_0 and seq == 0) or (self.mode is FaultMode.NO_REQUEST_1 and seq == 1)
+
+    def error_at(self, seq: int) -> bool:
+        return (self.mode is FaultMode.ERROR_ACK_0 and seq == 0) or (self.mode is FaultMode.ERROR_ACK_1 and seq == 1)
+
+    def ask_first(self, seq: int) -> int:
+        wrong = (self.mode is FaultMode.WRONG_SEQ_0 and seq == 0) or (self.mode is FaultMode.WRONG_SEQ_1 and seq == 1)
+        return seq + 1 if wrong else seq
+
+    def accept_early(self, received: int) -> bool:
+        return self.mode is FaultMode.EARLY_ACCEPT and received == EARLY_ACCEPT_AFTER
+
+    def final_ack(self) -> str:
+        return {FaultMode.ERROR_FINAL_ACK: "error", FaultMode.NO_FINAL_ACK: "silent"}.get(self.mode, "accept")
+
+    def take_list(self, mission_type: int) -> bool:
+        if self.mode is FaultMode.LIST_NO_RESPONSE:
+            return False
+        if self.mode is FaultMode.LIST_FIRST_IGNORED:
+            return self._alternate(self._ignore_next_list, mission_type)
+        return True
+
+    def read(self, seq: int, download) -> str | int:
+        if seq != 1:
+            return "answer"
+        if self.mode is FaultMode.READ_NO_ITEM_1:
+            return "ignore"
+        if self.mode is FaultMode.READ_ITEM_1_FIRST_IGNORED and "item1_ignored" not in download.flags:
+            download.flags.add("item1_ignored")
+            return "ignore"
+        if self.mode is FaultMode.READ_ERROR_ACK_1:
+            return "error"
+        if self.mode is FaultMode.READ_WRONG_SEQ_1:
+            return seq + 1
+        return "answer"

@@ -39,18 +39,14 @@ from dataclasses import dataclass
 from ..errors import InputError
 from ..mission.items import MISSION, Mission, MissionItem, home_item
 from ..mavlink.signing import setup_signing
-from ..mavlink import modes
-from ..mavlink.connection import (ARDUPILOT, PX4, autopilot_of, bound_address, mavlink, open_mavfile,
+from ..mavlink.connection import (ARDUPILOT, PX4, bound_address, mavlink, open_mavfile,
                          parse_connection)
-from .faults import FaultMode, parse_fault
-from .flight import MISSION_STATE_VALUES, Flight, Home
+from .faults import FaultDeviations, FaultMode, parse_fault
+from .commands import VehicleCommands
+from .flight import Flight, Home
+from .telemetry import VehicleTelemetry
 from ..mavlink.mission_server import DEFAULT_MAX_ITEMS, MISSION_TYPES, MissionServer, MissionStore
 from ..mavlink.worker import EndpointWorker, peer_connect_string
-
-_CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                 | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT)
-
 
 @dataclass(frozen=True)
 class VehicleState:
@@ -74,7 +70,7 @@ class VehicleState:
     mission_versions: tuple[int, int, int]
 
 
-class SimVehicle(EndpointWorker):
+class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
     """A simulated fixed-wing autopilot on ``listen``; see the module doc.
 
     ``flavour``: ``"ardupilot"`` or ``"px4"``; ``fault``: a :class:`FaultMode` or its name;
@@ -124,10 +120,11 @@ class SimVehicle(EndpointWorker):
             home = Home(*home)
         self._lock = threading.RLock()
         self.flight = Flight(flavour=flavour, home=home, default_speed_m_s=default_speed_m_s)
-        self._server_args = dict(flavour=flavour, fault=parse_fault(fault),
-                                 upload_timeout_s=upload_timeout_s, request_retry_s=request_retry_s,
-                                 max_items=max_items, legacy_requests=legacy_requests,
-                                 fail_result=fail_result)
+        self._fault = parse_fault(fault)
+        self.fail_result = int(fail_result)
+        self._server_args = dict(flavour=flavour, upload_timeout_s=upload_timeout_s,
+                                 request_retry_s=request_retry_s, max_items=max_items,
+                                 legacy_requests=legacy_requests)
         self.server: MissionServer | None = None
         self._stop = threading.Event()
         self._started = threading.Event()
@@ -150,7 +147,9 @@ class SimVehicle(EndpointWorker):
             self.endpoint.host, self.endpoint.port)
         self.server = MissionServer(conn.mav, self.store, system_id=self.system_id,
                                     component_id=self.component_id, home_item=self._home_item,
-                                    on_commit=self._on_commit, **self._server_args)
+                                    on_commit=self._on_commit,
+                                    deviations=FaultDeviations(self._fault, self.fail_result),
+                                    **self._server_args)
         self._spawn(f"SimVehicle[{self.listen}]")
         self._started.wait(5.0)
         return self
@@ -163,15 +162,14 @@ class SimVehicle(EndpointWorker):
     # -- the API for tests and the replanner ------------------------------------------------
     @property
     def fault(self) -> FaultMode:
-        return self.server.fault if self.server else self._server_args["fault"]
+        return self._fault
 
     @fault.setter
     def fault(self, value) -> None:
-        f = parse_fault(value)
-        self._server_args["fault"] = f
+        self._fault = parse_fault(value)
         if self.server is not None:
             with self._lock:
-                self.server.fault = f
+                self.server.deviations = FaultDeviations(self._fault, self.fail_result)
 
     @property
     def stats(self):
@@ -267,179 +265,3 @@ class SimVehicle(EndpointWorker):
             handler = getattr(self, "_on_" + t.lower(), None)
             if handler is not None:
                 handler(m)
-
-    def _targets_us(self, m) -> bool:
-        return (getattr(m, "target_system", 0) in (0, self.system_id)
-                and getattr(m, "target_component", 0) in (0, self.component_id))
-
-    def _ack_command(self, m, command: int, result: int) -> None:
-        self._conn.mav.command_ack_send(command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent())
-
-    def _on_command_long(self, m) -> None:
-        if not self._targets_us(m):
-            return
-        self._command(m, m.command, (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7))
-
-    def _on_command_int(self, m) -> None:
-        if not self._targets_us(m):
-            return
-        self._command(m, m.command, (m.param1, m.param2, m.param3, m.param4, m.x / 1e7, m.y / 1e7, m.z))
-
-    def _command(self, m, cmd: int, p) -> None:
-        ok, denied, unsupported = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED,
-                                   mavlink.MAV_RESULT_UNSUPPORTED)
-        f = self.flight
-        result = ok
-        after = None
-        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            if p[0] >= 0.5:
-                result = ok if f.has_position else denied
-                if result == ok:
-                    f.armed = True
-            else:
-                f.armed = False
-        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
-            mode = self._decode_mode(int(p[0]), p[1], p[2])
-            result = ok if mode is not None and self._set_mode(mode) else denied
-        elif cmd == mavlink.MAV_CMD_MISSION_START:
-            result = ok if f.start(int(p[0]) if p[0] >= 1 else None) else denied
-            after = self._send_mission_current
-        elif cmd == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
-            result = ok if f.set_current(int(p[0])) else denied
-            after = self._send_mission_current
-        elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            result = ok if f.has_position else denied
-            if result == ok:
-                f.mode = modes.RTL
-        elif cmd == mavlink.MAV_CMD_DO_SET_HOME:
-            if p[0] >= 0.5 and f.has_position:
-                f.set_home(Home(f.lat_deg, f.lon_deg, (f.home.alt_m if f.home else 0.0)))
-            elif p[0] < 0.5 and abs(p[4]) <= 90 and abs(p[5]) <= 180 and (p[4] or p[5]):
-                f.set_home(Home(float(p[4]), float(p[5]), float(p[6])))
-            else:
-                result = denied
-            after = self._send_home
-        elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
-            result = ok if f.home else denied
-            after = self._send_home
-        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            after = {mavlink.MAVLINK_MSG_ID_HOME_POSITION: self._send_home,
-                     mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._send_version,
-                     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: self._send_mission_current,
-                     mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._send_position,
-                     mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._send_heartbeat}.get(int(p[0]))
-            result = ok if after is not None else unsupported
-        elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            after = self._send_version
-        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = ok
-        else:
-            result = unsupported
-        self._ack_command(m, cmd, result)
-        if after is not None:
-            after()
-
-    def _decode_mode(self, base_mode: int, custom: float, sub: float) -> str | None:
-        if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return modes.AUTO if base_mode & mavlink.MAV_MODE_FLAG_AUTO_ENABLED else None
-        if self.flavour == PX4:
-            return modes.mode_from_custom(PX4, int(custom), int(sub))
-        return modes.mode_from_custom(ARDUPILOT, int(custom))
-
-    def _set_mode(self, mode: str) -> bool:
-        f = self.flight
-        if mode == modes.AUTO:
-            if not len(f.mission):
-                return False
-            if not f.started:
-                f.start(None)
-        f.mode = mode
-        return True
-
-    def _on_set_mode(self, m) -> None:
-        if m.target_system not in (0, self.system_id):
-            return
-        mode = self._decode_mode(m.base_mode, m.custom_mode, None) if self.flavour != PX4 else (
-            modes.mode_from_custom(PX4, m.custom_mode))
-        if mode is not None:
-            self._set_mode(mode)
-
-    def _on_mission_set_current(self, m) -> None:
-        if not self._targets_us(m):
-            return
-        self.flight.set_current(int(m.seq))
-        self._send_mission_current()
-
-    def _on_param_request_list(self, m) -> None:
-        if self._targets_us(m):
-            self._conn.mav.param_value_send(b"SYSID_THISMAV", float(self.system_id),
-                                            mavlink.MAV_PARAM_TYPE_INT32, 1, 0)
-
-    def _on_param_request_read(self, m) -> None:
-        pid = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")
-        if self._targets_us(m) and (m.param_index == 0 or pid.rstrip("\x00") == "SYSID_THISMAV"):
-            self._on_param_request_list(m)
-
-    # -- sending ---------------------------------------------------------------------------
-    def _send_periodic(self) -> None:
-        self._send_heartbeat()
-        self._send_mission_current()
-        self._send_home()
-
-    def _send_heartbeat(self) -> None:
-        f = self.flight
-        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if f.armed:
-            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        if f.mode == modes.AUTO:
-            base |= (mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
-                     | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED)
-        try:
-            custom = modes.custom_mode_of(self.flavour, f.mode)
-        except KeyError:  # pragma: no cover
-            custom = 0
-        status = mavlink.MAV_STATE_ACTIVE if f.armed else mavlink.MAV_STATE_STANDBY
-        self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, autopilot_of(self.flavour),
-                                      base, custom, status)
-
-    def _send_mission_current(self) -> None:
-        f = self.flight
-        total = len(f.mission)
-        self._last_current = f.current
-        self._conn.mav.mission_current_send(f.current, total, MISSION_STATE_VALUES[f.mission_state],
-                                            _mission_mode(f.mode))
-
-    def _send_home(self) -> None:
-        h = self.flight.home
-        if h is None:
-            return
-        self._conn.mav.home_position_send(round(h.lat_deg * 1e7), round(h.lon_deg * 1e7),
-                                          round(h.alt_m * 1000), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
-                                          0.0, 0.0, 0.0, int(time.time() * 1e6))
-
-    def _send_position(self) -> None:
-        f = self.flight
-        if not f.has_position:
-            return
-        hdg = math.radians(f.heading_deg)
-        vn, ve = f.groundspeed_m_s * math.cos(hdg), f.groundspeed_m_s * math.sin(hdg)
-        home_alt = f.home.alt_m if f.home else 0.0
-        boot_ms = int((time.monotonic() - self._boot) * 1000) & 0xFFFFFFFF
-        self._conn.mav.global_position_int_send(
-            boot_ms, round(f.lat_deg * 1e7), round(f.lon_deg * 1e7),
-            round((home_alt + f.alt_rel_m) * 1000), round(f.alt_rel_m * 1000),
-            _clamp16(vn * 100), _clamp16(ve * 100), _clamp16(-f.climb_m_s * 100),
-            round(f.heading_deg * 100) % 36000)
-
-    def _send_version(self) -> None:
-        self._conn.mav.autopilot_version_send(_CAPABILITIES, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
-                                              0, 0, 0)
-
-
-def _mission_mode(mode: str) -> int:
-    """MISSION_CURRENT.mission_mode: 1 when in a mission mode, 0 otherwise (MAVLink's meaning)."""
-    return 1 if mode == modes.AUTO else 0
-
-
-def _clamp16(v: float) -> int:
-    return max(-32768, min(32767, int(round(v))))
