@@ -13,7 +13,7 @@ import sys
 from ..errors import MavplanError
 
 #: Subcommand modules, in the order `mavplan --help` lists them.
-COMMAND_MODULES = ["plan_cmd", "convert_cmd", "show_cmd", "fly_cmd", "threat_cmd", "link_cmd"]
+COMMAND_MODULES = ["plan_cmd", "convert_cmd", "show_cmd", "fly_cmd", "threat_cmd", "transfer_cmd", "sitl_cmd"]
 
 
 def build_parser() -> argparse.ArgumentParser:

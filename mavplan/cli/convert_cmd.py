@@ -12,7 +12,7 @@ import argparse
 from dataclasses import replace
 
 from ..missionfiles import read_mission_file, suffix_of, write_mission_file
-from ..mission.builder import FLAVOURS
+from ..mission.flavour import LAYOUT_NAMES
 
 
 def register(subparsers) -> None:
@@ -22,7 +22,7 @@ def register(subparsers) -> None:
                     "GeoJSON; the formats are picked from the suffixes.")
     p.add_argument("input", metavar="IN", help="mission file to read (.waypoints, .plan, .geojson)")
     p.add_argument("output", metavar="OUT", help="mission file to write (.waypoints, .plan, .geojson)")
-    p.add_argument("--flavour", choices=FLAVOURS, default=None,
+    p.add_argument("--flavour", choices=LAYOUT_NAMES, default=None,
                    help="autopilot recorded in the output (.plan firmwareType); default: the input's, else ardupilot")
     p.set_defaults(func=run)
 

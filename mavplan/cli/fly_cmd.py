@@ -11,6 +11,7 @@ import sys
 
 from ..errors import InputError, MavplanError
 from ..planning.options import SEARCHES
+from ..mission.flavour import LAYOUT_NAMES
 
 
 def register(sub) -> None:
@@ -28,7 +29,7 @@ def register(sub) -> None:
     p.add_argument("--events", metavar="FILE.jsonl", help="write every event as one JSON object a line")
     p.add_argument("--speedup", type=float, default=None, metavar="X",
                    help="time acceleration of the embedded vehicle (default 100)")
-    p.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
+    p.add_argument("--flavour", choices=LAYOUT_NAMES, default="ardupilot",
                    help="the embedded vehicle's autopilot flavour (default ardupilot)")
     p.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing key file (64 hex digits or 32 bytes); default $MAVPLAN_SIGNING_KEY")

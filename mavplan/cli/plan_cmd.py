@@ -6,6 +6,7 @@ import json
 import sys
 
 from ..planning.options import METHODS, SEARCHES
+from ..mission.flavour import LAYOUT_NAMES
 
 
 def register(sub) -> None:
@@ -28,7 +29,7 @@ def register(sub) -> None:
     p.add_argument("--no-prune", action="store_true", help="keep every waypoint")
     p.add_argument("-o", "--output", action="append", default=[], metavar="FILE",
                    help="write the mission; the format follows the suffix (.waypoints, .plan, .geojson); repeatable")
-    p.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
+    p.add_argument("--flavour", choices=LAYOUT_NAMES, default="ardupilot",
                    help="mission layout for -o files (ArduPilot keeps home at seq 0)")
     p.set_defaults(func=run)
 

@@ -15,8 +15,8 @@ MAVLink 2 and the mission messages carry their ``mission_type`` extension.
 
 :func:`open_link` waits for the HEARTBEAT of an autopilot (component 1, MAV_COMP_ID_AUTOPILOT1,
 not a GCS), takes the target system and component from it, and reads the flavour from its
-``autopilot`` field: MAV_AUTOPILOT_ARDUPILOTMEGA -> ``"ardupilot"``, MAV_AUTOPILOT_PX4 -> ``"px4"``,
-anything else -> ``"generic"``. While it waits, and every second afterwards whenever the link is
+``autopilot`` field (:class:`mavplan.mission.flavour.Flavour`: MAV_AUTOPILOT_ARDUPILOTMEGA ->
+ARDUPILOT, MAV_AUTOPILOT_PX4 -> PX4, anything else -> GENERIC). While it waits, and every second afterwards whenever the link is
 read, it sends a GCS HEARTBEAT, which also tells a ``udpin`` vehicle where to answer.
 
 A :class:`Link` is used from one thread at a time (pymavlink's encoder is not thread-safe).
@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Iterable
 
 from ..errors import InputError, MavplanError
+from ..mission.flavour import Flavour
 from .signing import setup_signing
 
 os.environ["MAVLINK20"] = "1"
@@ -42,10 +43,6 @@ if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # pragma: no cover - mavutil
 
 mavlink = mavutil.mavlink
 
-ARDUPILOT = "ardupilot"
-PX4 = "px4"
-GENERIC = "generic"
-FLAVOURS = (ARDUPILOT, PX4, GENERIC)
 
 #: Ground-station identity: system 255, component MAV_COMP_ID_MISSIONPLANNER (190), as QGC/MAVProxy.
 GCS_SYSTEM_ID = 255
@@ -55,27 +52,6 @@ HEARTBEAT_PERIOD_S = 1.0
 
 class LinkError(MavplanError):
     """The link could not be opened, or no autopilot answered on it (exit code 1)."""
-
-
-def flavour_of(autopilot: int) -> str:
-    """``"ardupilot"`` for MAV_AUTOPILOT_ARDUPILOTMEGA, ``"px4"`` for MAV_AUTOPILOT_PX4, else ``"generic"``."""
-    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
-        return ARDUPILOT
-    if autopilot == mavlink.MAV_AUTOPILOT_PX4:
-        return PX4
-    return GENERIC
-
-
-def autopilot_of(flavour: str) -> int:
-    """The HEARTBEAT ``autopilot`` value a vehicle of ``flavour`` sends."""
-    return {ARDUPILOT: mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, PX4: mavlink.MAV_AUTOPILOT_PX4,
-            GENERIC: mavlink.MAV_AUTOPILOT_GENERIC}[check_flavour(flavour)]
-
-
-def check_flavour(flavour: str, field_name: str = "flavour") -> str:
-    if flavour not in FLAVOURS:
-        raise InputError(field_name, flavour, f"must be one of {', '.join(FLAVOURS)}")
-    return flavour
 
 
 @dataclass(frozen=True)
@@ -193,8 +169,8 @@ class Link:
     _next_heartbeat: float = field(default=0.0, repr=False)
 
     @property
-    def flavour(self) -> str:
-        return flavour_of(self.autopilot)
+    def flavour(self) -> Flavour:
+        return Flavour.of_autopilot(self.autopilot)
 
     @property
     def mav(self):

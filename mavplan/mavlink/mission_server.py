@@ -41,7 +41,7 @@ from typing import Callable
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
-from .connection import ARDUPILOT
+from ..mission.flavour import Flavour
 from .server_rules import NO_DEVIATIONS, Deviations
 from ..mission.wire import MISSION_TYPES, item_float_fields, item_from_message, item_int_fields
 
@@ -138,7 +138,7 @@ class MissionServer:
     """
 
     def __init__(self, mav, store: MissionStore, *, system_id: int = 1, component_id: int = 1,
-                 flavour: str = ARDUPILOT, deviations: Deviations = NO_DEVIATIONS,
+                 flavour: Flavour | str = Flavour.ARDUPILOT, deviations: Deviations = NO_DEVIATIONS,
                  upload_timeout_s: float = 5.0, request_retry_s: float = 0.25,
                  max_items: int = DEFAULT_MAX_ITEMS, legacy_requests: bool | None = None,
                  home_item: Callable[[], MissionItem | None] | None = None,
@@ -151,12 +151,12 @@ class MissionServer:
         self.store = store
         self.system_id = system_id
         self.component_id = component_id
-        self.flavour = flavour
+        self.flavour = Flavour.parse(flavour)
         self.deviations = deviations
         self.upload_timeout_s = float(upload_timeout_s)
         self.request_retry_s = float(request_retry_s)
         self.max_items = int(max_items)
-        self.legacy_requests = (flavour == ARDUPILOT) if legacy_requests is None else legacy_requests
+        self.legacy_requests = (self.flavour is Flavour.ARDUPILOT) if legacy_requests is None else legacy_requests
         self.home_item = home_item or (lambda: None)
         self.on_commit = on_commit
         self.clock = clock
@@ -334,7 +334,7 @@ class MissionServer:
     # -- download --------------------------------------------------------------------------
     def _snapshot(self, mt: int) -> Mission:
         mission = self.store.get(mt)
-        if mt == MISSION and not len(mission) and self.flavour == ARDUPILOT:
+        if mt == MISSION and not len(mission) and self.flavour is Flavour.ARDUPILOT:
             home = self.home_item()
             if home is not None:
                 return Mission((home,), MISSION)

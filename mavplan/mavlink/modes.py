@@ -16,7 +16,8 @@ simulation has no pilot).
 
 from __future__ import annotations
 
-from .connection import PX4, mavlink, mavutil
+from ..mission.flavour import Flavour
+from .connection import mavlink, mavutil
 
 AUTO = "AUTO"
 RTL = "RTL"
@@ -37,7 +38,7 @@ def _px4_entry(mode: str) -> tuple[int, int, int]:
 
 def custom_mode_of(flavour: str, mode: str) -> int:
     """HEARTBEAT.custom_mode for ``mode`` on ``flavour``."""
-    if flavour == PX4:
+    if flavour == Flavour.PX4:
         _, main, sub = _px4_entry(mode)
         return (main << 16) | (sub << 24)
     return _APM_BY_NAME[mode]
@@ -46,7 +47,7 @@ def custom_mode_of(flavour: str, mode: str) -> int:
 def mode_from_custom(flavour: str, custom_mode: int, sub_mode: int | None = None) -> str | None:
     """The mode name for ``custom_mode`` (ArduPilot's number; PX4's packed value, or its main
     mode with ``sub_mode`` as DO_SET_MODE carries them); None when unknown."""
-    if flavour == PX4:
+    if flavour == Flavour.PX4:
         if sub_mode is not None:
             main, sub = int(custom_mode), int(sub_mode)
         else:
@@ -60,7 +61,7 @@ def mode_from_custom(flavour: str, custom_mode: int, sub_mode: int | None = None
 
 def do_set_mode_params(flavour: str, mode: str) -> tuple[float, float, float]:
     """(param1, param2, param3) of a MAV_CMD_DO_SET_MODE that selects ``mode``."""
-    if flavour == PX4:
+    if flavour == Flavour.PX4:
         base, main, sub = _px4_entry(mode)
         return float(base | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub)
     return float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(_APM_BY_NAME[mode]), 0.0

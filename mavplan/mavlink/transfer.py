@@ -50,7 +50,8 @@ from ..errors import InputError
 from ..mission.items import MISSION, Mission, MissionItem
 from ..mission.wire import check_mission_type, item_from_message, item_int_fields
 from .compare import mission_differences
-from .connection import ARDUPILOT, Link, LinkError
+from ..mission.flavour import Flavour
+from .connection import Link, LinkError
 from .results import MissionTransferError, TransferResult
 from .retry import Exchange, RttEstimator
 
@@ -246,7 +247,7 @@ class MissionClient:
                 raise MissionTransferError(e.result, mt, f"{done}, but the read-back failed: "
                                                          f"{e.detail}") from None
             diffs = mission_differences(mission, got,
-                                        ignore_home=(mt == MISSION and self.link.flavour == ARDUPILOT))
+                                        ignore_home=(mt == MISSION and self.link.flavour is Flavour.ARDUPILOT))
             rep.verify_s = time.monotonic() - tv
             if diffs:
                 extra = " (and no final MISSION_ACK)" if ack_missing else ""

@@ -45,10 +45,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..errors import InputError
 from ..geo import deg_to_e7, enu_km_to_geodetic, geodetic_to_enu_km
+from .flavour import LAYOUTS, Flavour
 from .items import FENCE, MISSION, Mission, MissionItem
 from ..planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
-
-FLAVOURS = ("ardupilot", "px4")
 
 #: Frame of the route's position items unless asked otherwise.
 DEFAULT_FRAME = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -58,14 +57,6 @@ _FINAL_COMMANDS = {
     "LAND": mavlink.MAV_CMD_NAV_LAND,
     "LOITER": mavlink.MAV_CMD_NAV_LOITER_UNLIM,
 }
-
-
-def check_flavour(flavour: str) -> str:
-    """The flavour in lower case; InputError if it is not ``ardupilot`` or ``px4``."""
-    f = str(flavour).lower()
-    if f not in FLAVOURS:
-        raise InputError("flavour", flavour, f"must be one of {', '.join(FLAVOURS)}")
-    return f
 
 
 def check_route_km(route_km) -> np.ndarray:
@@ -81,14 +72,15 @@ def check_route_km(route_km) -> np.ndarray:
     return r
 
 
-def build_mission(route_km, scenario, flavour: str = "ardupilot", frame: int = DEFAULT_FRAME) -> Mission:
+def build_mission(route_km, scenario, flavour: Flavour | str = Flavour.ARDUPILOT,
+                  frame: int = DEFAULT_FRAME) -> Mission:
     """The mission for ``route_km`` ((N, 2) km in the ENU frame of ``scenario.origin``, start
     and goal included) with the options of ``scenario.route``, in ``flavour``'s layout.
 
     ``frame`` is the MAVLink frame of the takeoff, waypoint, land and loiter items (default
     GLOBAL_RELATIVE_ALT_INT: altitudes in m above home).
     """
-    flavour = check_flavour(flavour)
+    flavour = Flavour.parse(flavour, allowed=LAYOUTS)
     r = check_route_km(route_km)
     route = scenario.route
     lat, lon = enu_km_to_geodetic(r[:, 0], r[:, 1], scenario.origin)
@@ -101,7 +93,7 @@ def build_mission(route_km, scenario, flavour: str = "ardupilot", frame: int = D
     def add(**kw):
         items.append(MissionItem(seq=len(items), **kw))
 
-    if flavour == "ardupilot":
+    if flavour is Flavour.ARDUPILOT:
         add(frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
             x=start_x, y=start_y, z=float(scenario.origin.alt_m))
     if route.takeoff_alt_m is not None:

@@ -20,13 +20,13 @@ from dataclasses import replace
 
 from .items import MISSION, Mission, MissionItem, home_item
 from .builder import drop_home
-from ..mavlink.connection import ARDUPILOT, GENERIC, check_flavour
+from .flavour import Flavour
 
 
 def has_home_item(flavour: str) -> bool:
     """True when a vehicle of ``flavour`` keeps home at seq 0 of its MISSION (ArduPilot; a
     GENERIC autopilot is given the file's items as they are, so it is treated the same)."""
-    return check_flavour(flavour) in (ARDUPILOT, GENERIC)
+    return Flavour.parse(flavour).has_home_item
 
 
 def to_vehicle(mission: Mission, flavour: str) -> Mission:

@@ -15,7 +15,8 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..mission.items import Mission
-from ..mission.builder import build_mission, check_flavour
+from ..mission.builder import build_mission
+from ..mission.flavour import LAYOUTS, Flavour
 from ..planning.threat_model import DEFAULT_FENCE_PK
 from . import geojson, qgcplan, waypoints
 from .model import FenceCircle, FencePolygon, MissionFile, circles_from_scenario
@@ -74,7 +75,7 @@ def write_mission(path: str | Path, mission: Mission, scenario=None, **context) 
     return write_mission_file(path, MissionFile(mission=mission, **context))
 
 
-def export_route(path: str | Path, scenario, route_km, flavour: str = "ardupilot") -> Path:
+def export_route(path: str | Path, scenario, route_km, flavour: Flavour | str = Flavour.ARDUPILOT) -> Path:
     """Build the mission of a planned route and write it in the format of ``path``'s suffix.
 
     ``route_km``: (N, 2) km in the scenario's ENU frame, start and goal included. The file
@@ -85,8 +86,8 @@ def export_route(path: str | Path, scenario, route_km, flavour: str = "ardupilot
     An unknown suffix is an InputError naming it (checked before anything is built).
     """
     suffix_of(path, "output")
-    flavour = check_flavour(flavour)
-    mission = build_mission(route_km, scenario, "ardupilot")
+    flavour = Flavour.parse(flavour, allowed=LAYOUTS)
+    mission = build_mission(route_km, scenario, Flavour.ARDUPILOT)
     return write_mission(path, mission, scenario=scenario, flavour=flavour)
 
 

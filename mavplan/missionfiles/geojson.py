@@ -35,6 +35,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..atomic import write_atomic
 from ..errors import MissionFileError
+from ..mission.flavour import LAYOUT_NAMES, Flavour
 from ..geo import enu_km_to_geodetic, geodetic_to_enu_km
 from ..mission.items import MISSION, Mission, MissionItem, command_name, frame_name
 from ..planning.threat_model import DEFAULT_FENCE_PK
@@ -216,7 +217,7 @@ def geojson_from_dict(root: Any, source: str = "<geojson>") -> MissionFile:
     missing = sorted(set(range(len(by_seq))) - set(by_seq))
     if missing:
         raise MissionFileError("features", missing[0], "mission item seq missing (seq must run 0, 1, 2, ...)")
-    flavour = meta.get("flavour") if meta.get("flavour") in ("ardupilot", "px4") else None
+    flavour = Flavour(meta["flavour"]) if meta.get("flavour") in LAYOUT_NAMES else None
     cruise = meta.get("cruise_speed_m_s")
     origin = meta.get("origin")
     if not (isinstance(origin, list) and len(origin) == 3

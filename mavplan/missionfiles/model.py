@@ -17,19 +17,17 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..errors import MissionFileError
 from ..geo import deg_to_e7, enu_km_to_geodetic
+from ..mission.flavour import LAYOUTS, Flavour
 from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
 from ..planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
 
-#: MAV_AUTOPILOT values of the flavours (the .plan ``firmwareType``).
-FIRMWARE_TYPES = {"ardupilot": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, "px4": mavlink.MAV_AUTOPILOT_PX4}
-
-
-def flavour_of_firmware(firmware_type) -> str | None:
-    """'ardupilot' for MAV_AUTOPILOT_ARDUPILOTMEGA, 'px4' for MAV_AUTOPILOT_PX4, else None."""
-    for name, value in FIRMWARE_TYPES.items():
-        if firmware_type == value:
-            return name
-    return None
+def flavour_of_firmware(firmware_type) -> Flavour | None:
+    """The flavour of a .plan ``firmwareType`` (MAV_AUTOPILOT): ARDUPILOT for
+    MAV_AUTOPILOT_ARDUPILOTMEGA, PX4 for MAV_AUTOPILOT_PX4, else None."""
+    if isinstance(firmware_type, bool) or not isinstance(firmware_type, int):
+        return None
+    f = Flavour.of_autopilot(firmware_type)
+    return f if f in LAYOUTS else None
 
 
 @dataclass(frozen=True)
@@ -185,5 +183,5 @@ def check_item_numbers(frame: int, command: int, current: int, autocontinue: int
         raise MissionFileError(where, autocontinue, "autocontinue must be 0 or 1")
 
 
-__all__ = ["FIRMWARE_TYPES", "FenceCircle", "FencePolygon", "MissionFile", "MISSION", "FENCE", "RALLY",
+__all__ = ["FenceCircle", "FencePolygon", "MissionFile", "MISSION", "FENCE", "RALLY",
            "circles_from_scenario", "flavour_of_firmware", "position_to_file", "position_from_file"]

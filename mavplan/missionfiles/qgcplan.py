@@ -37,9 +37,10 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..atomic import write_atomic
-from ..errors import MissionFileError
+from ..errors import InputError, MissionFileError
+from ..mission.flavour import LAYOUTS, Flavour
 from ..mission.items import MISSION, Mission, MissionItem
-from .model import (FIRMWARE_TYPES, FenceCircle, FencePolygon, MissionFile, check_item_numbers,
+from .model import (FenceCircle, FencePolygon, MissionFile, check_item_numbers,
                     flavour_of_firmware, position_from_file, position_to_file)
 
 GROUND_STATION = "mavplan"
@@ -62,9 +63,10 @@ def _j(v: float):
 def plan_dict(mf: MissionFile) -> dict[str, Any]:
     """The .plan JSON object for a mission file (mission in the file layout: home at seq 0)."""
     home = mf.home()
-    flavour = mf.flavour or "ardupilot"
-    if flavour not in FIRMWARE_TYPES:
-        raise MissionFileError("flavour", flavour, f"must be one of {', '.join(FIRMWARE_TYPES)}")
+    try:
+        flavour = Flavour.parse(mf.flavour or Flavour.ARDUPILOT, allowed=LAYOUTS)
+    except InputError as e:
+        raise MissionFileError(e.field, e.value, e.problem) from None
     items = []
     for n, it in enumerate(mf.mission.items[1:], start=1):
         x, y = position_to_file(it)
@@ -96,7 +98,7 @@ def plan_dict(mf: MissionFile) -> dict[str, Any]:
         "groundStation": GROUND_STATION,
         "mission": {
             "version": 2,
-            "firmwareType": FIRMWARE_TYPES[flavour],
+            "firmwareType": flavour.autopilot,
             "vehicleType": int(mf.vehicle_type if mf.vehicle_type is not None else mavlink.MAV_TYPE_FIXED_WING),
             "cruiseSpeed": float(mf.cruise_speed_m_s if mf.cruise_speed_m_s is not None else DEFAULT_CRUISE_SPEED_M_S),
             "hoverSpeed": float(mf.hover_speed_m_s if mf.hover_speed_m_s is not None else DEFAULT_HOVER_SPEED_M_S),

@@ -97,7 +97,7 @@ class Replanner:
         self.threat_link = threat_link
         self.opt = options or FlyOptions()
         self.clock = clock
-        self.flavour = "px4" if link.flavour == "px4" else "ardupilot"
+        self.flavour = link.flavour.layout
         self.worst = scenario.aggregation == "worst"
         side = max(np.ptp(scenario.area.x_km), np.ptp(scenario.area.y_km))
         self.tol_km = self.opt.tolerance_km if self.opt.tolerance_km is not None else max(0.1, 0.002 * side)

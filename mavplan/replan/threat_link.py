@@ -26,7 +26,8 @@ import time
 from collections import deque
 
 from ..mavlink import dialect
-from ..mavlink.connection import autopilot_of, bound_address, mavlink, open_mavfile, parse_connection
+from ..mission.flavour import Flavour
+from ..mavlink.connection import bound_address, mavlink, open_mavfile, parse_connection
 from ..mavlink.mission_server import MissionServer, MissionStore
 from ..mavlink.worker import EndpointWorker, peer_connect_string
 from ..mission.items import FENCE, Mission
@@ -42,13 +43,13 @@ class ThreatLink(EndpointWorker):
     ``tcpin:...``, ``udpout:...``, serial). Use :meth:`start` / :meth:`stop` or ``with``."""
 
     def __init__(self, connect: str, *, signing_key: bytes | None = None, system_id: int = 1,
-                 component_id: int = 1, flavour: str = "ardupilot", max_queue: int = 4096,
+                 component_id: int = 1, flavour: Flavour | str = Flavour.ARDUPILOT, max_queue: int = 4096,
                  heartbeat_period_s: float = 1.0, clock=time.monotonic):
         self.endpoint = parse_connection(connect, "threats")
         self.connect = connect
         self.signing_key = signing_key
         self.system_id, self.component_id = system_id, component_id
-        self.flavour = flavour if flavour in ("ardupilot", "px4") else "ardupilot"
+        self.flavour = Flavour.parse(flavour).layout
         self.max_queue = int(max_queue)
         self.heartbeat_period_s = heartbeat_period_s
         self.clock = clock
@@ -158,7 +159,7 @@ class ThreatLink(EndpointWorker):
             self._send_heartbeat()
 
     def _send_heartbeat(self) -> None:
-        self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, autopilot_of(self.flavour), 0, 0,
+        self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, self.flavour.autopilot, 0, 0,
                                       mavlink.MAV_STATE_ACTIVE)
 
     def _on_commit(self, mission: Mission, sender: tuple[int, int]) -> None:

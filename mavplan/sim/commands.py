@@ -7,7 +7,8 @@ connection). Mode names and numbers: :mod:`mavplan.mavlink.modes`.
 from __future__ import annotations
 
 from ..mavlink import modes
-from ..mavlink.connection import ARDUPILOT, PX4, mavlink
+from ..mavlink.connection import mavlink
+from ..mission.flavour import Flavour
 from .flight import Home
 
 
@@ -88,9 +89,9 @@ class VehicleCommands:
     def _decode_mode(self, base_mode: int, custom: float, sub: float) -> str | None:
         if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return modes.AUTO if base_mode & mavlink.MAV_MODE_FLAG_AUTO_ENABLED else None
-        if self.flavour == PX4:
-            return modes.mode_from_custom(PX4, int(custom), int(sub))
-        return modes.mode_from_custom(ARDUPILOT, int(custom))
+        if self.flavour is Flavour.PX4:
+            return modes.mode_from_custom(Flavour.PX4, int(custom), int(sub))
+        return modes.mode_from_custom(Flavour.ARDUPILOT, int(custom))
 
     def _set_mode(self, mode: str) -> bool:
         f = self.flight
@@ -105,8 +106,8 @@ class VehicleCommands:
     def _on_set_mode(self, m) -> None:
         if m.target_system not in (0, self.system_id):
             return
-        mode = self._decode_mode(m.base_mode, m.custom_mode, None) if self.flavour != PX4 else (
-            modes.mode_from_custom(PX4, m.custom_mode))
+        mode = self._decode_mode(m.base_mode, m.custom_mode, None) if self.flavour is not Flavour.PX4 else (
+            modes.mode_from_custom(Flavour.PX4, m.custom_mode))
         if mode is not None:
             self._set_mode(mode)
 

@@ -35,7 +35,7 @@ from pyproj import Geod
 
 from ..mission.items import Mission, MissionItem
 from ..mavlink import modes
-from ..mavlink.connection import ARDUPILOT
+from ..mission.flavour import Flavour
 
 _GEOD = Geod(ellps="WGS84")
 _ABSOLUTE = frozenset({mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT})
@@ -65,11 +65,11 @@ class Home:
 class Flight:
     """The vehicle's kinematic state. ``flavour`` decides whether seq 0 is a home item."""
 
-    def __init__(self, *, flavour: str = ARDUPILOT, home: Home | None = None,
+    def __init__(self, *, flavour: Flavour | str = Flavour.ARDUPILOT, home: Home | None = None,
                  default_speed_m_s: float = 22.0, climb_rate_m_s: float = 5.0):
         if default_speed_m_s <= 0 or climb_rate_m_s <= 0:
             raise ValueError("speeds must be > 0")
-        self.flavour = flavour
+        self.flavour = Flavour.parse(flavour)
         self.home: Home | None = None
         self.default_speed_m_s = float(default_speed_m_s)
         self.climb_rate_m_s = float(climb_rate_m_s)
@@ -103,7 +103,7 @@ class Flight:
 
     @property
     def first_index(self) -> int:
-        return 1 if self.flavour == ARDUPILOT and len(self.mission) > 1 else 0
+        return 1 if self.flavour is Flavour.ARDUPILOT and len(self.mission) > 1 else 0
 
     def set_home(self, home: Home) -> None:
         """Set home; a vehicle on the ground is put there."""
@@ -126,7 +126,7 @@ class Flight:
             self.reached = []
         else:
             self.current = min(self.current, max(len(mission) - 1, 0))
-            if self.flavour == ARDUPILOT and self.current == 0 and len(mission) > 1:
+            if self.flavour is Flavour.ARDUPILOT and self.current == 0 and len(mission) > 1:
                 self.current = 1
         self.complete = False
 
@@ -135,7 +135,7 @@ class Flight:
         for it in mission.items:
             if it.is_global and (it.x or it.y):
                 alt = it.z if it.frame in _ABSOLUTE else 0.0
-                if self.flavour == ARDUPILOT and it.seq == 0:
+                if self.flavour is Flavour.ARDUPILOT and it.seq == 0:
                     return Home(it.lat_deg, it.lon_deg, alt)
                 return Home(it.lat_deg, it.lon_deg, 0.0)
         return None
@@ -143,7 +143,7 @@ class Flight:
     def set_current(self, seq: int) -> bool:
         if not 0 <= seq < len(self.mission):
             return False
-        if self.flavour == ARDUPILOT and seq == 0 and len(self.mission) > 1:
+        if self.flavour is Flavour.ARDUPILOT and seq == 0 and len(self.mission) > 1:
             seq = 1
         self.current = seq
         self.complete = False
@@ -165,7 +165,7 @@ class Flight:
 
     @property
     def mission_state(self) -> str:
-        n_real = len(self.mission) - (1 if self.flavour == ARDUPILOT and len(self.mission) else 0)
+        n_real = len(self.mission) - (1 if self.flavour is Flavour.ARDUPILOT and len(self.mission) else 0)
         if n_real <= 0:
             return NO_MISSION
         if self.complete:
@@ -250,7 +250,7 @@ class Flight:
                 break
             it = self.mission[self.current]
             cmd = it.command
-            if self.flavour == ARDUPILOT and it.seq == 0 and len(self.mission) > 1:
+            if self.flavour is Flavour.ARDUPILOT and it.seq == 0 and len(self.mission) > 1:
                 self.current = 1
                 continue
             if cmd >= _NAV_MAX:

@@ -9,7 +9,7 @@ import math
 import time
 
 from ..mavlink import modes
-from ..mavlink.connection import autopilot_of, mavlink
+from ..mavlink.connection import mavlink
 from .flight import MISSION_STATE_VALUES
 
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -38,7 +38,7 @@ class VehicleTelemetry:
         except KeyError:  # pragma: no cover
             custom = 0
         status = mavlink.MAV_STATE_ACTIVE if f.armed else mavlink.MAV_STATE_STANDBY
-        self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, autopilot_of(self.flavour),
+        self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, self.flavour.autopilot,
                                       base, custom, status)
 
     def _send_mission_current(self) -> None:

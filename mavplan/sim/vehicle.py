@@ -39,7 +39,8 @@ from dataclasses import dataclass
 from ..errors import InputError
 from ..mission.items import MISSION, Mission, MissionItem, home_item
 from ..mavlink.signing import setup_signing
-from ..mavlink.connection import (ARDUPILOT, PX4, bound_address, mavlink, open_mavfile,
+from ..mission.flavour import LAYOUTS, Flavour
+from ..mavlink.connection import (bound_address, mavlink, open_mavfile,
                          parse_connection)
 from .faults import FaultDeviations, FaultMode, parse_fault
 from .commands import VehicleCommands
@@ -85,7 +86,7 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
     committed missions and the position from any thread.
     """
 
-    def __init__(self, listen: str = "udpin:127.0.0.1:14550", *, flavour: str = ARDUPILOT,
+    def __init__(self, listen: str = "udpin:127.0.0.1:14550", *, flavour: Flavour | str = Flavour.ARDUPILOT,
                  fault: "FaultMode | str | None" = None, speedup: float = 1.0,
                  home: "Home | tuple | None" = None, system_id: int = 1, component_id: int = 1,
                  upload_timeout_s: float = 5.0, request_retry_s: float = 0.25,
@@ -93,8 +94,7 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
                  step_period_s: float = 0.02, default_speed_m_s: float = 22.0,
                  max_items: int = DEFAULT_MAX_ITEMS, fail_result: int = mavlink.MAV_MISSION_ERROR,
                  legacy_requests: bool | None = None, signing_key: bytes | None = None):
-        if flavour not in (ARDUPILOT, PX4):
-            raise InputError("flavour", flavour, "the simulated vehicle is ardupilot or px4")
+        flavour = Flavour.parse(flavour, allowed=LAYOUTS)
         if not (speedup > 0 and math.isfinite(speedup)):
             raise InputError("speedup", speedup, "must be a finite number > 0")
         for name, v in (("upload_timeout_s", upload_timeout_s), ("request_retry_s", request_retry_s),

@@ -1,4 +1,4 @@
-"""``mavplan upload``, ``download``, ``clear`` and ``sitl``: missions over a MAVLink link.
+"""``mavplan upload``, ``download`` and ``clear``: missions over a MAVLink link.
 
 - ``mavplan upload FILE|SCENARIO --connect STR``: a mission file (.waypoints, .plan, .geojson)
   is sent as its items, in the vehicle's layout (:mod:`mavplan.mission.layout`: PX4 without the
@@ -9,9 +9,6 @@
 - ``mavplan download --connect STR -o FILE [--type mission|fence|rally]``: the vehicle's
   mission (or fence, or rally points) written atomically in the format of FILE's suffix.
 - ``mavplan clear --connect STR [--type mission|fence|rally|all]``.
-- ``mavplan sitl [--listen STR] [--flavour ardupilot|px4] [--fail MODE] [--speedup X]
-  [--home LAT,LON,ALT]``: the simulated vehicle, until Ctrl-C or SIGTERM, one status line a
-  second and one per event.
 
 Exit codes: 0 done; 1 the transfer or the link failed (the message names the TransferResult,
 e.g. ``TIMEOUT``, or says that no autopilot answered); 2 usage or input error (a bad
@@ -21,17 +18,14 @@ connection string, a bad or unknown file, a bad value), naming the field and the
 from __future__ import annotations
 
 import math
-import signal
 import sys
-import threading
-import time
 from pathlib import Path
 
 from ..errors import InputError
+from ..mission.flavour import LAYOUTS, Flavour
 from ..mission.items import FENCE, MISSION, MISSION_TYPE_NAMES, RALLY, Mission
 
 DEFAULT_CONNECT = "udpout:127.0.0.1:14550"
-DEFAULT_LISTEN = "udpin:127.0.0.1:14550"
 MISSION_FILE_SUFFIXES = (".waypoints", ".plan", ".geojson")
 SCENARIO_SUFFIXES = (".toml", ".json")
 TYPES = {"mission": MISSION, "fence": FENCE, "rally": RALLY}
@@ -55,7 +49,7 @@ def _add_link_options(p, *, types: tuple[str, ...] = ("mission", "fence", "rally
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
 
-def _check_positive(name: str, value: float | None) -> None:
+def check_positive(name: str, value: float | None) -> None:
     if value is not None and not (value > 0 and math.isfinite(value)):
         raise InputError(name, value, "must be a finite number > 0")
 
@@ -65,8 +59,8 @@ def _open(args):
     from ..mavlink.connection import open_link
     from ..mavlink.transfer import MissionClient
 
-    _check_positive("--wait", args.wait)
-    _check_positive("--timeout", args.timeout)
+    check_positive("--wait", args.wait)
+    check_positive("--timeout", args.timeout)
     link = open_link(args.connect, timeout_s=args.wait, field_name="--connect")
     kw = {} if args.timeout is None else {"timeout_s": args.timeout,
                                           "min_timeout_s": min(0.1, args.timeout)}
@@ -130,7 +124,7 @@ def _prepare(args):
             raise InputError("--rally", args.source, "a scenario has no rally points; use a .plan file")
 
         def build(flavour):
-            missions = [build_mission(route, scenario, "px4" if flavour == "px4" else "ardupilot")]
+            missions = [build_mission(route, scenario, flavour.layout)]
             if args.fence:
                 missions.append(fence_from_scenario(scenario))
             return missions
@@ -254,9 +248,9 @@ def run_download(args) -> int:
         mt = TYPES[args.mission_type]
         bar = ProgressBar(enabled=not args.quiet)
         got = client.download(mt, progress=bar)
-        flavour = link.flavour if link.flavour in ("ardupilot", "px4") else None
+        flavour = link.flavour if link.flavour in LAYOUTS else None
         if mt == MISSION:
-            home = None if flavour != "px4" else _vehicle_home(link)
+            home = None if flavour is not Flavour.PX4 else _vehicle_home(link)
             mission = to_file(got, link.flavour, home)
             if not len(mission):
                 raise InputError("mission", None, f"the vehicle has no mission to write to {args.output}")
@@ -294,73 +288,6 @@ def run_clear(args) -> int:
     return 0
 
 
-# -- sitl ------------------------------------------------------------------------------------
-def _parse_home(text: str | None):
-    if text is None:
-        return None
-    parts = text.split(",")
-    try:
-        vals = [float(p) for p in parts]
-    except ValueError:
-        raise InputError("--home", text, "expected LAT,LON,ALT in degrees and metres AMSL") from None
-    if len(vals) == 2:
-        vals.append(0.0)
-    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
-        raise InputError("--home", text, "expected LAT,LON,ALT in degrees and metres AMSL")
-    if not -90 <= vals[0] <= 90 or not -180 <= vals[1] <= 180:
-        raise InputError("--home", text, "latitude must be in [-90, 90], longitude in [-180, 180]")
-    return tuple(vals)
-
-
-def _status_line(v, s) -> str:
-    m = v.mission(MISSION)
-    pos = ("no position" if not math.isfinite(s.lat_deg)
-           else f"{s.lat_deg:.6f},{s.lon_deg:.6f} {s.alt_m:.0f} m {s.groundspeed_m_s:.0f} m/s")
-    return (f"t={s.sim_time_s:7.1f}s {s.mode:<7} {'ARMED' if s.armed else 'disarmed':<8} "
-            f"item {s.current_seq}/{len(m)} {s.mission_state:<11} {pos} | mission v{s.mission_versions[0]} "
-            f"({len(m)}) fence {len(v.mission(FENCE))} rally {len(v.mission(RALLY))}")
-
-
-def run_sitl(args) -> int:
-    from ..sim.faults import parse_fault
-    from ..sim.vehicle import SimVehicle
-
-    fault = parse_fault(args.fail, "--fail")
-    home = _parse_home(args.home)
-    _check_positive("--speedup", args.speedup)
-    stop = threading.Event()
-
-    def on_signal(signum, frame):
-        stop.set()
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    vehicle = SimVehicle(args.listen, flavour=args.flavour, fault=fault, speedup=args.speedup,
-                         home=home)
-    try:
-        vehicle.start()
-        print(f"mavplan sitl: {args.flavour} fixed-wing, system 1 component 1, on {args.listen} "
-              f"(ground stations: {vehicle.connect_string}); failure mode {fault.value}; "
-              f"speedup {args.speedup:g}", flush=True)
-        last_key, next_line = None, 0.0
-        while not stop.is_set():
-            if vehicle.error is not None:
-                print(f"mavplan sitl: error: {vehicle.error}", file=sys.stderr, flush=True)
-                return 1
-            s = vehicle.state()
-            key = (s.mode, s.armed, s.current_seq, s.mission_state, s.mission_versions)
-            now = time.monotonic()
-            if key != last_key or now >= next_line:
-                print(_status_line(vehicle, s), flush=True)
-                last_key, next_line = key, now + 1.0
-            stop.wait(0.1)
-        print("mavplan sitl: stopped", flush=True)
-        return 0
-    finally:
-        vehicle.stop()
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
 # -- registration ----------------------------------------------------------------------------
 def register(sub) -> None:
     p = sub.add_parser("upload", help="send a mission file or a planned scenario to a vehicle",
@@ -387,19 +314,3 @@ def register(sub) -> None:
                        description="MISSION_CLEAR_ALL for one mission type, or all three.")
     _add_link_options(p, types=("mission", "fence", "rally", "all"))
     p.set_defaults(func=run_clear)
-
-    from ..sim.faults import fault_names
-
-    p = sub.add_parser("sitl", help="run the simulated vehicle (a MAVLink fixed-wing) until Ctrl-C",
-                       description="A simulated fixed-wing autopilot: mission protocol with atomic commit, "
-                                   "arming, AUTO, kinematic flight; failure modes for testing ground "
-                                   "stations. Failure modes: " + ", ".join(fault_names()))
-    p.add_argument("--listen", default=DEFAULT_LISTEN, metavar="STR",
-                   help="udpin:HOST:PORT (default %(default)s), udpout:HOST:PORT or tcpin:HOST:PORT")
-    p.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
-                   help="autopilot to act as (HEARTBEAT autopilot field, home item, mode numbers)")
-    p.add_argument("--fail", default=None, metavar="MODE", help="failure mode of the mission protocol")
-    p.add_argument("--speedup", type=float, default=1.0, metavar="X", help="time acceleration (default 1)")
-    p.add_argument("--home", default=None, metavar="LAT,LON,ALT",
-                   help="home position (deg, deg, m AMSL); default: the first mission's home")
-    p.set_defaults(func=run_sitl)
