@@ -51,6 +51,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Collection, Mapping
 
+from ..enums import TextEnum
 from ..errors import InputError
 
 #: Environment variable holding the signing key as 64 hexadecimal digits.
@@ -150,13 +151,20 @@ class SigningCounters:
         return d
 
 
+class SigningVerdict(TextEnum):
+    """Why the guard refused a message."""
+
+    UNSIGNED = "unsigned"
+    BAD_SIGNATURE = "bad_signature"
+    REPLAY = "replay"
+
+
 @dataclass(frozen=True)
 class Rejection:
-    """One message the guard refused: ``reason`` is ``unsigned``, ``bad_signature`` or
-    ``replay``; ``src_system``/``src_component`` are None for unsigned messages (pymavlink
+    """One message the guard refused: ``reason``, a :class:`SigningVerdict`; ``src_system``/``src_component`` are None for unsigned messages (pymavlink
     does not pass them to the unsigned check)."""
 
-    reason: str
+    reason: SigningVerdict
     msg_id: int
     src_system: int | None
     src_component: int | None
@@ -189,7 +197,7 @@ class SigningGuard:
         digest = hashlib.sha256(self._key + bytes(msgbuf[:-_SIG_LEN])).digest()[:_SIG_LEN]
         msg_id = _msg_id(msgbuf)
         if not hmac.compare_digest(digest, bytes(msgbuf[-_SIG_LEN:])):
-            return self._signed_failure("bad_signature", msg_id, src_system, src_component)
+            return self._signed_failure(SigningVerdict.BAD_SIGNATURE, msg_id, src_system, src_component)
         state = self._mav.signing
         link_id = msgbuf[-13]
         timestamp = int.from_bytes(bytes(msgbuf[-12:-_SIG_LEN]), "little")
@@ -197,17 +205,17 @@ class SigningGuard:
         last = state.stream_timestamps.get(stream)
         if last is not None:
             if timestamp <= last:
-                return self._signed_failure("replay", msg_id, src_system, src_component)
+                return self._signed_failure(SigningVerdict.REPLAY, msg_id, src_system, src_component)
         elif timestamp + NEW_STREAM_MAX_AGE < state.timestamp:
-            return self._signed_failure("replay", msg_id, src_system, src_component)
+            return self._signed_failure(SigningVerdict.REPLAY, msg_id, src_system, src_component)
         state.stream_timestamps[stream] = timestamp
         state.timestamp = max(state.timestamp, timestamp)
         self.counters.signed_accepted += 1
         return True
 
-    def _signed_failure(self, reason: str, msg_id: int, src_system, src_component) -> bool:
+    def _signed_failure(self, reason: SigningVerdict, msg_id: int, src_system, src_component) -> bool:
         self._reject(reason, msg_id, src_system, src_component)
-        if reason == "replay":
+        if reason is SigningVerdict.REPLAY:
             self.counters.replay_rejected += 1
         else:
             self.counters.bad_signature_rejected += 1
@@ -223,7 +231,7 @@ class SigningGuard:
         if msg_id in self._allow:
             self.counters.unsigned_allowed += 1
             return True
-        self._reject("unsigned", msg_id, None, None)
+        self._reject(SigningVerdict.UNSIGNED, msg_id, None, None)
         self.counters.unsigned_rejected += 1
         return False
 

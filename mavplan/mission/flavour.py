@@ -12,25 +12,18 @@ The flavour comes from HEARTBEAT.autopilot (:meth:`Flavour.of_autopilot`).
 
 from __future__ import annotations
 
-import enum
-
 from pymavlink.dialects.v20 import common as mavlink
 
+from ..enums import TextEnum
 from ..errors import InputError
 
 
-class Flavour(str, enum.Enum):
+class Flavour(TextEnum):
     """An autopilot flavour; compares equal to its name in lower case (``"px4"``)."""
 
     ARDUPILOT = "ardupilot"
     PX4 = "px4"
     GENERIC = "generic"
-
-    def __str__(self) -> str:
-        return self.value
-
-    def __format__(self, spec: str) -> str:
-        return format(self.value, spec)
 
     @classmethod
     def parse(cls, value: "Flavour | str", field_name: str = "flavour",

@@ -15,6 +15,7 @@ import time
 
 from ..mavlink.dialect import MSG_ID_THREAT
 from ..mavlink.signing import guard_of
+from ..threats.intake import Reason
 
 
 def threat_rejections(guard, seen: int) -> tuple[list, int]:
@@ -42,7 +43,7 @@ class ThreatIntake:
 
     def _log(self, verdicts, link_name: str) -> None:
         for v in verdicts:
-            if v.reason == "rate_limited":
+            if v.reason is Reason.RATE_LIMITED:
                 self._rate_limited += 1
                 continue
             d = v.as_event()

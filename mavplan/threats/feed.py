@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 from typing import Hashable, Iterable
 
 from ..planning.scenario import Threat
-from .intake import Rejected, ThreatValidator, ToEnu
-from .store import Outcome, ThreatSet
+from .intake import Reason, Rejected, ThreatValidator, ToEnu
+from .store import Kind, Outcome, ThreatSet
 
 
 class TokenBucket:
@@ -140,7 +140,7 @@ class Verdict:
     threat_id: int | None = None
     action: str | None = None
     outcome: Outcome | None = None
-    reason: str | None = None
+    reason: Reason | None = None
     rejected: Rejected | None = None
 
     @property
@@ -161,7 +161,7 @@ class Verdict:
             t = self.outcome.after
             if t is not None:
                 d["threat"] = _threat_dict(t)
-            if self.outcome.kind == "cleared":
+            if self.outcome.kind is Kind.CLEARED:
                 d["count"] = self.outcome.count
         if not self.accepted:
             d["reason"] = self.reason
@@ -180,12 +180,12 @@ def key_name(key) -> int | str:
 
 def _verdict(now, source, tid, action, outcome: Outcome) -> Verdict:
     if outcome.kind in REFUSING:
-        return Verdict(False, now, source, tid, action, outcome, reason=outcome.kind)
+        return Verdict(False, now, source, tid, action, outcome, reason=Reason(outcome.kind.value))
     return Verdict(True, now, source, tid, action, outcome)
 
 
 #: Threat-set outcomes that refuse a report.
-REFUSING = ("stale", "full")
+REFUSING = (Kind.STALE, Kind.FULL)
 
 
 def _threat_dict(t: Threat) -> dict:
@@ -293,7 +293,7 @@ class ThreatFeed:
             source = None
         if not self.limiter.allow(source, now):
             self.stats.rate_limited += 1
-            return Verdict(False, now, source, reason="rate_limited")
+            return Verdict(False, now, source, reason=Reason.RATE_LIMITED)
         checked = self.validator.threat_message(msg, own)
         if isinstance(checked, Rejected):
             self.stats.rejected[checked.reason] += 1

@@ -8,7 +8,7 @@ Two kinds of input (``docs/threats.md``):
   circle's centre with ``sigma_km = sigma_from_exclusion_radius_km(radius_km, pk_max=1.0)``,
   the inverse of the ``.plan`` export's circle at DEFAULT_FENCE_PK (0.05): the kill
   probability falls to 0.05 on the circle. :meth:`ThreatValidator.fence_items` gives the
-  :class:`FenceCircle` s and a :class:`Rejected` for every other item.
+  :class:`FenceThreat` s and a :class:`Rejected` for every other item.
 
 A report is refused, with a reason code and a message naming the field and value, when a
 number is NaN or infinite (``not_finite``), out of its range (``out_of_range``: latitude
@@ -33,6 +33,7 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
+from ..enums import TextEnum
 from ..mission.items import GLOBAL_FRAMES
 from ..planning.scenario import Area, Threat
 from ..planning.threat_model import DEFAULT_FENCE_PK, sigma_from_exclusion_radius_km
@@ -44,9 +45,29 @@ CMD_FENCE_CIRCLE_EXCLUSION = 5004
 #: Peak kill probability given to a fence circle's threat.
 FENCE_PK_MAX = 1.0
 
+
+
+class Reason(TextEnum):
+    """Why a threat report was refused. The validator's (:class:`Rejected`): NOT_FINITE ...
+    BAD_FRAME; the feed's: RATE_LIMITED (shed before any check), and the store's, STALE (older
+    than what it holds) and FULL (no room); the signing check's are
+    :class:`mavplan.mavlink.signing.SigningVerdict`."""
+
+    NOT_FINITE = "not_finite"
+    OUT_OF_RANGE = "out_of_range"
+    OUTSIDE_AREA = "outside_area"
+    UNKNOWN_ACTION = "unknown_action"
+    NOT_FOR_US = "not_for_us"
+    NOT_EXCLUSION_CIRCLE = "not_exclusion_circle"
+    BAD_FRAME = "bad_frame"
+    RATE_LIMITED = "rate_limited"
+    STALE = "stale"
+    FULL = "full"
+
+
 #: Every reason code a :class:`Rejected` may carry.
-REASONS = ("not_finite", "out_of_range", "outside_area", "unknown_action", "not_for_us",
-           "not_exclusion_circle", "bad_frame")
+REASONS = (Reason.NOT_FINITE, Reason.OUT_OF_RANGE, Reason.OUTSIDE_AREA, Reason.UNKNOWN_ACTION,
+           Reason.NOT_FOR_US, Reason.NOT_EXCLUSION_CIRCLE, Reason.BAD_FRAME)
 
 ToEnu = Callable[[Any, Any], tuple[Any, Any]]
 
@@ -68,7 +89,7 @@ class ThreatUpdate:
 
 
 @dataclass(frozen=True)
-class FenceCircle:
+class FenceThreat:
     """One exclusion circle of a fence upload as a threat: ``seq`` is its item's sequence number,
     ``radius_km`` its radius, ``threat`` the threat (id None)."""
 
@@ -82,7 +103,7 @@ class Rejected:
     """A report refused: ``reason`` (one of :data:`REASONS`), the ``field`` and ``value`` at
     fault, ``detail`` (a sentence for the operator), and who sent it."""
 
-    reason: str
+    reason: Reason
     field: str
     value: Any
     detail: str
@@ -160,25 +181,25 @@ class ThreatValidator:
         """(x_km, y_km) of a degE7 position, or a Rejected."""
         for name, v, lim in (("lat", lat_e7, 90), ("lon", lon_e7, 180)):
             if not _is_finite(v):
-                return Rejected("not_finite", f"{where}.{name}", v, "must be a finite number", **who)
+                return Rejected(Reason.NOT_FINITE, f"{where}.{name}", v, "must be a finite number", **who)
             if abs(float(v)) > lim * 1e7:
-                return Rejected("out_of_range", f"{where}.{name}", v,
+                return Rejected(Reason.OUT_OF_RANGE, f"{where}.{name}", v,
                                 f"must be within [-{lim}e7, {lim}e7] degE7", **who)
         try:
             x, y = self.to_enu_km(float(lat_e7) / 1e7, float(lon_e7) / 1e7)
             x, y = float(x), float(y)
         except Exception as e:  # noqa: BLE001 - any conversion failure is a bad position
-            return Rejected("outside_area", f"{where}.lat/lon", (lat_e7, lon_e7),
+            return Rejected(Reason.OUTSIDE_AREA, f"{where}.lat/lon", (lat_e7, lon_e7),
                             f"cannot be placed in the scenario's frame ({e})", **who)
         return self._inside(x, y, (lat_e7, lon_e7), where, **who)
 
     def _inside(self, x, y, value, where, **who):
         if not (math.isfinite(x) and math.isfinite(y)):
-            return Rejected("outside_area", f"{where}.lat/lon", value,
+            return Rejected(Reason.OUTSIDE_AREA, f"{where}.lat/lon", value,
                             "cannot be placed in the scenario's frame", **who)
         out = self.distance_outside_km(x, y)
         if out > self.margin_km:
-            return Rejected("outside_area", f"{where}.lat/lon", value,
+            return Rejected(Reason.OUTSIDE_AREA, f"{where}.lat/lon", value,
                             f"lies {out:.1f} km outside the scenario area (at most {self.margin_km:g} km "
                             f"allowed), at x={x:.1f} km, y={y:.1f} km", **who)
         return x, y
@@ -196,11 +217,11 @@ class ThreatValidator:
         for name, mine in zip(("target_system", "target_component"), ids):
             target = int(getattr(msg, name, 0) or 0)
             if mine is not None and target not in (0, mine):
-                return Rejected("not_for_us", f"THREAT.{name}", target,
+                return Rejected(Reason.NOT_FOR_US, f"THREAT.{name}", target,
                                 f"names another planner (this one is {mine} on that link)", **who)
         action = ACTIONS.get(int(msg.action))
         if action is None:
-            return Rejected("unknown_action", "THREAT.action", int(msg.action),
+            return Rejected(Reason.UNKNOWN_ACTION, "THREAT.action", int(msg.action),
                             f"must be one of {', '.join(f'{k} ({v})' for k, v in ACTIONS.items())}", **who)
         time_usec = int(msg.time_usec)
         if action == "clear":
@@ -210,14 +231,14 @@ class ThreatValidator:
         sigma_m, pk = msg.sigma, msg.pk_max
         for name, v in (("sigma", sigma_m), ("pk_max", pk)):
             if not _is_finite(v):
-                return Rejected("not_finite", f"THREAT.{name}", v, "must be a finite number", **who)
+                return Rejected(Reason.NOT_FINITE, f"THREAT.{name}", v, "must be a finite number", **who)
         sigma_km = float(sigma_m) / 1000.0
         if not 0.0 < sigma_km <= self.max_sigma_km:
-            return Rejected("out_of_range", "THREAT.sigma", float(sigma_m),
+            return Rejected(Reason.OUT_OF_RANGE, "THREAT.sigma", float(sigma_m),
                             f"must be > 0 and <= {self.max_sigma_km * 1000.0:g} m", **who)
         pk = float(pk)
         if not 0.0 < pk <= 1.0:
-            return Rejected("out_of_range", "THREAT.pk_max", pk, "must be > 0 and <= 1", **who)
+            return Rejected(Reason.OUT_OF_RANGE, "THREAT.pk_max", pk, "must be > 0 and <= 1", **who)
         pos = self._position(msg.lat, msg.lon, "THREAT", **who)
         if isinstance(pos, Rejected):
             return pos
@@ -227,7 +248,7 @@ class ThreatValidator:
     # ------------------------------------------------------------------ FENCE
 
     def fence_items(self, items: Iterable, source: tuple[int, int] | None = None
-                    ) -> tuple[list[FenceCircle], list[Rejected]]:
+                    ) -> tuple[list[FenceThreat], list[Rejected]]:
         """The exclusion circles of a fence upload as threats, and a Rejected for every other item.
 
         ``items``: :class:`mavplan.mission.items.MissionItem` s (or MISSION_ITEM_INT messages) of the
@@ -242,29 +263,29 @@ class ThreatValidator:
             where = f"fence[{seq}]"
             who = {"source": source, "seq": seq}
             if int(it.command) != CMD_FENCE_CIRCLE_EXCLUSION:
-                rejected.append(Rejected("not_exclusion_circle", f"{where}.command", int(it.command),
+                rejected.append(Rejected(Reason.NOT_EXCLUSION_CIRCLE, f"{where}.command", int(it.command),
                                          "is not MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION (5004); only exclusion "
                                          "circles become threats", **who))
                 continue
             if int(it.frame) not in GLOBAL_FRAMES:
-                rejected.append(Rejected("bad_frame", f"{where}.frame", int(it.frame),
+                rejected.append(Rejected(Reason.BAD_FRAME, f"{where}.frame", int(it.frame),
                                          "must be a global frame (latitude/longitude in degE7)", **who))
                 continue
             radius_m = it.param1
             if not _is_finite(radius_m):
-                rejected.append(Rejected("not_finite", f"{where}.param1", radius_m, "radius must be finite", **who))
+                rejected.append(Rejected(Reason.NOT_FINITE, f"{where}.param1", radius_m, "radius must be finite", **who))
                 continue
             radius_km = float(radius_m) / 1000.0
             if not 0.0 < radius_km <= self.max_radius_km:
-                rejected.append(Rejected("out_of_range", f"{where}.param1", float(radius_m),
+                rejected.append(Rejected(Reason.OUT_OF_RANGE, f"{where}.param1", float(radius_m),
                                          f"radius must be > 0 and <= {self.max_radius_km * 1000.0:g} m", **who))
                 continue
             bad = None
             for name, v, lim in (("x", it.x, 90), ("y", it.y, 180)):
                 if not _is_finite(v):
-                    bad = Rejected("not_finite", f"{where}.{name}", v, "must be a finite number", **who)
+                    bad = Rejected(Reason.NOT_FINITE, f"{where}.{name}", v, "must be a finite number", **who)
                 elif abs(float(v)) > lim * 1e7:
-                    bad = Rejected("out_of_range", f"{where}.{name}", v,
+                    bad = Rejected(Reason.OUT_OF_RANGE, f"{where}.{name}", v,
                                    f"must be within [-{lim}e7, {lim}e7] degE7", **who)
                 if bad:
                     break
@@ -284,7 +305,7 @@ class ThreatValidator:
             xs = ys = None
         sigmas = sigma_from_exclusion_radius_km(np.array([c[1] for c in circles]), self.fence_pk_max,
                                                 self.fence_level)
-        out: list[FenceCircle] = []
+        out: list[FenceThreat] = []
         for k, (seq, radius_km, xe7, ye7) in enumerate(circles):
             who = {"source": source, "seq": seq}
             if xs is None:
@@ -294,6 +315,6 @@ class ThreatValidator:
             if isinstance(pos, Rejected):
                 rejected.append(pos)
                 continue
-            out.append(FenceCircle(seq, radius_km, Threat(pos[0], pos[1], float(sigmas[k]), self.fence_pk_max, None)))
+            out.append(FenceThreat(seq, radius_km, Threat(pos[0], pos[1], float(sigmas[k]), self.fence_pk_max, None)))
         rejected.sort(key=lambda r: (r.seq if r.seq is not None else -1))
         return out, rejected

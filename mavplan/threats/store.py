@@ -37,12 +37,28 @@ from typing import Hashable, Iterable
 import numpy as np
 
 from ..planning.scenario import Threat
+from ..enums import TextEnum
 from ..planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
-from .intake import FenceCircle, ThreatUpdate
+from .intake import FenceThreat, ThreatUpdate
 
-#: Outcome kinds; the first four change the set.
-CHANGING = ("added", "replaced", "removed", "cleared")
-OUTCOMES = CHANGING + ("unchanged", "stale", "full", "matched")
+
+
+class Kind(TextEnum):
+    """What applying a report did to the set; ADDED ... CLEARED change it (:data:`CHANGING`)."""
+
+    ADDED = "added"
+    REPLACED = "replaced"
+    REMOVED = "removed"
+    CLEARED = "cleared"
+    UNCHANGED = "unchanged"
+    STALE = "stale"
+    FULL = "full"
+    MATCHED = "matched"
+
+
+#: The kinds that change the set.
+CHANGING = frozenset({Kind.ADDED, Kind.REPLACED, Kind.REMOVED, Kind.CLEARED})
+OUTCOMES = tuple(Kind)
 
 
 @dataclass(frozen=True)
@@ -50,7 +66,7 @@ class Outcome:
     """What applying one report did: ``kind`` (one of :data:`OUTCOMES`), the ``key`` it touched,
     the threat before and after, and for ``cleared`` how many threats went (``count``)."""
 
-    kind: str
+    kind: Kind
     key: Hashable = None
     before: Threat | None = None
     after: Threat | None = None
@@ -151,36 +167,36 @@ class ThreatSet:
                    time_usec: int = 0) -> Outcome:
         """Add or replace the threat under ``key`` (``add`` and ``update``)."""
         if self._is_stale(key, source, time_usec):
-            return Outcome("stale", key, self._threats.get(key), None)
+            return Outcome(Kind.STALE, key, self._threats.get(key), None)
         before = self._threats.get(key)
         if before is None and len(self._threats) >= self.max_threats:
-            return Outcome("full", key, None, threat)
+            return Outcome(Kind.FULL, key, None, threat)
         self._untombstone(key)
         self._stamp(key, source, time_usec)
         if before == threat:
-            return Outcome("unchanged", key, before, threat)
+            return Outcome(Kind.UNCHANGED, key, before, threat)
         self._threats[key] = threat
         self.revision += 1
-        return Outcome("added" if before is None else "replaced", key, before, threat)
+        return Outcome(Kind.ADDED if before is None else Kind.REPLACED, key, before, threat)
 
     def remove(self, key, source: tuple[int, int] | None = None, time_usec: int = 0) -> Outcome:
         """Remove the threat under ``key``; ``unchanged`` if there is none."""
         if self._is_stale(key, source, time_usec):
-            return Outcome("stale", key, self._threats.get(key), None)
+            return Outcome(Kind.STALE, key, self._threats.get(key), None)
         self._stamp(key, source, time_usec)
         before = self._threats.pop(key, None)
         self._tombstone(key)
         if before is None:
-            return Outcome("unchanged", key)
+            return Outcome(Kind.UNCHANGED, key)
         self.revision += 1
-        return Outcome("removed", key, before, None)
+        return Outcome(Kind.REMOVED, key, before, None)
 
     def clear(self, source: tuple[int, int] | None = None, time_usec: int = 0) -> Outcome:
         """Remove every threat; later messages of ``source`` older than ``time_usec`` are stale."""
         if source is not None and time_usec:
             last = self._cleared.get(source)
             if last is not None and time_usec < last:
-                return Outcome("stale")
+                return Outcome(Kind.STALE)
             self._cleared[source] = int(time_usec)
             self._cleared.move_to_end(source)
             while len(self._cleared) > self.max_sources:
@@ -190,9 +206,9 @@ class ThreatSet:
         self._last.clear()
         self._tombstones.clear()
         if n == 0:
-            return Outcome("unchanged", count=0)
+            return Outcome(Kind.UNCHANGED, count=0)
         self.revision += 1
-        return Outcome("cleared", count=n)
+        return Outcome(Kind.CLEARED, count=n)
 
     def apply(self, update: ThreatUpdate) -> Outcome:
         """Apply one checked THREAT message (:class:`mavplan.threats.intake.ThreatUpdate`)."""
@@ -204,7 +220,7 @@ class ThreatSet:
             return self.set_threat(update.threat_id, update.threat, update.source, update.time_usec)
         raise ValueError(f"unknown action {update.action!r}")
 
-    def set_fence(self, circles: Iterable[FenceCircle]) -> FenceOutcome:
+    def set_fence(self, circles: Iterable[FenceThreat]) -> FenceOutcome:
         """Replace the fence threats by ``circles`` (the whole new fence)."""
         circles = list(circles)
         old_keys = [k for k in self._threats if isinstance(k, tuple) and k[0] == "fence"]
@@ -217,7 +233,7 @@ class ThreatSet:
         removed = []
         for k in old_keys:
             if k not in new_keys:
-                removed.append(Outcome("removed", k, self._threats.pop(k), None))
+                removed.append(Outcome(Kind.REMOVED, k, self._threats.pop(k), None))
         if removed:
             self.revision += 1
         results = []
@@ -229,9 +245,9 @@ class ThreatSet:
                                  & (np.abs(orad - c.radius_km) <= tol))[0]
                 if len(hit):
                     if key in self._threats:
-                        removed.append(Outcome("removed", key, self._threats.pop(key), None))
+                        removed.append(Outcome(Kind.REMOVED, key, self._threats.pop(key), None))
                         self.revision += 1
-                    results.append(Outcome("matched", others[int(hit[0])][0], others[int(hit[0])][1], c.threat))
+                    results.append(Outcome(Kind.MATCHED, others[int(hit[0])][0], others[int(hit[0])][1], c.threat))
                     continue
             results.append(self.set_threat(key, c.threat))
         return FenceOutcome(tuple(results), tuple(removed))
