@@ -13,6 +13,14 @@ class MavplanError(Exception):
     exit_code = 1
 
 
+class PlanningError(MavplanError, ValueError):
+    """The planning core was given arguments it cannot plan with (a bad option, mismatched
+    arrays, an index out of range). A ValueError too, so code that catches ValueError keeps
+    working; exit code 2: it is bad input, not a failure of the run."""
+
+    exit_code = 2
+
+
 class InputError(MavplanError):
     """Bad input from the user: a file, a field or a command-line value.
 

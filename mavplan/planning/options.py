@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..errors import PlanningError
+
 #: Step 2's optimisers: VVCO (one waypoint at a time) or SLSQP on all waypoints at once.
 METHODS = ("vvco", "simultaneous")
 #: VVCO's waypoint step: the local minimum nearest the waypoint (the paper's section 2.4.3), or
@@ -36,9 +38,9 @@ class PlanOptions:
 
     def resolved(self) -> "PlanOptions":
         if self.method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+            raise PlanningError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.search not in SEARCHES:
-            raise ValueError(f"search must be one of {SEARCHES}, got {self.search!r}")
+            raise PlanningError(f"search must be one of {SEARCHES}, got {self.search!r}")
         edge = self.edge_cost or ("length" if self.paper else "exposure")
         pr = (not self.paper) if self.prune is None else self.prune
         return PlanOptions(self.method, self.paper, edge, pr, self.length_weight, self.rel_tol,

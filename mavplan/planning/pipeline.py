@@ -16,7 +16,8 @@ True
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
 
@@ -27,7 +28,6 @@ from .scenario import Scenario
 from .simultaneous import simultaneous
 from .survivability import ThreatField, path_cost, path_segment_costs
 from .vvco import vvco
-
 
 
 @dataclass(frozen=True)

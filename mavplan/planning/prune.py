@@ -24,6 +24,7 @@ from .options import DEFAULT_PRUNE_TOL
 from .survivability import ThreatField, path_cost, segments_cost
 from .vvco import vvco
 
+
 @dataclass(frozen=True)
 class PruneResult:
     path_km: np.ndarray

@@ -21,6 +21,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import Voronoi, cKDTree
 
+from ..errors import PlanningError
 from .survivability import ThreatField, segments_cost
 
 EDGE_COSTS = ("exposure", "length")
@@ -137,7 +138,7 @@ def edge_costs(roadmap: Roadmap, field: ThreatField, cost: str = "exposure", wor
     if cost == "length":
         return length
     if cost != "exposure":
-        raise ValueError(f"cost must be one of {EDGE_COSTS}, got {cost!r}")
+        raise PlanningError(f"cost must be one of {EDGE_COSTS}, got {cost!r}")
     return segments_cost(a, b, field, worst)[0] + length_weight * length
 
 

@@ -13,6 +13,8 @@ import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..errors import PlanningError
+
 # --------------------------------------------------------------------------- threat field
 
 #: Pairs whose kill probability is below this at closest approach are culled: each culled pair
@@ -45,9 +47,9 @@ class ThreatField:
         pk = np.ones_like(sigma) if pk_max is None else np.ascontiguousarray(
             np.broadcast_to(np.asarray(pk_max, dtype=float), sigma.shape).copy())
         if xy.shape[0] != sigma.shape[0]:
-            raise ValueError("xy_km and sigma_km must describe the same number of threats")
+            raise PlanningError("xy_km and sigma_km must describe the same number of threats")
         if np.any(~np.isfinite(xy)) or np.any(~(sigma > 0)) or np.any(~((pk > 0) & (pk <= 1))):
-            raise ValueError("threats need finite positions, sigma_km > 0 and 0 < pk_max <= 1")
+            raise PlanningError("threats need finite positions, sigma_km > 0 and 0 < pk_max <= 1")
         kappa = 1.0 / (2.0 * sigma**2)
         qcut = np.log(np.maximum(pk / PK_CUTOFF, 1.0))
         rcut = np.sqrt(qcut / kappa)

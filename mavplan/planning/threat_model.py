@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import PlanningError
+
 #: Kill probability at the edge of a threat's exclusion circle in exported fences (.plan, FENCE).
 DEFAULT_FENCE_PK = 0.05
 
@@ -36,7 +38,7 @@ def sigma_from_exclusion_radius_km(radius_km, pk_max=1.0, level=DEFAULT_FENCE_PK
     radius_km = np.asarray(radius_km, dtype=float)
     pk_max = np.asarray(pk_max, dtype=float)
     if np.any(pk_max <= level):
-        raise ValueError(f"pk_max must exceed the fence level {level}")
+        raise PlanningError(f"pk_max must exceed the fence level {level}")
     return radius_km / np.sqrt(2.0 * np.log(pk_max / level))
 
 

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...errors import PlanningError
 from ..options import SEARCHES
 from ..survivability import ThreatField, candidate_pairs
 from ._newton import _sweep
@@ -94,7 +95,7 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
     (True, True)
     """
     if search not in SEARCHES:
-        raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
+        raise PlanningError(f"search must be one of {SEARCHES}, got {search!r}")
     P = np.array(path_km, dtype=float).reshape(-1, 2)
     lo = np.asarray(lower_km, dtype=float)
     hi = np.asarray(upper_km, dtype=float)
@@ -103,12 +104,12 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
     margin = margin if scan_margin_km is None else float(scan_margin_km)
     step = step if scan_step_km is None else float(scan_step_km)
     if not (step > 0.0 and 0.0 <= margin < np.inf and scan_max_n >= 2):
-        raise ValueError(f"the scan needs scan_step_km > 0, a finite scan_margin_km >= 0 and scan_max_n >= 2, "
+        raise PlanningError(f"the scan needs scan_step_km > 0, a finite scan_margin_km >= 0 and scan_max_n >= 2, "
                          f"got {step!r}, {margin!r}, {scan_max_n!r}")
     order = (np.arange(1, len(P) - 1, dtype=np.int64) if waypoints is None
              else np.asarray(waypoints, dtype=np.int64).reshape(-1))
     if np.any((order < 1) | (order > len(P) - 2)):
-        raise ValueError(f"waypoints must be interior indices 1 .. {len(P) - 2}, got {order.tolist()}")
+        raise PlanningError(f"waypoints must be interior indices 1 .. {len(P) - 2}, got {order.tolist()}")
     lam = float(length_weight)
 
     def total(seg_J):

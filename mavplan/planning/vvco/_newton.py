@@ -13,7 +13,6 @@ import numba
 import numpy as np
 
 
-
 @numba.njit(cache=True)
 def _end_terms(ax, ay, wx, wy, tx, ty, kappa, pk, qcut, idx, lo, hi, worst):
     """J of segment a -> w over candidates, with gradient (2) and Hessian (3: xx, xy, yy) in w."""
