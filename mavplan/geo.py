@@ -2,7 +2,7 @@
 
 The planner works in km in the East-North-Up tangent plane of the scenario's ``origin``
 (the plane touches the WGS84 ellipsoid's normal at the origin, at the origin's height
-``alt_m``). Following ``CONVENTIONS.md``:
+``alt_m``). Following ``docs/conventions.md``:
 
 * a route point (E, N) is the tangent-plane point (E, N, U = 0); its latitude and longitude
   are those of the *foot of the ellipsoid normal through that point*, i.e. its geodetic

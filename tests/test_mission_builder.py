@@ -1,4 +1,4 @@
-"""The mission layout of CONVENTIONS.md, built from a planned route."""
+"""The mission layout of docs/conventions.md, built from a planned route."""
 
 import math
 

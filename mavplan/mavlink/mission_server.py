@@ -33,6 +33,7 @@ failure modes, after QGroundControl's MockLink); the default bends none.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from dataclasses import dataclass, field
@@ -52,6 +53,7 @@ FENCE_COMMANDS = frozenset({
 })
 RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
 DEFAULT_MAX_ITEMS = 10000
+log = logging.getLogger(__name__)
 #: A repeat of the previous item re-requests at once, but not sooner after the last request
 #: than this fraction of ``request_retry_s``.
 DUPLICATE_REREQUEST_FRACTION = 0.25
@@ -186,6 +188,8 @@ class MissionServer:
             if now - up.last_rx > self.upload_timeout_s:
                 del self._uploads[mt]
                 self.stats.timed_out += 1
+                log.warning("upload of type %d from %s timed out at item %d of %d", mt, up.sender, up.expected,
+                            up.count)
                 self._ack(up.sender, mavlink.MAV_MISSION_OPERATION_CANCELLED, mt)
             elif not up.stalled and now - up.last_request >= self.request_retry_s:
                 self._request(up, up.expected, first=False, now=now)
@@ -210,6 +214,7 @@ class MissionServer:
         """End the upload of ``mission_type`` (if one is open) without a commit: ACK ``result``."""
         self._uploads.pop(mission_type, None)
         self.stats.rejected += 1
+        log.warning("upload of type %d from %s refused: MAV_MISSION_RESULT %d", mission_type, sender, result)
         self._ack(sender, result, mission_type)
 
     def _request(self, up: _Upload, seq: int, *, first: bool, now: float) -> None:
@@ -228,6 +233,8 @@ class MissionServer:
         else:
             self.mav.mission_request_int_send(up.sender[0], up.sender[1], ask, up.mission_type)
         self.stats.requests_sent += 1
+        if not first:
+            log.debug("re-requesting item %d of type %d from %s", seq, up.mission_type, up.sender)
         up.last_request = now
 
     # -- upload ----------------------------------------------------------------------------
@@ -318,6 +325,7 @@ class MissionServer:
     def _commit(self, mission: Mission, sender: tuple[int, int]) -> None:
         self.store.set(mission)
         self.stats.commits += 1
+        log.info("committed %d items of type %d from %s", len(mission), mission.mission_type, sender)
         if self.on_commit is not None:
             self.on_commit(mission, sender)
 
@@ -329,6 +337,7 @@ class MissionServer:
             # downloads, perhaps late: it must not end an upload that has just begun)
             del self._uploads[mt]
             self.stats.cancelled_by_sender += 1
+            log.info("upload of type %d cancelled by its sender %s", mt, sender)
         self._downloads.pop((sender, mt), None)
 
     # -- download --------------------------------------------------------------------------

@@ -41,6 +41,7 @@ Set up signing after :func:`mavplan.mavlink.dialect.attach`: both act on ``conn.
 from __future__ import annotations
 
 import hashlib
+import logging
 import hmac
 import os
 import stat
@@ -53,6 +54,8 @@ from typing import Collection, Mapping
 
 from ..enums import TextEnum
 from ..errors import InputError
+
+log = logging.getLogger(__name__)
 
 #: Environment variable holding the signing key as 64 hexadecimal digits.
 ENV_VAR = "MAVPLAN_SIGNING_KEY"
@@ -236,6 +239,7 @@ class SigningGuard:
         return False
 
     def _reject(self, reason, msg_id, src_system, src_component) -> None:
+        log.debug("refused message %d from %s/%s: %s", msg_id, src_system, src_component, reason)
         self.recent.append(Rejection(reason, msg_id, src_system, src_component))
 
     def install(self, conn, sign_outgoing: bool = True, link_id: int | None = None,

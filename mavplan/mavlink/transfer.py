@@ -40,6 +40,7 @@ final ACK but the read-back equals what was sent, the upload counts as done, wit
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -54,6 +55,8 @@ from ..mission.flavour import Flavour
 from .connection import Link, LinkError
 from .results import MissionTransferError, TransferResult
 from .retry import Exchange, RttEstimator
+
+log = logging.getLogger(__name__)
 
 #: progress(phase, done, total): phase is "upload", "download" or "verify"; done/total in items.
 ProgressFn = Callable[[str, int, int], None]
@@ -170,6 +173,7 @@ class MissionClient:
             pass
 
     def _fail(self, result: TransferResult, mission_type: int, detail: str, cancel: bool = True):
+        log.warning("transfer failed: %s: %s", result.name, detail)
         if cancel:
             self._cancel(mission_type, CANCEL_COPIES)
         raise MissionTransferError(result, mission_type, detail)
@@ -201,6 +205,7 @@ class MissionClient:
             if why is not None:
                 self._fail(TransferResult.TIMEOUT, mt, timeout_detail.replace("{waited}", self._waited(why)),
                            cancel=cancel)
+            log.debug("%s: no answer in %.3f s, resending", rep.operation, time.monotonic() - ex.sent_at)
             resend()
             ex.sent(time.monotonic(), True)
             rep.sent += 1
@@ -237,6 +242,7 @@ class MissionClient:
                            f"all {n} items sent but no final MISSION_ACK {self._waited('patience')}",
                            cancel=False)
             rep.warnings.append("no final MISSION_ACK; the read-back decides")
+            log.warning("upload: all %d items sent but no final MISSION_ACK; reading back", n)
         if verify:
             tv = time.monotonic()
             try:
@@ -284,8 +290,10 @@ class MissionClient:
                     ack_missing = True
                     break
                 if last_sent is None:
+                    log.debug("upload: no request for item 0, resending MISSION_COUNT %d", n)
                     self.link.mav.mission_count_send(*self._ts(), n, mt)
                 else:
+                    log.debug("upload: no request after item %d, resending it", last_sent)
                     self._send_item(mission[last_sent])
                 ex.sent(time.monotonic(), True, backoff=last_sent is None)
                 rep.sent += 1
@@ -296,6 +304,7 @@ class MissionClient:
                 result = TransferResult.from_mav(m.type)
                 if result is TransferResult.INVALID_SEQUENCE:
                     noted = " (the vehicle had answered an item with MAV_MISSION_INVALID_SEQUENCE)"
+                    log.info("upload: MAV_MISSION_INVALID_SEQUENCE after item %s, going on", last_sent)
                     continue
                 if result is not TransferResult.SUCCESS:
                     where = "before item 0" if last_sent is None else f"after item {last_sent}"

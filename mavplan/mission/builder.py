@@ -1,6 +1,6 @@
 """From a planned route (km, ENU) to a MAVLink mission, and back.
 
-The layout follows ``CONVENTIONS.md`` "Mission layout". ArduPilot flavour (the default):
+The layout follows ``docs/conventions.md`` "Mission layout". ArduPilot flavour (the default):
 
 ====  ======================  ============================  ==================================
 seq   command                 frame                         content

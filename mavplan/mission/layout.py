@@ -1,5 +1,5 @@
 """Mission layouts on the wire: a mission file's items adapted to the vehicle's flavour, and a
-vehicle's mission put back into the file layout (``CONVENTIONS.md``, "On the link").
+vehicle's mission put back into the file layout (``docs/conventions.md``, "On the link").
 
 A mission file holds the *file layout*: home at seq 0 (a ``.waypoints`` file as Mission Planner
 and MAVProxy write it). Sent to a vehicle:

@@ -1,7 +1,7 @@
 """What a mission file holds: the mission (in the file layout) plus what some formats add.
 
 *File layout*: every mission file mavplan reads or writes holds the mission with the home
-item at seq 0 (the ArduPilot layout of ``CONVENTIONS.md``): a ``.waypoints`` file carries it
+item at seq 0 (the ArduPilot layout of ``docs/conventions.md``): a ``.waypoints`` file carries it
 as its first line, a ``.plan`` as ``plannedHomePosition`` (QGroundControl's convention: its
 ``items`` never include home), a ``.geojson`` as its seq 0 mission-item feature. A PX4 vehicle
 gets the mission without it (the link layer drops it, as QGroundControl does).

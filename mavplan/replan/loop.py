@@ -24,6 +24,7 @@ hands over through a bounded queue.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections import deque
@@ -45,6 +46,9 @@ from .intake import ThreatIntake
 from .splice import FlyingPlan, initial_plan, route_distance_km, splice
 from .track import field_of, simplify_km, track_survivability
 from .vehicle_link import Inbox
+
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -214,6 +218,7 @@ class Replanner:
             self._retry_at = self.clock() + self._backoff
             self.events.emit("upload_failed", error=str(e), items=len(new_plan.mission), retry_in_s=self._backoff,
                              n=self.replans, trigger=trigger)
+            log.warning("replan %d: upload failed (%s); retry in %.2f s", self.replans, e, self._backoff)
             self._backoff = min(self._backoff * 2, self.opt.retry_max_s)
             return
         accepted = self.clock()
@@ -225,6 +230,7 @@ class Replanner:
         self.routes.append((f"replan {self.replans}", new))
         target = first if cur >= new_plan.first_wp_seq else cur  # before the route: keep the takeoff
         set_current_ok, restarted = self._go_on(target)
+        log.info("replan %d: uploaded %d items, latency %.0f ms", self.replans, len(new_plan.mission), latency * 1e3)
         self.events.emit("replan", uploaded=True, latency_s=latency, upload_s=up_s, items=len(new_plan.mission),
                          first_seq=first, current_set=target, set_current=set_current_ok, restarted=restarted,
                          route_km=np.round(new, 4), route_change_km=dist, **ev)

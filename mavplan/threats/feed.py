@@ -21,6 +21,7 @@ benchmarks can drive the feed with their own time. Not thread-safe: one loop own
 
 from __future__ import annotations
 
+import logging
 import time
 from collections import Counter, OrderedDict
 from dataclasses import dataclass, field
@@ -29,6 +30,8 @@ from typing import Hashable, Iterable
 from ..planning.scenario import Threat
 from .intake import Reason, Rejected, ThreatValidator, ToEnu
 from .store import Kind, Outcome, ThreatSet
+
+log = logging.getLogger(__name__)
 
 
 class TokenBucket:
@@ -343,6 +346,7 @@ class ThreatFeed:
             return None
         self._emitted = threats
         self.stats.batches += 1
+        log.info("threat batch: %d changes, %d threats in all", len(changes) + omitted, len(threats))
         return Batch(threats, changes, omitted, span[0], span[1], self.store.revision)
 
     @property
