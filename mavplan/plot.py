@@ -3,9 +3,9 @@ initial and optimised routes. Needs matplotlib (``pip install mavplan[plot]``). 
 
 from __future__ import annotations
 
-import numpy as np
-
 import io
+
+import numpy as np
 
 from .atomic import write_atomic
 from .errors import InputError

@@ -16,11 +16,11 @@ import pytest
 from mavplan.cli import main
 from mavplan.mavlink.compare import missions_equal
 from mavplan.mavlink.connection import open_link
-from mavplan.sim.testkit import free_udp_port
 from mavplan.mavlink.transfer import MissionClient
-from mavplan.sim.vehicle import SimVehicle
 from mavplan.mission.items import FENCE, MISSION, RALLY
 from mavplan.missionfiles import read_mission_file
+from mavplan.sim.testkit import free_udp_port
+from mavplan.sim.vehicle import SimVehicle
 
 ROOT = Path(__file__).resolve().parent.parent
 WAYPOINTS = ROOT / "missions" / "paper-30km.waypoints"

@@ -8,12 +8,12 @@ import time
 
 import pytest
 
-from mavplan.mavlink.connection import mavlink, open_mavfile
-from mavplan.sim.faults import DOWNLOAD_FAULTS, UPLOAD_FAULTS, FaultMode, parse_fault
-from mavplan.mavlink.results import MissionTransferError, TransferResult
-from mavplan.sim.testkit import sample_mission, vehicle_link
-from mavplan.mission.items import FENCE, MISSION
 from mavplan.errors import InputError
+from mavplan.mavlink.connection import mavlink, open_mavfile
+from mavplan.mavlink.results import MissionTransferError, TransferResult
+from mavplan.mission.items import FENCE, MISSION
+from mavplan.sim.faults import DOWNLOAD_FAULTS, UPLOAD_FAULTS, FaultMode, parse_fault
+from mavplan.sim.testkit import sample_mission, vehicle_link
 
 CLIENT = dict(timeout_s=0.2, retries=2)  # gives up after 0.6 s without progress
 VEHICLE = dict(upload_timeout_s=0.8, request_retry_s=0.08)

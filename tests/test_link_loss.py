@@ -9,10 +9,10 @@ import time
 
 import pytest
 
-from mavplan.sim.relay import Impairment, LossyRelay
 from mavplan.mavlink.results import MissionTransferError
-from mavplan.sim.testkit import sample_mission, vehicle_link
 from mavplan.mission.items import MISSION
+from mavplan.sim.relay import Impairment, LossyRelay
+from mavplan.sim.testkit import sample_mission, vehicle_link
 
 VEHICLE = dict(upload_timeout_s=1.5, request_retry_s=0.1)
 

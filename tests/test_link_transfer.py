@@ -12,14 +12,14 @@ from dataclasses import replace
 import pytest
 
 from mavplan.errors import InputError
-from mavplan.mission import layout
 from mavplan.mavlink.connection import LinkError, mavlink, open_link, open_mavfile, parse_connection
 from mavplan.mavlink.results import MissionTransferError, TransferResult
-from mavplan.sim.testkit import free_udp_port, sample_mission, vehicle_link
 from mavplan.mavlink.transfer import MissionClient
-from mavplan.sim.vehicle import SimVehicle
-from mavplan.mission.items import FENCE, MISSION, RALLY, Mission
+from mavplan.mission import layout
 from mavplan.mission.builder import drop_home
+from mavplan.mission.items import FENCE, MISSION, RALLY, Mission
+from mavplan.sim.testkit import free_udp_port, sample_mission, vehicle_link
+from mavplan.sim.vehicle import SimVehicle
 
 FAST_CLIENT = dict(timeout_s=0.3, retries=2)
 FAST_VEHICLE = dict(upload_timeout_s=1.0, request_retry_s=0.1)
@@ -118,7 +118,7 @@ def test_invalid_item_rejected_with_its_result_and_old_mission_kept():
     with vehicle_link(client_kw=FAST_CLIENT, **FAST_VEHICLE) as (v, link, c):
         old = sample_mission(3)
         c.upload(old, verify=True)
-        wrong = Mission.renumbered([it for it in sample_mission(3)], RALLY)
+        wrong = Mission.renumbered(list(sample_mission(3)), RALLY)
         with pytest.raises(MissionTransferError) as e:
             c.upload(wrong)
         assert e.value.result is TransferResult.UNSUPPORTED

@@ -8,8 +8,8 @@ from pymavlink.dialects.v20 import common as mav
 
 from mavplan import geo
 from mavplan.errors import InputError
-from mavplan.mission.items import FENCE, MISSION
 from mavplan.mission.builder import build_mission, drop_home, fence_from_scenario, route_from_mission
+from mavplan.mission.items import FENCE, MISSION
 from mavplan.planning.scenario import scenario_from_dict
 from mavplan.planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
 

@@ -14,10 +14,16 @@ from pymavlink.dialects.v20 import common as mav
 from mavplan import geo
 from mavplan.cli import main
 from mavplan.errors import InputError, MissionFileError
-from mavplan.mission.items import Mission, MissionItem
 from mavplan.mission.builder import build_mission, route_from_mission
-from mavplan.missionfiles import (MissionFile, export_route, read_mission, read_mission_file,
-                                  write_mission, write_mission_file)
+from mavplan.mission.items import Mission, MissionItem
+from mavplan.missionfiles import (
+    MissionFile,
+    export_route,
+    read_mission,
+    read_mission_file,
+    write_mission,
+    write_mission_file,
+)
 from mavplan.missionfiles.model import circles_from_scenario
 from mavplan.planning.scenario import scenario_from_dict
 from mavplan.planning.threat_model import exclusion_radius_km

@@ -14,16 +14,16 @@ import time
 import numpy as np
 import pytest
 
-from mavplan.mavlink import dialect
 from mavplan.geo import enu_km_to_geodetic
+from mavplan.mavlink import dialect
 from mavplan.mavlink.connection import open_link
+from mavplan.mavlink.signing import guard_of, setup_signing
 from mavplan.mavlink.transfer import MissionClient
 from mavplan.mission.items import FENCE, MISSION, Mission, MissionItem
 from mavplan.planning.pipeline import PlanOptions
+from mavplan.planning.scenario import scenario_from_dict
 from mavplan.replan import EventLog, FlyOptions, FlySession
 from mavplan.replan.splice import _point_to_polyline_km
-from mavplan.planning.scenario import scenario_from_dict
-from mavplan.mavlink.signing import guard_of, setup_signing
 
 mod = dialect.load()
 ADD, REMOVE = mod.MAVPLAN_THREAT_ACTION_ADD, mod.MAVPLAN_THREAT_ACTION_REMOVE

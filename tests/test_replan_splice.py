@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from mavplan.mission.builder import build_mission, route_from_mission
+from mavplan.planning.scenario import Threat, scenario_from_dict
 from mavplan.replan.splice import initial_plan, route_distance_km, same_route, splice
 from mavplan.replan.track import Track, field_of, simplify_km, track_survivability
-from mavplan.planning.scenario import Threat, scenario_from_dict
 
 S = scenario_from_dict({
     "origin": {"lat_deg": 36.0, "lon_deg": 127.0}, "area": {"x_km": [0, 30], "y_km": [0, 30]},

@@ -11,8 +11,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v10 import common as common_v1
 
-from mavplan.mavlink import dialect
-from mavplan.mavlink import signing
+from mavplan.mavlink import dialect, signing
 
 mod = dialect.load()
 KEY = bytes.fromhex("8f0c9a7be15d2c4410aa3e6b7d92c05f1e3b4a6c8d0f2e1a9b7c5d3e1f0a2b4c")

@@ -2,10 +2,16 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from mavplan.planning.survivability import (ThreatField, path_cost, path_cost_grad, path_segment_costs,
-                                   path_survivability)
+from mavplan.planning.survivability import (
+    ThreatField,
+    path_cost,
+    path_cost_grad,
+    path_segment_costs,
+    path_survivability,
+)
 from mavplan.planning.threat_model import exclusion_radius_km, kill_probability, sigma_from_exclusion_radius_km
 
 

@@ -239,7 +239,7 @@ def test_store_keeps_scenario_threats_with_a_repeated_id():
 
 def test_store_orders_by_timestamp_per_sender(validator):
     s = ThreatSet()
-    m = lambda *a, **k: validator.threat_message(threat_msg(*a, **k))  # noqa: E731
+    m = lambda *a, **k: validator.threat_message(threat_msg(*a, **k))
     assert s.apply(m(7, UPDATE, 15, 14, time_usec=200)).kind == "added"
     assert s.apply(m(7, ADD, 10, 10, time_usec=100)).kind == "stale"        # delayed older add
     assert s.get(7).x_km == pytest.approx(15.0, abs=1e-4)

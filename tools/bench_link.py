@@ -33,11 +33,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from mavplan.atomic import write_atomic  # noqa: E402
-from mavplan.sim.relay import Impairment  # noqa: E402
-from mavplan.mavlink.results import MissionTransferError  # noqa: E402
-from mavplan.sim.testkit import sample_mission, vehicle_link  # noqa: E402
-from mavplan.mission.items import MISSION  # noqa: E402
+from mavplan.atomic import write_atomic
+from mavplan.mavlink.results import MissionTransferError
+from mavplan.mission.items import MISSION
+from mavplan.sim.relay import Impairment
+from mavplan.sim.testkit import sample_mission, vehicle_link
 
 
 def pct(values, q: float) -> float:

@@ -34,11 +34,11 @@ sys.path.insert(0, str(ROOT))
 
 from mavplan.mavlink.compare import mission_differences  # noqa: E402
 from mavplan.mavlink.connection import open_link  # noqa: E402
-from mavplan.mission.layout import to_vehicle  # noqa: E402
-from mavplan.sim.testkit import free_udp_port, sample_mission  # noqa: E402
 from mavplan.mavlink.transfer import MissionClient  # noqa: E402
 from mavplan.mission.items import FENCE, MISSION, RALLY, Mission, MissionItem  # noqa: E402
+from mavplan.mission.layout import to_vehicle  # noqa: E402
 from mavplan.missionfiles import read_mission_file  # noqa: E402
+from mavplan.sim.testkit import free_udp_port, sample_mission  # noqa: E402
 
 MISSION_FILE = ROOT / "missions" / "paper-30km.waypoints"
 HOME = "36.0180226,127.0221869,0"

@@ -24,10 +24,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil
 
-from mavplan.mission.builder import drop_home  # noqa: E402
-from mavplan.missionfiles import read_mission_file  # noqa: E402
+from mavplan.mission.builder import drop_home
+from mavplan.missionfiles import read_mission_file
 
 PORT = 14599
 

@@ -29,12 +29,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from mavplan.mavlink import dialect  # noqa: E402
-from mavplan.atomic import write_atomic  # noqa: E402
-from mavplan.geo import enu_km_to_geodetic  # noqa: E402
-from mavplan.planning.pipeline import plan  # noqa: E402
-from mavplan.replan import EventLog, FlyOptions, FlySession  # noqa: E402
-from mavplan.planning.scenario import load_scenario  # noqa: E402
+from mavplan.atomic import write_atomic
+from mavplan.geo import enu_km_to_geodetic
+from mavplan.mavlink import dialect
+from mavplan.planning.pipeline import plan
+from mavplan.planning.scenario import load_scenario
+from mavplan.replan import EventLog, FlyOptions, FlySession
 
 ROOT = Path(__file__).resolve().parent.parent
 ADD = dialect.THREAT_ADD

@@ -11,8 +11,8 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-from ..missionfiles import read_mission_file, suffix_of, write_mission_file
 from ..mission.flavour import LAYOUT_NAMES
+from ..missionfiles import read_mission_file, suffix_of, write_mission_file
 
 
 def register(subparsers) -> None:

@@ -10,8 +10,8 @@ import math
 import sys
 
 from ..errors import InputError, MavplanError
-from ..planning.options import SEARCHES
 from ..mission.flavour import LAYOUT_NAMES
+from ..planning.options import SEARCHES
 
 
 def register(sub) -> None:
@@ -61,10 +61,10 @@ def _default_timeout_s(scenario, speedup: float) -> float:
 
 
 def run(args) -> int:
-    from ..planning.pipeline import PlanOptions
-    from ..replan import EventLog, FlyOptions, FlySession
-    from ..planning.scenario import load_scenario
     from ..mavlink.signing import load_key
+    from ..planning.pipeline import PlanOptions
+    from ..planning.scenario import load_scenario
+    from ..replan import EventLog, FlyOptions, FlySession
 
     if args.speedup is not None:
         _positive("--speedup", args.speedup)

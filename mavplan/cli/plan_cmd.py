@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 import sys
 
-from ..planning.options import METHODS, SEARCHES
 from ..mission.flavour import LAYOUT_NAMES
+from ..planning.options import METHODS, SEARCHES
 
 
 def register(sub) -> None:

@@ -14,9 +14,9 @@ import threading
 import time
 
 from ..errors import InputError
+from ..mission.flavour import LAYOUT_NAMES
 from ..mission.items import FENCE, MISSION, RALLY
 from .transfer_cmd import check_positive
-from ..mission.flavour import LAYOUT_NAMES
 
 DEFAULT_LISTEN = "udpin:127.0.0.1:14550"
 

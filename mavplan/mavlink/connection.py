@@ -28,15 +28,15 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Callable, Iterable
 
 from ..errors import InputError, MavplanError
 from ..mission.flavour import Flavour
 from .signing import setup_signing
 
 os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402  (must follow MAVLINK20)
+from pymavlink import mavutil
 
 if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # pragma: no cover - mavutil imported earlier
     mavutil.set_dialect(mavutil.current_dialect)
@@ -104,7 +104,7 @@ def parse_connection(text: str, field_name: str = "connect", baud: int = 57600) 
 
 
 def open_mavfile(endpoint: Endpoint | str, *, source_system: int = GCS_SYSTEM_ID,
-                 source_component: int = GCS_COMPONENT_ID, dialect=None) -> "mavutil.mavfile":
+                 source_component: int = GCS_COMPONENT_ID, dialect=None) -> mavutil.mavfile:
     """A pymavlink connection for ``endpoint``, MAVLink 2. ``dialect`` is an optional generated
     dialect module (pymavlink mavgen output) to encode and decode with instead of ardupilotmega."""
     ep = parse_connection(endpoint) if isinstance(endpoint, str) else endpoint
@@ -159,7 +159,7 @@ class Link:
     and ``mav_type`` are its MAV_AUTOPILOT and MAV_TYPE values.
     """
 
-    conn: "mavutil.mavfile"
+    conn: mavutil.mavfile
     target_system: int
     target_component: int
     autopilot: int
@@ -246,7 +246,7 @@ class Link:
         except OSError:  # pragma: no cover
             pass
 
-    def __enter__(self) -> "Link":
+    def __enter__(self) -> Link:
         return self
 
     def __exit__(self, *exc) -> None:

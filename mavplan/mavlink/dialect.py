@@ -159,7 +159,7 @@ def generate(files: list[tuple[str, bytes]] | None = None) -> str:
                 ok = mavgen.mavgen(opts, [str(Path(tmp) / files[0][0])])
         except SystemExit:  # mavgen exits on some errors
             ok = False
-        except Exception as e:  # noqa: BLE001 - the generator's own errors, reported as ours
+        except Exception as e:
             raise DialectError(f"mavgen failed on {DIALECT_XML.name}: {e}") from None
         if not ok or not out.is_file():
             tail = log.getvalue().strip().splitlines()[-5:]

@@ -36,15 +36,15 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
 from ..mission.flavour import Flavour
-from .server_rules import NO_DEVIATIONS, Deviations
+from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
 from ..mission.wire import MISSION_TYPES, item_float_fields, item_from_message, item_int_fields
+from .server_rules import NO_DEVIATIONS, Deviations
 
 FENCE_COMMANDS = frozenset({
     mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
@@ -66,7 +66,7 @@ class MissionStore:
     def __init__(self):
         self._lock = threading.Lock()
         self._missions = {t: Mission((), t) for t in MISSION_TYPES}
-        self._versions = {t: 0 for t in MISSION_TYPES}
+        self._versions = dict.fromkeys(MISSION_TYPES, 0)
 
     def get(self, mission_type: int) -> Mission:
         with self._lock:

@@ -60,7 +60,7 @@ class TransferResult(enum.Enum):
         return _LOCAL_DESCRIPTIONS[self]
 
     @classmethod
-    def from_mav(cls, result: int) -> "TransferResult":
+    def from_mav(cls, result: int) -> TransferResult:
         """The member for a MAV_MISSION_RESULT number (MAV_MISSION_ACCEPTED -> SUCCESS); an
         unknown number maps to ERROR."""
         if result == mavlink.MAV_MISSION_ACCEPTED:

@@ -41,16 +41,16 @@ Set up signing after :func:`mavplan.mavlink.dialect.attach`: both act on ``conn.
 from __future__ import annotations
 
 import hashlib
-import logging
 import hmac
+import logging
 import os
 import stat
 import sys
 import warnings
 from collections import deque
+from collections.abc import Collection, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Collection, Mapping
 
 from ..enums import TextEnum
 from ..errors import InputError

@@ -42,16 +42,16 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..errors import InputError
+from ..mission.flavour import Flavour
 from ..mission.items import MISSION, Mission, MissionItem
 from ..mission.wire import check_mission_type, item_from_message, item_int_fields
 from .compare import mission_differences
-from ..mission.flavour import Flavour
 from .connection import Link, LinkError
 from .results import MissionTransferError, TransferResult
 from .retry import Exchange, RttEstimator

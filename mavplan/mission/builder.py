@@ -45,9 +45,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..errors import InputError
 from ..geo import deg_to_e7, enu_km_to_geodetic, geodetic_to_enu_km
+from ..planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
 from .flavour import LAYOUTS, Flavour
 from .items import FENCE, MISSION, Mission, MissionItem
-from ..planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
 
 #: Frame of the route's position items unless asked otherwise.
 DEFAULT_FRAME = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT

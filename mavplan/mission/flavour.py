@@ -26,8 +26,8 @@ class Flavour(TextEnum):
     GENERIC = "generic"
 
     @classmethod
-    def parse(cls, value: "Flavour | str", field_name: str = "flavour",
-              allowed: "tuple[Flavour, ...] | None" = None) -> "Flavour":
+    def parse(cls, value: Flavour | str, field_name: str = "flavour",
+              allowed: tuple[Flavour, ...] | None = None) -> Flavour:
         """The member named ``value`` (any case); InputError naming ``field_name`` otherwise
         (or when it is not one of ``allowed``)."""
         allowed = allowed or tuple(cls)
@@ -40,7 +40,7 @@ class Flavour(TextEnum):
         return f
 
     @classmethod
-    def of_autopilot(cls, autopilot: int) -> "Flavour":
+    def of_autopilot(cls, autopilot: int) -> Flavour:
         """The flavour of a HEARTBEAT ``autopilot`` value (MAV_AUTOPILOT)."""
         return _BY_AUTOPILOT.get(int(autopilot), cls.GENERIC)
 
@@ -56,7 +56,7 @@ class Flavour(TextEnum):
         return self is not Flavour.PX4
 
     @property
-    def layout(self) -> "Flavour":
+    def layout(self) -> Flavour:
         """The mission layout a scenario is built in for this flavour: PX4's for PX4, ArduPilot's
         otherwise (``docs/conventions.md``)."""
         return Flavour.PX4 if self is Flavour.PX4 else Flavour.ARDUPILOT

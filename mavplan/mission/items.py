@@ -60,7 +60,7 @@ class MissionItem:
         """Longitude in degrees (global frames only)."""
         return self.y / 1e7
 
-    def with_seq(self, seq: int) -> "MissionItem":
+    def with_seq(self, seq: int) -> MissionItem:
         return replace(self, seq=seq)
 
 
@@ -90,7 +90,7 @@ class Mission:
         return self.items[i]
 
     @classmethod
-    def renumbered(cls, items, mission_type: int = MISSION) -> "Mission":
+    def renumbered(cls, items, mission_type: int = MISSION) -> Mission:
         """A mission from items in order, seq set to 0..n-1 and mission_type to ``mission_type``."""
         return cls(tuple(replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items)),
                    mission_type)

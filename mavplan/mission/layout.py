@@ -18,9 +18,9 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from .items import MISSION, Mission, MissionItem, home_item
 from .builder import drop_home
 from .flavour import Flavour
+from .items import MISSION, Mission, MissionItem, home_item
 
 
 def has_home_item(flavour: str) -> bool:

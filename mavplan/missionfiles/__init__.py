@@ -14,9 +14,9 @@ from dataclasses import fields
 from pathlib import Path
 
 from ..errors import InputError
-from ..mission.items import Mission
 from ..mission.builder import build_mission
 from ..mission.flavour import LAYOUTS, Flavour
+from ..mission.items import Mission
 from ..planning.threat_model import DEFAULT_FENCE_PK
 from . import geojson, qgcplan, waypoints
 from .model import FenceCircle, FencePolygon, MissionFile, circles_from_scenario

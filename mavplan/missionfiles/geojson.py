@@ -35,8 +35,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..atomic import write_atomic
 from ..errors import MissionFileError
-from ..mission.flavour import LAYOUT_NAMES, Flavour
 from ..geo import enu_km_to_geodetic, geodetic_to_enu_km
+from ..mission.flavour import LAYOUT_NAMES, Flavour
 from ..mission.items import MISSION, Mission, MissionItem, command_name, frame_name
 from ..planning.threat_model import DEFAULT_FENCE_PK
 from .model import FenceCircle, FencePolygon, MissionFile, check_item_numbers, position_from_file

@@ -21,6 +21,7 @@ from ..mission.flavour import LAYOUTS, Flavour
 from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
 from ..planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
 
+
 def flavour_of_firmware(firmware_type) -> Flavour | None:
     """The flavour of a .plan ``firmwareType`` (MAV_AUTOPILOT): ARDUPILOT for
     MAV_AUTOPILOT_ARDUPILOTMEGA, PX4 for MAV_AUTOPILOT_PX4, else None."""

@@ -40,8 +40,15 @@ from ..atomic import write_atomic
 from ..errors import InputError, MissionFileError
 from ..mission.flavour import LAYOUTS, Flavour
 from ..mission.items import MISSION, Mission, MissionItem
-from .model import (FenceCircle, FencePolygon, MissionFile, check_item_numbers,
-                    flavour_of_firmware, position_from_file, position_to_file)
+from .model import (
+    FenceCircle,
+    FencePolygon,
+    MissionFile,
+    check_item_numbers,
+    flavour_of_firmware,
+    position_from_file,
+    position_to_file,
+)
 
 GROUND_STATION = "mavplan"
 DEFAULT_CRUISE_SPEED_M_S = 15.0

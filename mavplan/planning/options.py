@@ -36,7 +36,7 @@ class PlanOptions:
     slsqp_jac: bool | str = True
     search: str = "global"
 
-    def resolved(self) -> "PlanOptions":
+    def resolved(self) -> PlanOptions:
         if self.method not in METHODS:
             raise PlanningError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.search not in SEARCHES:

@@ -40,7 +40,7 @@ class RouteEval:
     cost: float  # J = -ln S (plus the length term when its weight is set)
 
     @classmethod
-    def of(cls, path_km, field: ThreatField, worst: bool, length_weight: float = 0.0) -> "RouteEval":
+    def of(cls, path_km, field: ThreatField, worst: bool, length_weight: float = 0.0) -> RouteEval:
         P = np.asarray(path_km, dtype=float).reshape(-1, 2)
         J = path_segment_costs(P, field, worst)
         return cls(P, float(np.exp(-J.sum())), np.exp(-J), path_cost(P, field, worst, length_weight))

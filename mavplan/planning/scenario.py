@@ -19,9 +19,10 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -118,10 +119,10 @@ class Scenario:
     def threat_pk_max(self) -> np.ndarray:
         return np.array([t.pk_max for t in self.threats], dtype=float)
 
-    def with_threats(self, threats) -> "Scenario":
+    def with_threats(self, threats) -> Scenario:
         return replace(self, threats=tuple(threats))
 
-    def with_start(self, start_km) -> "Scenario":
+    def with_start(self, start_km) -> Scenario:
         return replace(self, route=replace(self.route, start_km=(float(start_km[0]), float(start_km[1]))))
 
     def to_dict(self) -> dict[str, Any]:

@@ -41,7 +41,7 @@ class ThreatField:
     tree: cKDTree | None
 
     @classmethod
-    def from_arrays(cls, xy_km, sigma_km, pk_max=None) -> "ThreatField":
+    def from_arrays(cls, xy_km, sigma_km, pk_max=None) -> ThreatField:
         xy = np.ascontiguousarray(np.asarray(xy_km, dtype=float).reshape(-1, 2))
         sigma = np.ascontiguousarray(np.asarray(sigma_km, dtype=float).reshape(-1))
         pk = np.ones_like(sigma) if pk_max is None else np.ascontiguousarray(
@@ -57,7 +57,7 @@ class ThreatField:
         return cls(xy, sigma, pk, kappa, qcut, rcut, tree)
 
     @classmethod
-    def from_scenario(cls, scenario) -> "ThreatField":
+    def from_scenario(cls, scenario) -> ThreatField:
         return cls.from_arrays(scenario.threat_xy_km, scenario.threat_sigma_km, scenario.threat_pk_max)
 
     def __len__(self) -> int:

@@ -36,9 +36,9 @@ from pymavlink.dialects.v20.common import MISSION_STATE_NOT_STARTED as NOT_START
 from ..errors import MavplanError
 from ..geo import geodetic_to_enu_km
 from ..mavlink import commands
+from ..mavlink.signing import guard_of
 from ..mavlink.transfer import MissionClient
 from ..planning.pipeline import PlanOptions, plan_route, warm_up
-from ..mavlink.signing import guard_of
 from ..planning.survivability import path_cost, path_survivability
 from ..threats.feed import ThreatFeed
 from .events import EventLog
@@ -46,7 +46,6 @@ from .intake import ThreatIntake
 from .splice import FlyingPlan, initial_plan, route_distance_km, splice
 from .track import field_of, simplify_km, track_survivability
 from .vehicle_link import Inbox
-
 
 log = logging.getLogger(__name__)
 

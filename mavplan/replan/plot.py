@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..plot import field_axes, pyplot, save_map
 from ..planning.threat_model import exclusion_radius_km
+from ..plot import field_axes, pyplot, save_map
 from .track import field_of
 
 

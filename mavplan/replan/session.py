@@ -51,7 +51,7 @@ class FlySession:
         self.threat_link: ThreatLink | None = None
         self.replanner: Replanner | None = None
 
-    def open(self) -> "FlySession":
+    def open(self) -> FlySession:
         try:
             connect = self.connect
             if connect is None:
@@ -101,7 +101,7 @@ class FlySession:
             self.sim.stop()
         self.events.close()
 
-    def __enter__(self) -> "FlySession":
+    def __enter__(self) -> FlySession:
         return self.open()
 
     def __exit__(self, *exc) -> None:

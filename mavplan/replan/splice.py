@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mission.items import MISSION, Mission
 from ..mission.builder import build_mission
+from ..mission.items import MISSION, Mission
 
 
 @dataclass(frozen=True)

@@ -26,12 +26,12 @@ import time
 from collections import deque
 
 from ..mavlink import dialect
-from ..mission.flavour import Flavour
 from ..mavlink.connection import bound_address, mavlink, open_mavfile, parse_connection
 from ..mavlink.mission_server import MissionServer, MissionStore
-from ..mavlink.worker import EndpointWorker, peer_connect_string
-from ..mission.items import FENCE, Mission
 from ..mavlink.signing import guard_of, setup_signing
+from ..mavlink.worker import EndpointWorker, peer_connect_string
+from ..mission.flavour import Flavour
+from ..mission.items import FENCE, Mission
 from .intake import threat_rejections
 
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
@@ -63,7 +63,7 @@ class ThreatLink(EndpointWorker):
         self._rejected_seen = 0
 
     # -- lifecycle -------------------------------------------------------------------------
-    def start(self) -> "ThreatLink":
+    def start(self) -> ThreatLink:
         conn = open_mavfile(self.endpoint, source_system=self.system_id, source_component=self.component_id,
                             dialect=dialect.load())
         if self.signing_key is not None:

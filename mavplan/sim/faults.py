@@ -146,7 +146,7 @@ def fault_names() -> list[str]:
     return [m.value for m in FaultMode]
 
 
-def parse_fault(name: "str | FaultMode | None", field_name: str = "fail") -> FaultMode:
+def parse_fault(name: str | FaultMode | None, field_name: str = "fail") -> FaultMode:
     """The FaultMode named ``name`` (``"no-final-ack"``; underscores and case are accepted);
     None gives NONE. An unknown name raises InputError listing the names."""
     if name is None:

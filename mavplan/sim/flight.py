@@ -33,9 +33,9 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as mavlink
 from pyproj import Geod
 
-from ..mission.items import Mission, MissionItem
 from ..mavlink import modes
 from ..mission.flavour import Flavour
+from ..mission.items import Mission, MissionItem
 
 _GEOD = Geod(ellps="WGS84")
 _ABSOLUTE = frozenset({mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT})

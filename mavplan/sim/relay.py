@@ -102,7 +102,7 @@ class LossyRelay(ThreadWorker):
     def connect_string(self) -> str:
         return f"udpout:{self.address[0]}:{self.address[1]}"
 
-    def start(self) -> "LossyRelay":
+    def start(self) -> LossyRelay:
         self._front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:

@@ -62,8 +62,8 @@ def vehicle_link(*, flavour: str = "ardupilot", relay=None, client_kw=None, link
     LossyRelay (``relay``: dict of LossyRelay keyword arguments), a Link and a MissionClient
     (``client_kw``). All are stopped and closed on exit, whatever happens."""
     from ..mavlink.connection import open_link
-    from .relay import LossyRelay
     from ..mavlink.transfer import MissionClient
+    from .relay import LossyRelay
     from .vehicle import SimVehicle
 
     v = SimVehicle("udpin:127.0.0.1:0", flavour=flavour, **vehicle_kw)

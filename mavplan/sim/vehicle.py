@@ -37,17 +37,17 @@ import time
 from dataclasses import dataclass
 
 from ..errors import InputError
-from ..mission.items import MISSION, Mission, MissionItem, home_item
+from ..mavlink.connection import bound_address, mavlink, open_mavfile, parse_connection
+from ..mavlink.mission_server import DEFAULT_MAX_ITEMS, MISSION_TYPES, MissionServer, MissionStore
 from ..mavlink.signing import setup_signing
+from ..mavlink.worker import EndpointWorker, peer_connect_string
 from ..mission.flavour import LAYOUTS, Flavour
-from ..mavlink.connection import (bound_address, mavlink, open_mavfile,
-                         parse_connection)
-from .faults import FaultDeviations, FaultMode, parse_fault
+from ..mission.items import MISSION, Mission, MissionItem, home_item
 from .commands import VehicleCommands
+from .faults import FaultDeviations, FaultMode, parse_fault
 from .flight import Flight, Home
 from .telemetry import VehicleTelemetry
-from ..mavlink.mission_server import DEFAULT_MAX_ITEMS, MISSION_TYPES, MissionServer, MissionStore
-from ..mavlink.worker import EndpointWorker, peer_connect_string
+
 
 @dataclass(frozen=True)
 class VehicleState:
@@ -87,8 +87,8 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
     """
 
     def __init__(self, listen: str = "udpin:127.0.0.1:14550", *, flavour: Flavour | str = Flavour.ARDUPILOT,
-                 fault: "FaultMode | str | None" = None, speedup: float = 1.0,
-                 home: "Home | tuple | None" = None, system_id: int = 1, component_id: int = 1,
+                 fault: FaultMode | str | None = None, speedup: float = 1.0,
+                 home: Home | tuple | None = None, system_id: int = 1, component_id: int = 1,
                  upload_timeout_s: float = 5.0, request_retry_s: float = 0.25,
                  heartbeat_period_s: float = 1.0, position_period_s: float = 0.2,
                  step_period_s: float = 0.02, default_speed_m_s: float = 22.0,
@@ -134,7 +134,7 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
         self._boot = time.monotonic()
 
     # -- lifecycle -------------------------------------------------------------------------
-    def start(self) -> "SimVehicle":
+    def start(self) -> SimVehicle:
         """Open the connection and run the vehicle thread; returns self."""
         if self._thread is not None:
             raise RuntimeError("vehicle already started")

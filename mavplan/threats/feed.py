@@ -24,8 +24,8 @@ from __future__ import annotations
 import logging
 import time
 from collections import Counter, OrderedDict
+from collections.abc import Hashable, Iterable
 from dataclasses import dataclass, field
-from typing import Hashable, Iterable
 
 from ..planning.scenario import Threat
 from .intake import Reason, Rejected, ThreatValidator, ToEnu
@@ -292,7 +292,7 @@ class ThreatFeed:
         self.stats.offered += 1
         try:
             source = (int(msg.get_srcSystem()), int(msg.get_srcComponent()))
-        except Exception:  # noqa: BLE001 - not a MAVLink message object
+        except Exception:
             source = None
         if not self.limiter.allow(source, now):
             self.stats.rate_limited += 1

@@ -28,8 +28,9 @@ numpy arrays. This module does no I/O and keeps no state beyond its limits.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -164,7 +165,7 @@ class ThreatValidator:
         self.own_component = own_component
 
     @classmethod
-    def for_scenario(cls, scenario, to_enu_km: ToEnu | None = None, **kwargs) -> "ThreatValidator":
+    def for_scenario(cls, scenario, to_enu_km: ToEnu | None = None, **kwargs) -> ThreatValidator:
         """A validator for ``scenario``'s area, converting about its origin unless told otherwise."""
         return cls(scenario.area, to_enu_km or default_to_enu_km(scenario.origin), **kwargs)
 
@@ -188,7 +189,7 @@ class ThreatValidator:
         try:
             x, y = self.to_enu_km(float(lat_e7) / 1e7, float(lon_e7) / 1e7)
             x, y = float(x), float(y)
-        except Exception as e:  # noqa: BLE001 - any conversion failure is a bad position
+        except Exception as e:
             return Rejected(Reason.OUTSIDE_AREA, f"{where}.lat/lon", (lat_e7, lon_e7),
                             f"cannot be placed in the scenario's frame ({e})", **who)
         return self._inside(x, y, (lat_e7, lon_e7), where, **who)
@@ -301,7 +302,7 @@ class ThreatValidator:
             xs, ys = self.to_enu_km(lat, lon)
             xs = np.broadcast_to(np.asarray(xs, dtype=float), lat.shape)
             ys = np.broadcast_to(np.asarray(ys, dtype=float), lat.shape)
-        except Exception:  # noqa: BLE001 - fall back to one at a time to name the bad item
+        except Exception:
             xs = ys = None
         sigmas = sigma_from_exclusion_radius_km(np.array([c[1] for c in circles]), self.fence_pk_max,
                                                 self.fence_level)

@@ -31,16 +31,15 @@ Pure data structure: no I/O, no clock, not thread-safe (one loop owns it).
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Hashable, Iterable
 from dataclasses import dataclass
-from typing import Hashable, Iterable
 
 import numpy as np
 
-from ..planning.scenario import Threat
 from ..enums import TextEnum
+from ..planning.scenario import Threat
 from ..planning.threat_model import DEFAULT_FENCE_PK, exclusion_radius_km
 from .intake import FenceThreat, ThreatUpdate
-
 
 
 class Kind(TextEnum):
