@@ -75,10 +75,12 @@ def origin_tuple(origin: Any) -> tuple[float, float, float]:
 
 
 def _pipeline(lat: float, lon: float, alt: float) -> str:
-    return ("+proj=pipeline"
-            " +step +proj=unitconvert +xy_in=deg +xy_out=rad"
-            " +step +proj=cart +ellps=WGS84"
-            f" +step +proj=topocentric +ellps=WGS84 +lat_0={lat!r} +lon_0={lon!r} +h_0={alt!r}")
+    return (
+        "+proj=pipeline"
+        " +step +proj=unitconvert +xy_in=deg +xy_out=rad"
+        " +step +proj=cart +ellps=WGS84"
+        f" +step +proj=topocentric +ellps=WGS84 +lat_0={lat!r} +lon_0={lon!r} +h_0={alt!r}"
+    )
 
 
 def _transformer(origin_t: tuple[float, float, float]) -> Transformer:

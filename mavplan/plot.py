@@ -83,12 +83,15 @@ def plot_plan(path, scenario, result, extra_routes=(), title: str | None = None)
         ax.plot(field.xy_km[:, 0], field.xy_km[:, 1], "k+", ms=5)
     a = result.initial.waypoints_km
     b = result.optimized.waypoints_km
-    ax.plot(a[:, 0], a[:, 1], "-o", color="magenta", lw=2.5, ms=3,
-            label=f"initial (S = {result.initial.survivability:.4f})")
-    ax.plot(b[:, 0], b[:, 1], "-o", color="red", lw=2, ms=4,
-            label=f"optimised (S = {result.optimized.survivability:.4f})")
+    ax.plot(
+        a[:, 0], a[:, 1], "-o", color="magenta", lw=2.5, ms=3, label=f"initial (S = {result.initial.survivability:.4f})"
+    )
+    ax.plot(
+        b[:, 0], b[:, 1], "-o", color="red", lw=2, ms=4, label=f"optimised (S = {result.optimized.survivability:.4f})"
+    )
     for label, r, style in extra_routes:
         r = np.asarray(r)
         ax.plot(r[:, 0], r[:, 1], style, lw=1.5, label=label)
-    return save_map(plt, fig, ax, scenario,
-                    title or f"{scenario.name}: {result.method}{' (paper)' if result.paper else ''}", path)
+    return save_map(
+        plt, fig, ax, scenario, title or f"{scenario.name}: {result.method}{' (paper)' if result.paper else ''}", path
+    )

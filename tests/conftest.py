@@ -17,8 +17,9 @@ def no_leftover_threads():
     yield
     deadline = time.monotonic() + 2.0
     while True:
-        left = [t for t in threading.enumerate() if t not in before and t.is_alive()
-                and t.name.startswith(WORKER_PREFIXES)]
+        left = [
+            t for t in threading.enumerate() if t not in before and t.is_alive() and t.name.startswith(WORKER_PREFIXES)
+        ]
         if not left:
             return
         if time.monotonic() >= deadline:

@@ -46,19 +46,42 @@ def udp_pair():
 def test_threat_message_is_generated_as_the_xml_defines_it():
     assert mod.MAVLINK_MSG_ID_THREAT == dialect.MSG_ID_THREAT == 25000
     cls = mod.MAVLink_threat_message
-    assert cls.fieldnames == ["time_usec", "target_system", "target_component", "threat_id", "action",
-                              "lat", "lon", "sigma", "pk_max"]
+    assert cls.fieldnames == [
+        "time_usec",
+        "target_system",
+        "target_component",
+        "threat_id",
+        "action",
+        "lat",
+        "lon",
+        "sigma",
+        "pk_max",
+    ]
     assert dict(zip(cls.fieldnames, cls.fieldtypes)) == {
-        "time_usec": "uint64_t", "target_system": "uint8_t", "target_component": "uint8_t",
-        "threat_id": "uint32_t", "action": "uint8_t", "lat": "int32_t", "lon": "int32_t",
-        "sigma": "float", "pk_max": "float"}
+        "time_usec": "uint64_t",
+        "target_system": "uint8_t",
+        "target_component": "uint8_t",
+        "threat_id": "uint32_t",
+        "action": "uint8_t",
+        "lat": "int32_t",
+        "lon": "int32_t",
+        "sigma": "float",
+        "pk_max": "float",
+    }
     assert cls.fieldunits_by_name == {"time_usec": "us", "lat": "degE7", "lon": "degE7", "sigma": "m"}
     entries = {v: e.name for v, e in mod.enums["MAVPLAN_THREAT_ACTION"].items() if not e.name.endswith("ENUM_END")}
-    assert entries == {1: "MAVPLAN_THREAT_ACTION_ADD", 2: "MAVPLAN_THREAT_ACTION_UPDATE",
-                       3: "MAVPLAN_THREAT_ACTION_REMOVE", 4: "MAVPLAN_THREAT_ACTION_CLEAR_ALL"}
+    assert entries == {
+        1: "MAVPLAN_THREAT_ACTION_ADD",
+        2: "MAVPLAN_THREAT_ACTION_UPDATE",
+        3: "MAVPLAN_THREAT_ACTION_REMOVE",
+        4: "MAVPLAN_THREAT_ACTION_CLEAR_ALL",
+    }
     assert (dialect.THREAT_ADD, dialect.THREAT_UPDATE, dialect.THREAT_REMOVE, dialect.THREAT_CLEAR_ALL) == (
-        mod.MAVPLAN_THREAT_ACTION_ADD, mod.MAVPLAN_THREAT_ACTION_UPDATE,
-        mod.MAVPLAN_THREAT_ACTION_REMOVE, mod.MAVPLAN_THREAT_ACTION_CLEAR_ALL)
+        mod.MAVPLAN_THREAT_ACTION_ADD,
+        mod.MAVPLAN_THREAT_ACTION_UPDATE,
+        mod.MAVPLAN_THREAT_ACTION_REMOVE,
+        mod.MAVPLAN_THREAT_ACTION_CLEAR_ALL,
+    )
 
 
 def test_message_id_is_used_by_no_dialect_pymavlink_ships():
@@ -73,14 +96,23 @@ def test_message_id_is_used_by_no_dialect_pymavlink_ships():
 
 
 def test_threat_packs_and_unpacks_at_the_field_limits():
-    msg = mod.MAVLink_threat_message(2**64 - 1, 255, 190, 2**32 - 1, mod.MAVPLAN_THREAT_ACTION_UPDATE,
-                                     -900000000, 1800000000, 12345.5, 1.0)
+    msg = mod.MAVLink_threat_message(
+        2**64 - 1, 255, 190, 2**32 - 1, mod.MAVPLAN_THREAT_ACTION_UPDATE, -900000000, 1800000000, 12345.5, 1.0
+    )
     buf, out = roundtrip(msg)
     assert buf[0] == 0xFD  # MAVLink 2 (id 25000 does not fit MAVLink 1)
     assert out.get_type() == "THREAT" and out.get_msgId() == 25000
-    assert (out.time_usec, out.target_system, out.target_component, out.threat_id, out.action,
-            out.lat, out.lon, out.sigma, out.pk_max) == (2**64 - 1, 255, 190, 2**32 - 1, 2,
-                                                          -900000000, 1800000000, 12345.5, 1.0)
+    assert (
+        out.time_usec,
+        out.target_system,
+        out.target_component,
+        out.threat_id,
+        out.action,
+        out.lat,
+        out.lon,
+        out.sigma,
+        out.pk_max,
+    ) == (2**64 - 1, 255, 190, 2**32 - 1, 2, -900000000, 1800000000, 12345.5, 1.0)
     assert (out.get_srcSystem(), out.get_srcComponent()) == (42, 1)
 
 
@@ -97,12 +129,18 @@ def test_a_corrupted_threat_packet_is_not_decoded():
 def test_common_messages_are_wire_compatible_with_pymavlink_common():
     ours = mod.MAVLink(None, 1, 1)
     theirs = common.MAVLink(None, 1, 1)
-    item = mod.MAVLink_mission_item_int_message(1, 1, 3, 6, 16, 0, 1, 0.0, 50.0, 0.0, 0.0,
-                                                361234567, 1271234567, 1000.0, 0)
+    item = mod.MAVLink_mission_item_int_message(
+        1, 1, 3, 6, 16, 0, 1, 0.0, 50.0, 0.0, 0.0, 361234567, 1271234567, 1000.0, 0
+    )
     decoded = common.MAVLink(None).parse_buffer(item.pack(ours))
     assert decoded[0].get_type() == "MISSION_ITEM_INT"
     assert (decoded[0].seq, decoded[0].x, decoded[0].y, decoded[0].z, decoded[0].param2) == (
-        3, 361234567, 1271234567, 1000.0, 50.0)
+        3,
+        361234567,
+        1271234567,
+        1000.0,
+        50.0,
+    )
     hb = common.MAVLink_heartbeat_message(1, 3, 0, 0, 4, 3)
     back = mod.MAVLink(None).parse_buffer(hb.pack(theirs))
     assert back[0].get_type() == "HEARTBEAT" and back[0].autopilot == 3
@@ -111,13 +149,21 @@ def test_common_messages_are_wire_compatible_with_pymavlink_common():
 def test_threat_over_loopback_udp_with_mavutil(udp_pair):
     rx, sender, _ = udp_pair
     tx = sender(source_system=42, source_component=1)
-    tx.mav.threat_send(1_700_000_000_000_000, 0, 0, 7, mod.MAVPLAN_THREAT_ACTION_ADD,
-                       361000000, 1271000000, 12000.0, 0.75)
+    tx.mav.threat_send(
+        1_700_000_000_000_000, 0, 0, 7, mod.MAVPLAN_THREAT_ACTION_ADD, 361000000, 1271000000, 12000.0, 0.75
+    )
     tx.mav.heartbeat_send(6, 8, 0, 0, 4)
     msg = rx.recv_match(type="THREAT", blocking=True, timeout=5)
     assert msg is not None
     assert (msg.threat_id, msg.action, msg.lat, msg.lon, msg.sigma, msg.pk_max, msg.time_usec) == (
-        7, 1, 361000000, 1271000000, 12000.0, 0.75, 1_700_000_000_000_000)
+        7,
+        1,
+        361000000,
+        1271000000,
+        12000.0,
+        0.75,
+        1_700_000_000_000_000,
+    )
     assert (msg.get_srcSystem(), msg.get_srcComponent()) == (42, 1)
     hb = rx.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
     assert hb is not None and hb.type == 6

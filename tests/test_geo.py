@@ -15,17 +15,28 @@ E2 = F * (2.0 - F)
 B = A * (1.0 - F)
 EP2 = (A * A - B * B) / (B * B)
 
-ORIGINS = [Origin(36.0, 127.0, 0.0), Origin(-33.9, 151.2, 50.0), Origin(61.5, -150.0, 1000.0),
-           Origin(0.0, 179.9, 0.0), Origin(88.5, 10.0, 0.0), Origin(-45.0, -60.0, -20.0)]
+ORIGINS = [
+    Origin(36.0, 127.0, 0.0),
+    Origin(-33.9, 151.2, 50.0),
+    Origin(61.5, -150.0, 1000.0),
+    Origin(0.0, 179.9, 0.0),
+    Origin(88.5, 10.0, 0.0),
+    Origin(-45.0, -60.0, -20.0),
+]
 
 
 def ecef(lat_deg, lon_deg, h_m):
     """Closed-form geodetic -> ECEF on WGS84."""
     phi, lam = np.radians(lat_deg), np.radians(lon_deg)
     n = A / np.sqrt(1.0 - E2 * np.sin(phi) ** 2)
-    return np.stack([(n + h_m) * np.cos(phi) * np.cos(lam),
-                     (n + h_m) * np.cos(phi) * np.sin(lam),
-                     (n * (1.0 - E2) + h_m) * np.sin(phi)], axis=-1)
+    return np.stack(
+        [
+            (n + h_m) * np.cos(phi) * np.cos(lam),
+            (n + h_m) * np.cos(phi) * np.sin(lam),
+            (n * (1.0 - E2) + h_m) * np.sin(phi),
+        ],
+        axis=-1,
+    )
 
 
 def normal(lat_deg, lon_deg):
@@ -47,13 +58,14 @@ def ecef_to_geodetic(p):
     r = np.hypot(x, y)
     f54 = 54.0 * B * B * z * z
     g = r * r + (1.0 - E2) * z * z - E2 * (A * A - B * B)
-    c = E2 * E2 * f54 * r * r / g ** 3
+    c = E2 * E2 * f54 * r * r / g**3
     s = np.cbrt(1.0 + c + np.sqrt(c * c + 2.0 * c))
     k = s + 1.0 + 1.0 / s
     pp = f54 / (3.0 * k * k * g * g)
     q = np.sqrt(1.0 + 2.0 * E2 * E2 * pp)
-    r0 = (-(pp * E2 * r) / (1.0 + q)
-          + np.sqrt(0.5 * A * A * (1.0 + 1.0 / q) - pp * (1.0 - E2) * z * z / (q * (1.0 + q)) - 0.5 * pp * r * r))
+    r0 = -(pp * E2 * r) / (1.0 + q) + np.sqrt(
+        0.5 * A * A * (1.0 + 1.0 / q) - pp * (1.0 - E2) * z * z / (q * (1.0 + q)) - 0.5 * pp * r * r
+    )
     v = np.sqrt((r - E2 * r0) ** 2 + (1.0 - E2) * z * z)
     z0 = B * B * z / (A * v)
     return np.degrees(np.arctan((z + EP2 * z0) / r)), np.degrees(np.arctan2(y, x))
@@ -151,18 +163,21 @@ def test_deg_to_e7_rounds_not_truncates():
     assert list(geo.deg_to_e7(np.array([0.00000004, 0.00000006, -0.00000006]))) == [0, 1, -1]
 
 
-@pytest.mark.parametrize("origin, field", [
-    (Origin(float("nan"), 127.0, 0.0), "origin.lat_deg"),
-    (Origin(36.0, float("nan"), 0.0), "origin.lon_deg"),
-    (Origin(91.0, 127.0, 0.0), "origin.lat_deg"),
-    (Origin(-90.5, 127.0, 0.0), "origin.lat_deg"),
-    (Origin(36.0, 180.5, 0.0), "origin.lon_deg"),
-    (Origin(36.0, -181.0, 0.0), "origin.lon_deg"),
-    (Origin(36.0, 127.0, float("inf")), "origin.alt_m"),
-    ((36.0,), "origin"),
-    ("north", "origin"),
-    (("north", 127.0), "origin.lat_deg"),
-])
+@pytest.mark.parametrize(
+    "origin, field",
+    [
+        (Origin(float("nan"), 127.0, 0.0), "origin.lat_deg"),
+        (Origin(36.0, float("nan"), 0.0), "origin.lon_deg"),
+        (Origin(91.0, 127.0, 0.0), "origin.lat_deg"),
+        (Origin(-90.5, 127.0, 0.0), "origin.lat_deg"),
+        (Origin(36.0, 180.5, 0.0), "origin.lon_deg"),
+        (Origin(36.0, -181.0, 0.0), "origin.lon_deg"),
+        (Origin(36.0, 127.0, float("inf")), "origin.alt_m"),
+        ((36.0,), "origin"),
+        ("north", "origin"),
+        (("north", 127.0), "origin.lat_deg"),
+    ],
+)
 def test_invalid_origin_is_a_clear_error(origin, field):
     with pytest.raises(GeodesyError) as ei:
         geo.enu_km_to_geodetic(1.0, 1.0, origin)

@@ -31,8 +31,13 @@ SCENARIO = ROOT / "missions" / "paper-30km.toml"
 @pytest.fixture
 def vehicle(request):
     flavour = getattr(request, "param", "ardupilot")
-    v = SimVehicle("udpin:127.0.0.1:0", flavour=flavour, upload_timeout_s=1.0, request_retry_s=0.1,
-                   home=(36.0180226, 127.0221869, 0.0))
+    v = SimVehicle(
+        "udpin:127.0.0.1:0",
+        flavour=flavour,
+        upload_timeout_s=1.0,
+        request_retry_s=0.1,
+        home=(36.0180226, 127.0221869, 0.0),
+    )
     v.start()
     yield v
     v.stop()
@@ -76,8 +81,9 @@ def test_px4_gets_no_home_item_and_download_restores_it(vehicle, tmp_path):
     assert back.mission[0].x == round(36.0180226e7)  # from the vehicle's HOME_POSITION
     fence = tmp_path / "fence.plan"
     assert run("download", "--connect", vehicle.connect_string, "-o", fence, "--type", "fence", "-q") == 0
-    assert [(round(c.lat_deg, 6), round(c.radius_m, 1)) for c in read_mission_file(fence).circles] == \
-        [(round(c.lat_deg, 6), round(c.radius_m, 1)) for c in mf.circles]
+    assert [(round(c.lat_deg, 6), round(c.radius_m, 1)) for c in read_mission_file(fence).circles] == [
+        (round(c.lat_deg, 6), round(c.radius_m, 1)) for c in mf.circles
+    ]
     assert run("clear", "--connect", vehicle.connect_string, "--type", "all", "-q") == 0
     assert all(len(vehicle.mission(t)) == 0 for t in (MISSION, FENCE, RALLY))
 
@@ -136,8 +142,7 @@ def test_bad_files_are_exit_2(tmp_path, capsys):
     assert run("upload", bad, "--connect", "udpout:127.0.0.1:9") == 2
     assert run("upload", tmp_path / "x.txt", "--connect", "udpout:127.0.0.1:9") == 2
     assert "SOURCE" in capsys.readouterr().err
-    assert run("download", "--connect", "udpout:127.0.0.1:9", "-o", tmp_path / "x.waypoints",
-               "--type", "fence") == 2
+    assert run("download", "--connect", "udpout:127.0.0.1:9", "-o", tmp_path / "x.waypoints", "--type", "fence") == 2
     assert run("download", "--connect", "udpout:127.0.0.1:9", "-o", tmp_path / "nodir" / "x.plan") == 2
     assert run("upload", WAYPOINTS, "--fence", "--connect", "udpout:127.0.0.1:9") == 2
 
@@ -184,9 +189,27 @@ def _wait_line(proc, needle: str, timeout_s: float) -> str:
 def test_sitl_subprocess_serves_and_exits_cleanly(sig):
     port = free_udp_port()
     env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "mavplan", "sitl", "--listen", f"udpin:127.0.0.1:{port}",
-                             "--flavour", "px4", "--speedup", "10", "--home", "36.0,127.0,50"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mavplan",
+            "sitl",
+            "--listen",
+            f"udpin:127.0.0.1:{port}",
+            "--flavour",
+            "px4",
+            "--speedup",
+            "10",
+            "--home",
+            "36.0,127.0,50",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=ROOT,
+    )
     try:
         _wait_line(proc, "mavplan sitl:", 10)
         with open_link(f"udpout:127.0.0.1:{port}", timeout_s=5) as link:

@@ -85,8 +85,9 @@ def test_upload_under_fault(fault, flavour):
 
 
 @pytest.mark.timeout(10)
-@pytest.mark.parametrize("fault", sorted(UPLOAD_FAULTS - {FaultMode.NO_FINAL_ACK}, key=lambda f: f.value),
-                         ids=lambda f: f.value)
+@pytest.mark.parametrize(
+    "fault", sorted(UPLOAD_FAULTS - {FaultMode.NO_FINAL_ACK}, key=lambda f: f.value), ids=lambda f: f.value
+)
 def test_fence_upload_faults_keep_the_old_fence(fault):
     """Fault modes apply to every mission type: a FENCE keeps its old items too."""
     expected, held = EXPECTED[fault]
@@ -135,8 +136,11 @@ def test_download_under_fault(fault):
 
 @pytest.mark.timeout(10)
 def test_error_ack_carries_the_vehicle_result():
-    with vehicle_link(client_kw=CLIENT, fault="error-ack-0", fail_result=mavlink.MAV_MISSION_NO_SPACE,
-                      **VEHICLE) as (v, link, c):
+    with vehicle_link(client_kw=CLIENT, fault="error-ack-0", fail_result=mavlink.MAV_MISSION_NO_SPACE, **VEHICLE) as (
+        v,
+        link,
+        c,
+    ):
         with pytest.raises(MissionTransferError) as e:
             c.upload(sample_mission(4))
         assert e.value.result is TransferResult.NO_SPACE
@@ -165,17 +169,32 @@ def test_abandoned_upload_times_out_at_the_vehicle_and_keeps_the_old_mission():
             sent, ack = 0, None
             deadline = time.monotonic() + 4.0
             while time.monotonic() < deadline and ack is None:
-                m = gcs.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"],
-                                   blocking=True, timeout=0.2)
+                m = gcs.recv_match(
+                    type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=0.2
+                )
                 if m is None:
                     continue
                 if m.get_type() == "MISSION_ACK":
                     ack = m
                 elif m.seq == sent and sent < 2:
                     it = new[m.seq]
-                    gcs.mav.mission_item_int_send(1, 1, it.seq, it.frame, it.command, it.current,
-                                                  it.autocontinue, it.param1, it.param2, it.param3,
-                                                  it.param4, it.x, it.y, it.z, MISSION)
+                    gcs.mav.mission_item_int_send(
+                        1,
+                        1,
+                        it.seq,
+                        it.frame,
+                        it.command,
+                        it.current,
+                        it.autocontinue,
+                        it.param1,
+                        it.param2,
+                        it.param3,
+                        it.param4,
+                        it.x,
+                        it.y,
+                        it.z,
+                        MISSION,
+                    )
                     sent += 1
         finally:
             gcs.close()

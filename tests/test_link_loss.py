@@ -24,8 +24,7 @@ def _relay(loss=0.0, **kw):
 @pytest.mark.timeout(40)
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 def test_20_percent_loss_every_upload_verified(flavour):
-    with vehicle_link(flavour=flavour, relay=_relay(0.2), client_kw=dict(timeout_s=0.5),
-                      **VEHICLE) as (v, link, c):
+    with vehicle_link(flavour=flavour, relay=_relay(0.2), client_kw=dict(timeout_s=0.5), **VEHICLE) as (v, link, c):
         for i in range(2):
             m = sample_mission(10, offset=i * 10_000, home=flavour == "ardupilot")
             assert c.upload(m, verify=True).verified
@@ -36,8 +35,9 @@ def test_20_percent_loss_every_upload_verified(flavour):
 @pytest.mark.timeout(60)
 def test_50_percent_loss_verified_or_clean_failure_never_a_mix():
     outcomes = []
-    with vehicle_link(relay=_relay(0.5), link_timeout_s=10,
-                      client_kw=dict(timeout_s=0.3, retries=3, deadline_s=5.0), **VEHICLE) as (v, link, c):
+    with vehicle_link(
+        relay=_relay(0.5), link_timeout_s=10, client_kw=dict(timeout_s=0.3, retries=3, deadline_s=5.0), **VEHICLE
+    ) as (v, link, c):
         missions = [sample_mission(5, offset=k * 10_000) for k in range(2)]
         for i in range(2):
             before = v.mission(MISSION)

@@ -73,8 +73,11 @@ def test_replacing_a_mission_and_uploading_an_empty_one():
 @pytest.mark.timeout(10)
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 def test_clear_one_type_keeps_the_others(flavour):
-    with vehicle_link(flavour=flavour, client_kw=FAST_CLIENT, **FAST_VEHICLE,
-                      home=(47.3977, 8.5456, 488.0)) as (v, link, c):
+    with vehicle_link(flavour=flavour, client_kw=FAST_CLIENT, **FAST_VEHICLE, home=(47.3977, 8.5456, 488.0)) as (
+        v,
+        link,
+        c,
+    ):
         for mt in (MISSION, FENCE, RALLY):
             c.upload(sample_mission(5, mt), verify=True)
         c.clear(MISSION)
@@ -175,8 +178,10 @@ def open_link_after_start(v, connect):
     return open_link(connect, timeout_s=5)
 
 
-@pytest.mark.parametrize("text", ["", "udpin:127.0.0.1", "udpout:127.0.0.1:notaport",
-                                  "tcp:127.0.0.1:70000", "carrier-pigeon:1", "udp::14550"])
+@pytest.mark.parametrize(
+    "text",
+    ["", "udpin:127.0.0.1", "udpout:127.0.0.1:notaport", "tcp:127.0.0.1:70000", "carrier-pigeon:1", "udp::14550"],
+)
 def test_bad_connection_strings_name_the_field(text):
     with pytest.raises(InputError) as e:
         parse_connection(text, "--connect")
@@ -262,8 +267,9 @@ class ScriptedVehicle:
         while not self._stop.is_set():
             if time.monotonic() >= next_hb:
                 try:
-                    self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_PX4,
-                                                 0, 0, mavlink.MAV_STATE_STANDBY)
+                    self.conn.mav.heartbeat_send(
+                        mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_PX4, 0, 0, mavlink.MAV_STATE_STANDBY
+                    )
                 except OSError:
                     pass
                 next_hb = time.monotonic() + 0.2
@@ -297,6 +303,7 @@ def test_request_out_of_range_is_a_protocol_error():
 @pytest.mark.timeout(10)
 def test_messages_of_another_mission_type_are_ignored():
     """Requests and ACKs about the FENCE during a MISSION upload change nothing."""
+
     def on_count(conn, m):
         conn.mav.mission_ack_send(255, 190, mavlink.MAV_MISSION_ERROR, FENCE)
         conn.mav.mission_request_int_send(255, 190, 3, FENCE)
@@ -349,10 +356,13 @@ def test_flight_telemetry_after_arm_and_start():
         commands.arm_and_start(link, timeout_s=0.5)
         seen = {}
         deadline = time.monotonic() + 8
-        while time.monotonic() < deadline and not {"MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT",
-                                                     "MISSION_CURRENT", "HOME_POSITION"} <= set(seen):
-            msg = link.recv(0.5, ("MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT", "MISSION_CURRENT",
-                                  "HOME_POSITION"))
+        while time.monotonic() < deadline and not {
+            "MISSION_ITEM_REACHED",
+            "GLOBAL_POSITION_INT",
+            "MISSION_CURRENT",
+            "HOME_POSITION",
+        } <= set(seen):
+            msg = link.recv(0.5, ("MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT", "MISSION_CURRENT", "HOME_POSITION"))
             if msg is not None:
                 seen.setdefault(msg.get_type(), msg)
         assert {"MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT", "MISSION_CURRENT", "HOME_POSITION"} <= set(seen)

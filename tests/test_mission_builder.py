@@ -19,14 +19,19 @@ ROUTE = np.array([[20.0, 20.0], [95.5, 160.25], [210.0, 230.0], [310.75, 300.5],
 def scenario(lat=36.0, lon=127.0, alt=42.0, **route):
     r = {"start_km": [20.0, 20.0], "goal_km": [380.0, 380.0], "altitude_m": 1000.0}
     r.update(route)
-    return scenario_from_dict({
-        "origin": {"lat_deg": lat, "lon_deg": lon, "alt_m": alt},
-        "area": {"x_km": [0.0, 400.0], "y_km": [0.0, 400.0]},
-        "route": r,
-        "threats": [{"x_km": 120.0, "y_km": 85.0, "sigma_km": 12.0, "pk_max": 0.9, "id": 7},
-                    {"x_km": 300.0, "y_km": 250.0, "sigma_km": 5.0},
-                    {"x_km": 200.0, "y_km": 200.0, "sigma_km": 9.0, "pk_max": 0.04}],
-    }, name="t")
+    return scenario_from_dict(
+        {
+            "origin": {"lat_deg": lat, "lon_deg": lon, "alt_m": alt},
+            "area": {"x_km": [0.0, 400.0], "y_km": [0.0, 400.0]},
+            "route": r,
+            "threats": [
+                {"x_km": 120.0, "y_km": 85.0, "sigma_km": 12.0, "pk_max": 0.9, "id": 7},
+                {"x_km": 300.0, "y_km": 250.0, "sigma_km": 5.0},
+                {"x_km": 200.0, "y_km": 200.0, "sigma_km": 9.0, "pk_max": 0.04},
+            ],
+        },
+        name="t",
+    )
 
 
 def commands(m):
@@ -37,8 +42,13 @@ def test_ardupilot_layout_with_every_option():
     s = scenario(speed_m_s=100.0, takeoff_alt_m=150.0, acceptance_radius_m=80.0, final_action="RTL")
     m = build_mission(ROUTE, s, "ardupilot")
     assert m.mission_type == MISSION
-    assert commands(m) == [mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_TAKEOFF, mav.MAV_CMD_DO_CHANGE_SPEED,
-                           *[mav.MAV_CMD_NAV_WAYPOINT] * 4, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH]
+    assert commands(m) == [
+        mav.MAV_CMD_NAV_WAYPOINT,
+        mav.MAV_CMD_NAV_TAKEOFF,
+        mav.MAV_CMD_DO_CHANGE_SPEED,
+        *[mav.MAV_CMD_NAV_WAYPOINT] * 4,
+        mav.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    ]
     assert [it.seq for it in m] == list(range(len(m)))
     assert [it.current for it in m] == [1] + [0] * (len(m) - 1)
     assert all(it.autocontinue == 1 for it in m)
@@ -66,8 +76,9 @@ def test_minimal_layout_no_takeoff_no_speed():
     assert [it.param2 for it in m.items[1:5]] == [50.0] * 4  # the default acceptance radius
 
 
-@pytest.mark.parametrize("action, command, z", [("LAND", mav.MAV_CMD_NAV_LAND, 0.0),
-                                                 ("LOITER", mav.MAV_CMD_NAV_LOITER_UNLIM, 1000.0)])
+@pytest.mark.parametrize(
+    "action, command, z", [("LAND", mav.MAV_CMD_NAV_LAND, 0.0), ("LOITER", mav.MAV_CMD_NAV_LOITER_UNLIM, 1000.0)]
+)
 def test_final_action_at_the_goal(action, command, z):
     m = build_mission(ROUTE, scenario(final_action=action))
     last, goal = m[-1], m[-2]
@@ -133,6 +144,6 @@ def test_fence_from_scenario():
     r_expected = exclusion_radius_km(np.array([12.0, 5.0]), np.array([0.9, 1.0]), DEFAULT_FENCE_PK) * 1000.0
     assert np.allclose([it.param1 for it in f], r_expected)
     # pk at the circle's edge is the fence level
-    assert math.isclose(0.9 * math.exp(-(f[0].param1 / 1000.0) ** 2 / (2 * 12.0 ** 2)), DEFAULT_FENCE_PK)
+    assert math.isclose(0.9 * math.exp(-((f[0].param1 / 1000.0) ** 2) / (2 * 12.0**2)), DEFAULT_FENCE_PK)
     e, n = geo.geodetic_to_enu_km(np.array([it.x for it in f]) / 1e7, np.array([it.y for it in f]) / 1e7, s.origin)
     assert np.max(np.hypot(e - [120.0, 300.0], n - [85.0, 250.0])) * 1e5 < 1.0

@@ -33,17 +33,28 @@ SUFFIXES = [".waypoints", ".plan", ".geojson"]
 
 
 def make_scenario(**route):
-    r = {"start_km": [20.0, 20.0], "goal_km": [380.0, 380.0], "altitude_m": 1000.0,
-         "speed_m_s": 100.0, "takeoff_alt_m": 150.0, "final_action": "LOITER"}
+    r = {
+        "start_km": [20.0, 20.0],
+        "goal_km": [380.0, 380.0],
+        "altitude_m": 1000.0,
+        "speed_m_s": 100.0,
+        "takeoff_alt_m": 150.0,
+        "final_action": "LOITER",
+    }
     r.update(route)
-    return scenario_from_dict({
-        "origin": {"lat_deg": 36.0, "lon_deg": 127.0, "alt_m": 35.5},
-        "area": {"x_km": [0.0, 400.0], "y_km": [0.0, 400.0]},
-        "route": r,
-        "threats": [{"x_km": 120.0, "y_km": 85.0, "sigma_km": 12.0, "pk_max": 0.9, "id": 7},
-                    {"x_km": 300.0, "y_km": 250.0, "sigma_km": 5.0},
-                    {"x_km": 200.0, "y_km": 330.0, "sigma_km": 20.0, "pk_max": 0.5}],
-    }, name="files-test")
+    return scenario_from_dict(
+        {
+            "origin": {"lat_deg": 36.0, "lon_deg": 127.0, "alt_m": 35.5},
+            "area": {"x_km": [0.0, 400.0], "y_km": [0.0, 400.0]},
+            "route": r,
+            "threats": [
+                {"x_km": 120.0, "y_km": 85.0, "sigma_km": 12.0, "pk_max": 0.9, "id": 7},
+                {"x_km": 300.0, "y_km": 250.0, "sigma_km": 5.0},
+                {"x_km": 200.0, "y_km": 330.0, "sigma_km": 20.0, "pk_max": 0.5},
+            ],
+        },
+        name="files-test",
+    )
 
 
 @pytest.fixture
@@ -55,12 +66,30 @@ def odd_mission():
     """Items with awkward values: tiny and negative params, a NaN param, a local-frame item."""
     items = [
         MissionItem(0, mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_NAV_WAYPOINT, current=1, x=-338700001, y=-706499999, z=512.25),
-        MissionItem(1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_CMD_NAV_WAYPOINT, param1=1e-05, param2=-3.5,
-                    param4=float("nan"), x=-338712345, y=-706512345, z=0.1),
+        MissionItem(
+            1,
+            mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            mav.MAV_CMD_NAV_WAYPOINT,
+            param1=1e-05,
+            param2=-3.5,
+            param4=float("nan"),
+            x=-338712345,
+            y=-706512345,
+            z=0.1,
+        ),
         MissionItem(2, mav.MAV_FRAME_MISSION, mav.MAV_CMD_DO_JUMP, param1=1.0, param2=3.0),
         MissionItem(3, mav.MAV_FRAME_LOCAL_NED, mav.MAV_CMD_NAV_WAYPOINT, x=123456, y=-98765, z=-10.0),
-        MissionItem(4, mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, mav.MAV_CMD_NAV_LOITER_TIME, autocontinue=0,
-                    param1=30.0, param3=-75.0, x=1799999999 // 20, y=1799999999, z=60.0),
+        MissionItem(
+            4,
+            mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+            mav.MAV_CMD_NAV_LOITER_TIME,
+            autocontinue=0,
+            param1=30.0,
+            param3=-75.0,
+            x=1799999999 // 20,
+            y=1799999999,
+            z=60.0,
+        ),
     ]
     return Mission(tuple(items))
 
@@ -151,8 +180,13 @@ def test_mavwp_loads_our_waypoints(tmp_path, sc):
     assert loader.load(str(p)) == len(m)
     for i, it in enumerate(m):
         w = loader.wp(i)
-        assert (w.seq, w.frame, w.command, w.current, w.autocontinue) == (it.seq, it.frame, it.command,
-                                                                          it.current, it.autocontinue)
+        assert (w.seq, w.frame, w.command, w.current, w.autocontinue) == (
+            it.seq,
+            it.frame,
+            it.command,
+            it.current,
+            it.autocontinue,
+        )
         assert (w.param1, w.param2, w.param3, w.param4, w.z) == (it.param1, it.param2, it.param3, it.param4, it.z)
         if it.is_global:
             d_m = geo_distance_m(w.x, w.y, it.x / 1e7, it.y / 1e7)
@@ -165,15 +199,19 @@ def test_mavwp_loads_our_waypoints(tmp_path, sc):
 
 
 def geo_distance_m(lat1, lon1, lat2, lon2):
-    return math.hypot(math.radians(lat1 - lat2) * 6.371e6, math.radians(lon1 - lon2) * 6.371e6 * math.cos(math.radians(lat1)))
+    return math.hypot(
+        math.radians(lat1 - lat2) * 6.371e6, math.radians(lon1 - lon2) * 6.371e6 * math.cos(math.radians(lat1))
+    )
 
 
 def test_waypoints_reader_accepts_mission_planner_quirks(tmp_path):
-    text = ("QGC WPL 110\r\n"
-            "0\t1\t0\t0\t0\t0\t0\t0\t-35.3632621\t149.1652374\t584.090000\t1\r\n"
-            "# a comment line, as mavwp allows\r\n"
-            "\r\n"
-            "1 0 3 16 0.000000 0.000000 0.000000 0.000000 -35.36 149.16 100.000000 1\r\n")
+    text = (
+        "QGC WPL 110\r\n"
+        "0\t1\t0\t0\t0\t0\t0\t0\t-35.3632621\t149.1652374\t584.090000\t1\r\n"
+        "# a comment line, as mavwp allows\r\n"
+        "\r\n"
+        "1 0 3 16 0.000000 0.000000 0.000000 0.000000 -35.36 149.16 100.000000 1\r\n"
+    )
     p = tmp_path / "mp.waypoints"
     p.write_bytes(text.encode())
     m = read_mission(p)
@@ -182,19 +220,28 @@ def test_waypoints_reader_accepts_mission_planner_quirks(tmp_path):
     assert (m[1].frame, m[1].x, m[1].y) == (3, -353600000, 1491600000)
 
 
-@pytest.mark.parametrize("text, where, what", [
-    ("", "line 1", "QGC WPL 110"),
-    ("QGC WPL 120\n", "line 1", "QGC WPL 110"),
-    ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t36.0\t127.0\t0\n", "line 2", "12 tab-separated columns"),
-    ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t36.0\t127.0\t0\t1\n1\t0\t3\tX\t0\t0\t0\t0\t36\t127\t1\t1\n",
-     "line 3", "integers"),
-    ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\tlat\t127.0\t0\t1\n", "line 2", "numbers"),
-    ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t36.0\t127.0\t0\t1\n2\t0\t3\t16\t0\t0\t0\t0\t36\t127\t1\t1\n",
-     "line 3", "sequence number"),
-    ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t96.0\t127.0\t0\t1\n", "line 2", "latitude"),
-    ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t36.0\tnan\t0\t1\n", "line 2", "finite"),
-    ("QGC WPL 110\n0\t7\t0\t16\t0\t0\t0\t0\t36.0\t127.0\t0\t1\n", "line 2", "current"),
-])
+@pytest.mark.parametrize(
+    "text, where, what",
+    [
+        ("", "line 1", "QGC WPL 110"),
+        ("QGC WPL 120\n", "line 1", "QGC WPL 110"),
+        ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t36.0\t127.0\t0\n", "line 2", "12 tab-separated columns"),
+        (
+            "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t36.0\t127.0\t0\t1\n1\t0\t3\tX\t0\t0\t0\t0\t36\t127\t1\t1\n",
+            "line 3",
+            "integers",
+        ),
+        ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\tlat\t127.0\t0\t1\n", "line 2", "numbers"),
+        (
+            "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t36.0\t127.0\t0\t1\n2\t0\t3\t16\t0\t0\t0\t0\t36\t127\t1\t1\n",
+            "line 3",
+            "sequence number",
+        ),
+        ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t96.0\t127.0\t0\t1\n", "line 2", "latitude"),
+        ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t36.0\tnan\t0\t1\n", "line 2", "finite"),
+        ("QGC WPL 110\n0\t7\t0\t16\t0\t0\t0\t0\t36.0\t127.0\t0\t1\n", "line 2", "current"),
+    ],
+)
 def test_bad_waypoints_name_the_line(tmp_path, text, where, what):
     p = tmp_path / "bad.waypoints"
     p.write_text(text)
@@ -223,22 +270,51 @@ def mavsdk_import(root, ardupilot=True):
         p = [math.nan if v is None else v for v in (it["params"] + [None] * 7)[:7]]
         frame = it["frame"]
         conv = (lambda v: int(v)) if frame == mav.MAV_FRAME_MISSION else (lambda v: int(round(v * 1e7)))
-        items.append((frame, it["command"], 1 if it["autoContinue"] else 0, p[0], p[1], p[2], p[3],
-                      conv(0 if it["params"][4] is None else it["params"][4]),
-                      conv(0 if it["params"][5] is None else it["params"][5]), p[6]))
+        items.append(
+            (
+                frame,
+                it["command"],
+                1 if it["autoContinue"] else 0,
+                p[0],
+                p[1],
+                p[2],
+                p[3],
+                conv(0 if it["params"][4] is None else it["params"][4]),
+                conv(0 if it["params"][5] is None else it["params"][5]),
+                p[6],
+            )
+        )
     if ardupilot and mission.get("plannedHomePosition"):
         h = mission["plannedHomePosition"]
         assert isinstance(h, list) and len(h) == 3
-        items.insert(0, (mav.MAV_FRAME_GLOBAL_INT, mav.MAV_CMD_NAV_WAYPOINT, 1, 0, 0, 0, 0,
-                         int(round(h[0] * 1e7)), int(round(h[1] * 1e7)), h[2]))
+        items.insert(
+            0,
+            (
+                mav.MAV_FRAME_GLOBAL_INT,
+                mav.MAV_CMD_NAV_WAYPOINT,
+                1,
+                0,
+                0,
+                0,
+                0,
+                int(round(h[0] * 1e7)),
+                int(round(h[1] * 1e7)),
+                h[2],
+            ),
+        )
     fence = root.get("geoFence")
     assert fence, "MAVSDK refuses a .plan without geoFence"
     assert fence.get("version") == 2
     fence_items = []
     for c in fence.get("circles", []):
-        fence_items.append((mav.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION if c["inclusion"] else mav.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
-                            c["circle"]["radius"], int(round(c["circle"]["center"][0] * 1e7)),
-                            int(round(c["circle"]["center"][1] * 1e7))))
+        fence_items.append(
+            (
+                mav.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION if c["inclusion"] else mav.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+                c["circle"]["radius"],
+                int(round(c["circle"]["center"][0] * 1e7)),
+                int(round(c["circle"]["center"][1] * 1e7)),
+            )
+        )
     rally = root.get("rallyPoints")
     assert rally, "MAVSDK refuses a .plan without rallyPoints"
     assert rally.get("version") == 2
@@ -283,8 +359,18 @@ def test_plan_satisfies_mavsdk_and_qgc(tmp_path, sc):
     m = build_mission(ROUTE, sc)
     assert len(items) == len(m)
     for got, it in zip(items[1:], m.items[1:]):
-        assert got == (it.frame, it.command, it.autocontinue, it.param1, it.param2, it.param3, it.param4,
-                       it.x, it.y, it.z)
+        assert got == (
+            it.frame,
+            it.command,
+            it.autocontinue,
+            it.param1,
+            it.param2,
+            it.param3,
+            it.param4,
+            it.x,
+            it.y,
+            it.z,
+        )
     assert items[0][7:] == (m[0].x, m[0].y, m[0].z)
     # geofence: every threat that can reach the 0.05 level, as an exclusion circle
     assert len(fence_items) == 3
@@ -311,12 +397,27 @@ def test_plan_flavours(tmp_path, sc):
 
 
 def plan_text(**changes):
-    root = {"fileType": "Plan", "version": 1, "groundStation": "x",
-            "mission": {"version": 2, "firmwareType": 3, "plannedHomePosition": [36.0, 127.0, 0.0],
-                        "items": [{"type": "SimpleItem", "command": 16, "frame": 3, "autoContinue": True,
-                                   "params": [0, 0, 0, 0, 36.1, 127.1, 100]}]},
-            "geoFence": {"version": 2, "circles": [], "polygons": []},
-            "rallyPoints": {"version": 2, "points": []}}
+    root = {
+        "fileType": "Plan",
+        "version": 1,
+        "groundStation": "x",
+        "mission": {
+            "version": 2,
+            "firmwareType": 3,
+            "plannedHomePosition": [36.0, 127.0, 0.0],
+            "items": [
+                {
+                    "type": "SimpleItem",
+                    "command": 16,
+                    "frame": 3,
+                    "autoContinue": True,
+                    "params": [0, 0, 0, 0, 36.1, 127.1, 100],
+                }
+            ],
+        },
+        "geoFence": {"version": 2, "circles": [], "polygons": []},
+        "rallyPoints": {"version": 2, "points": []},
+    }
     for path, value in changes.items():
         obj = root
         keys = path.split("__")
@@ -332,22 +433,27 @@ def plan_text(**changes):
     return json.dumps(root, indent=2)
 
 
-@pytest.mark.parametrize("text, key", [
-    ('{"fileType": "Plan",\n "version": 1,\n "mission": {', "line 3"),
-    (plan_text(fileType="Mission"), "fileType"),
-    (plan_text(version=2), "version"),
-    (plan_text(mission=KeyError), "mission"),
-    (plan_text(mission__version=1), "mission.version"),
-    (plan_text(mission__plannedHomePosition=[36.0]), "mission.plannedHomePosition"),
-    (plan_text(mission__items__0__type="ComplexItem"), "mission.items[0]"),
-    (plan_text(mission__items__0__params=[0, 0, 0]), "mission.items[0].params"),
-    (plan_text(mission__items__0__autoContinue=KeyError), "mission.items[0].autoContinue"),
-    (plan_text(mission__items__0__command="16"), "mission.items[0].command"),
-    (plan_text(mission__items__0__params=[0, 0, 0, 0, 95.0, 127.0, 0]), "mission.items[0].params"),
-    (plan_text(geoFence__version=3), "geoFence.version"),
-    (plan_text(geoFence__circles=[{"circle": {"center": [36.0, 127.0]}, "inclusion": False, "version": 1}]),
-     "geoFence.circles[0].circle.radius"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ('{"fileType": "Plan",\n "version": 1,\n "mission": {', "line 3"),
+        (plan_text(fileType="Mission"), "fileType"),
+        (plan_text(version=2), "version"),
+        (plan_text(mission=KeyError), "mission"),
+        (plan_text(mission__version=1), "mission.version"),
+        (plan_text(mission__plannedHomePosition=[36.0]), "mission.plannedHomePosition"),
+        (plan_text(mission__items__0__type="ComplexItem"), "mission.items[0]"),
+        (plan_text(mission__items__0__params=[0, 0, 0]), "mission.items[0].params"),
+        (plan_text(mission__items__0__autoContinue=KeyError), "mission.items[0].autoContinue"),
+        (plan_text(mission__items__0__command="16"), "mission.items[0].command"),
+        (plan_text(mission__items__0__params=[0, 0, 0, 0, 95.0, 127.0, 0]), "mission.items[0].params"),
+        (plan_text(geoFence__version=3), "geoFence.version"),
+        (
+            plan_text(geoFence__circles=[{"circle": {"center": [36.0, 127.0]}, "inclusion": False, "version": 1}]),
+            "geoFence.circles[0].circle.radius",
+        ),
+    ],
+)
 def test_bad_plan_names_the_key(tmp_path, text, key):
     p = tmp_path / "bad.plan"
     p.write_text(text)
@@ -361,7 +467,9 @@ def test_minimal_plan_reads(tmp_path):
     p.write_text(plan_text())
     m = read_mission(p)
     assert [(it.command, it.frame, it.x, it.y, it.z) for it in m] == [
-        (16, 0, 360000000, 1270000000, 0.0), (16, 3, 361000000, 1271000000, 100.0)]
+        (16, 0, 360000000, 1270000000, 0.0),
+        (16, 3, 361000000, 1271000000, 100.0),
+    ]
 
 
 # ------------------------------------------------------------------------------ .geojson
@@ -399,8 +507,11 @@ def test_geojson_contents(tmp_path, sc):
     mf = read_mission_file(export_route(tmp_path / "m.plan", sc, ROUTE))
     write_mission_file(tmp_path / "from-plan.geojson", mf)
     c = mf.circles[1]
-    f = [f for f in json.loads((tmp_path / "from-plan.geojson").read_text())["features"]
-         if f["properties"]["kind"] == "threat"][1]
+    f = [
+        f
+        for f in json.loads((tmp_path / "from-plan.geojson").read_text())["features"]
+        if f["properties"]["kind"] == "threat"
+    ][1]
     ring = np.array(f["geometry"]["coordinates"][0])
     e, n = geo.geodetic_to_enu_km(ring[:, 1], ring[:, 0], (c.lat_deg, c.lon_deg, 0.0))
     assert np.allclose(np.hypot(e, n) * 1000.0, c.radius_m, rtol=3e-6)
@@ -408,8 +519,20 @@ def test_geojson_contents(tmp_path, sc):
 
 def test_foreign_geojson_is_refused(tmp_path):
     p = tmp_path / "other.geojson"
-    p.write_text(json.dumps({"type": "FeatureCollection", "features": [
-        {"type": "Feature", "geometry": {"type": "Point", "coordinates": [127.0, 36.0]}, "properties": {"name": "x"}}]}))
+    p.write_text(
+        json.dumps(
+            {
+                "type": "FeatureCollection",
+                "features": [
+                    {
+                        "type": "Feature",
+                        "geometry": {"type": "Point", "coordinates": [127.0, 36.0]},
+                        "properties": {"name": "x"},
+                    }
+                ],
+            }
+        )
+    )
     with pytest.raises(MissionFileError, match="no mission items"):
         read_mission(p)
     p.write_text('{"type": "Feature"}')
@@ -440,7 +563,7 @@ def test_cli_show(tmp_path, sc, capsys):
     assert main(["show", str(p)]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[1].split() == ["seq", "command", "frame", "lat_deg", "lon_deg", "alt_m"]
-    rows = [line.split() for line in out[2:2 + len(build_mission(ROUTE, sc))]]
+    rows = [line.split() for line in out[2 : 2 + len(build_mission(ROUTE, sc))]]
     assert rows[0][:3] == ["0", "NAV_WAYPOINT", "GLOBAL"]
     assert rows[1][:3] == ["1", "NAV_TAKEOFF", "GLOBAL_RELATIVE_ALT_INT"]
     assert rows[2][:5] == ["2", "DO_CHANGE_SPEED", "MISSION", "-", "-"]
@@ -471,8 +594,12 @@ def test_cli_subprocess_exit_codes(tmp_path, sc):
     assert r.returncode == 2
     assert "mission.items[0].params" in r.stderr and "Traceback" not in r.stderr
     good = export_route(tmp_path / "m.waypoints", sc, ROUTE)
-    r = subprocess.run([sys.executable, "-m", "mavplan", "convert", str(good), str(tmp_path / "m.plan")],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "mavplan", "convert", str(good), str(tmp_path / "m.plan")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 0, r.stderr
     assert read_mission(tmp_path / "m.plan") == read_mission(good)
 
@@ -491,8 +618,9 @@ def test_exported_files_get_ordinary_permissions(tmp_path, sc):
     assert stat.S_IMODE(p.stat().st_mode) == 0o640
 
 
-@pytest.mark.parametrize("toml", sorted((Path(__file__).resolve().parent.parent / "missions").glob("*.toml")),
-                         ids=lambda p: p.stem)
+@pytest.mark.parametrize(
+    "toml", sorted((Path(__file__).resolve().parent.parent / "missions").glob("*.toml")), ids=lambda p: p.stem
+)
 def test_shipped_examples_match_their_scenario(toml):
     from mavplan.planning.scenario import load_scenario
 

@@ -19,13 +19,17 @@ MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 def field_scenario(m, seed=0, size=100.0):
     rng = np.random.default_rng(seed)
     xy = rng.uniform(0, size, (m, 2))
-    return scenario_from_dict({
-        "origin": {"lat_deg": 36.0, "lon_deg": 127.0},
-        "area": {"x_km": [0, size], "y_km": [0, size]},
-        "route": {"start_km": [5, 5], "goal_km": [size - 5, size - 5], "altitude_m": 500},
-        "threats": [{"x_km": float(x), "y_km": float(y), "sigma_km": float(s), "pk_max": float(p)}
-                    for (x, y), s, p in zip(xy, rng.uniform(2, 8, m), rng.uniform(0.3, 1.0, m))],
-    })
+    return scenario_from_dict(
+        {
+            "origin": {"lat_deg": 36.0, "lon_deg": 127.0},
+            "area": {"x_km": [0, size], "y_km": [0, size]},
+            "route": {"start_km": [5, 5], "goal_km": [size - 5, size - 5], "altitude_m": 500},
+            "threats": [
+                {"x_km": float(x), "y_km": float(y), "sigma_km": float(s), "pk_max": float(p)}
+                for (x, y), s, p in zip(xy, rng.uniform(2, 8, m), rng.uniform(0.3, 1.0, m))
+            ],
+        }
+    )
 
 
 def test_every_ridge_lies_on_the_bisector_of_its_sites():

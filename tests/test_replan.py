@@ -30,12 +30,18 @@ ADD, REMOVE = mod.MAVPLAN_THREAT_ACTION_ADD, mod.MAVPLAN_THREAT_ACTION_REMOVE
 KEY = bytes.fromhex("5a" * 16 + "c3" * 16)
 SITE_KM = (15.0, 15.0)
 
-SCENARIO = scenario_from_dict({
-    "name": "replan-test", "origin": {"lat_deg": 36.0, "lon_deg": 127.0},
-    "area": {"x_km": [0, 30], "y_km": [0, 30]},
-    "route": {"start_km": [3, 15], "goal_km": [27, 15], "altitude_m": 500, "speed_m_s": 30.0},
-    "threats": [{"x_km": 10, "y_km": 3, "sigma_km": 1.5, "pk_max": 0.5},
-                {"x_km": 20, "y_km": 27, "sigma_km": 1.5, "pk_max": 0.5}]})
+SCENARIO = scenario_from_dict(
+    {
+        "name": "replan-test",
+        "origin": {"lat_deg": 36.0, "lon_deg": 127.0},
+        "area": {"x_km": [0, 30], "y_km": [0, 30]},
+        "route": {"start_km": [3, 15], "goal_km": [27, 15], "altitude_m": 500, "speed_m_s": 30.0},
+        "threats": [
+            {"x_km": 10, "y_km": 3, "sigma_km": 1.5, "pk_max": 0.5},
+            {"x_km": 20, "y_km": 27, "sigma_km": 1.5, "pk_max": 0.5},
+        ],
+    }
+)
 
 
 def e7(x_km, y_km):
@@ -97,8 +103,13 @@ class MissionWatch:
             held = self.fs.sim.mission(MISSION)
             self.samples += 1
             items = held.items
-            if not (len(items) >= 3 and items[-1].command == 20 and items[-2].command == 16
-                    and abs(items[-2].x - gx) <= 1 and abs(items[-2].y - gy) <= 1):
+            if not (
+                len(items) >= 3
+                and items[-1].command == 20
+                and items[-2].command == 16
+                and abs(items[-2].x - gx) <= 1
+                and abs(items[-2].y - gy) <= 1
+            ):
                 self.bad.append(held)
 
     def __enter__(self):
@@ -195,8 +206,8 @@ def test_with_signing_unsigned_badly_signed_and_replayed_threats_are_rejected_an
     forged = sender(fs, bytes(reversed(KEY)), sysid=45)
     try:
         fly_until(fs, lambda: x_km(fs) > 4.0)
-        plain.mav.threat_send(0, 0, 0, 66, ADD, *e7(*SITE_KM), 1500.0, 0.9)       # unsigned
-        forged.mav.threat_send(0, 0, 0, 65, ADD, *e7(*SITE_KM), 1500.0, 0.9)      # another key
+        plain.mav.threat_send(0, 0, 0, 66, ADD, *e7(*SITE_KM), 1500.0, 0.9)  # unsigned
+        forged.mav.threat_send(0, 0, 0, 65, ADD, *e7(*SITE_KM), 1500.0, 0.9)  # another key
         fly_until(fs, lambda: fs.events.counts["threat_rejected"] >= 2)
         for _ in range(40):
             rp.step()
@@ -209,7 +220,7 @@ def test_with_signing_unsigned_badly_signed_and_replayed_threats_are_rejected_an
         good.mav.threat_send(0, 0, 0, 67, REMOVE, 0, 0, 0.0, 0.0)
         fly_until(fs, lambda: len(fs.events.of("replan")) == 2)
         n_replans = len(fs.events.of("replan"))
-        good.write(bytes(add.get_msgbuf()))                                           # replayed ADD
+        good.write(bytes(add.get_msgbuf()))  # replayed ADD
         fly_until(fs, lambda: fs.events.counts["threat_rejected"] >= 3)
         for _ in range(40):
             rp.step()
@@ -260,8 +271,7 @@ def test_exclusion_circles_uploaded_as_a_fence_like_a_ground_station_replan_arou
     rp.start()
     fly_until(fs, lambda: x_km(fs) > 4.0)
     x, y = e7(*SITE_KM)
-    fence = Mission((MissionItem(seq=0, frame=0, command=5004, param1=2500.0, x=x, y=y, mission_type=FENCE),),
-                    FENCE)
+    fence = Mission((MissionItem(seq=0, frame=0, command=5004, param1=2500.0, x=x, y=y, mission_type=FENCE),), FENCE)
     gcs = open_link(fs.threat_link.connect_string, timeout_s=5.0)
     try:
         done = threading.Event()
@@ -349,7 +359,9 @@ def test_bad_threats_are_rejected_with_the_field_and_a_flood_does_not_starve_the
         fly_until(fs, lambda: fs.events.counts["threat_rejected"] == 2)
         rej = fs.events.of("threat_rejected")
         assert [(e["threat_id"], e["reason"], e["field"]) for e in rej] == [
-            (91, "not_finite", "THREAT.sigma"), (92, "out_of_range", "THREAT.pk_max")]
+            (91, "not_finite", "THREAT.sigma"),
+            (92, "out_of_range", "THREAT.pk_max"),
+        ]
         x_before = x_km(fs)
         la, lo = e7(29.0, 1.0)
         for i in range(5000):  # one sender floods updates of one far threat
@@ -468,8 +480,9 @@ def test_the_threats_link_keeps_only_a_fence(session):
             assert e.value.result is TransferResult.UNSUPPORTED
             assert len(client.download(mt)) == 0  # a ground station's read on connecting still works
         # a clear of every type clears the fence, the one type the link keeps
-        fence = Mission((MissionItem(seq=0, frame=0, command=5004, param1=2500.0, x=x, y=y, mission_type=FENCE),),
-                        FENCE)
+        fence = Mission(
+            (MissionItem(seq=0, frame=0, command=5004, param1=2500.0, x=x, y=y, mission_type=FENCE),), FENCE
+        )
         client.upload(fence, verify=True)
         assert client.download(FENCE) == fence
         all_types = 255  # MAV_MISSION_TYPE_ALL, which MissionClient does not send
@@ -515,9 +528,9 @@ def test_a_threat_addressed_to_another_planner_is_refused_on_the_threats_link(se
     rp.start()
     tx = sender(fs)
     try:
-        tx.mav.threat_send(0, 7, 1, 90, ADD, *e7(*SITE_KM), 1500.0, 0.9)   # for system 7
-        tx.mav.threat_send(0, 1, 5, 91, ADD, *e7(*SITE_KM), 1500.0, 0.9)   # system 1, component 5
-        tx.mav.threat_send(0, 1, 1, 92, ADD, *e7(*SITE_KM), 1500.0, 0.9)   # this planner here
+        tx.mav.threat_send(0, 7, 1, 90, ADD, *e7(*SITE_KM), 1500.0, 0.9)  # for system 7
+        tx.mav.threat_send(0, 1, 5, 91, ADD, *e7(*SITE_KM), 1500.0, 0.9)  # system 1, component 5
+        tx.mav.threat_send(0, 1, 1, 92, ADD, *e7(*SITE_KM), 1500.0, 0.9)  # this planner here
         fly_until(fs, lambda: len(fs.events.of("threat_accepted")) + len(fs.events.of("threat_rejected")) >= 3)
     finally:
         tx.close()
@@ -535,15 +548,15 @@ def test_the_fence_event_names_the_uploader_whatever_others_send_meanwhile():
     with ThreatLink("udpin:127.0.0.1:0") as link:
         c = dialect.connect(link.connect_string, source_system=200, source_component=190)
         try:
-            c.mav.heartbeat_send(6, 8, 0, 0, 0)                      # a GCS HEARTBEAT: the link now knows us
+            c.mav.heartbeat_send(6, 8, 0, 0, 0)  # a GCS HEARTBEAT: the link now knows us
             assert c.recv_match(type="HEARTBEAT", blocking=True, timeout=5.0) is not None
-            c.mav.mission_count_send(1, 1, 1, FENCE)                 # A starts a one-item fence
+            c.mav.mission_count_send(1, 1, 1, FENCE)  # A starts a one-item fence
             req = c.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT"], blocking=True, timeout=5.0)
             assert req is not None and req.seq == 0
-            c.mav.srcSystem = 201                                    # B, meanwhile: refused or other
-            c.mav.mission_count_send(1, 1, 1, all_types)             # a count of ALL (refused)
-            c.mav.mission_count_send(1, 1, 1, MISSION)               # a MISSION upload (refused)
-            c.mav.mission_count_send(42, 1, 1, FENCE)                # a fence upload to another system
+            c.mav.srcSystem = 201  # B, meanwhile: refused or other
+            c.mav.mission_count_send(1, 1, 1, all_types)  # a count of ALL (refused)
+            c.mav.mission_count_send(1, 1, 1, MISSION)  # a MISSION upload (refused)
+            c.mav.mission_count_send(42, 1, 1, FENCE)  # a fence upload to another system
             c.mav.srcSystem = 200
             c.mav.mission_item_int_send(1, 1, 0, 0, 5004, 0, 1, 2500.0, 0, 0, 0, x, y, 0, FENCE)
             deadline, fences = time.monotonic() + 5.0, []

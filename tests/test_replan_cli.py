@@ -57,16 +57,56 @@ def test_fly_signed_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits
 
     def operator():  # a second terminal: `mavplan threat ... add` once the flight is under way
         time.sleep(1.0)
-        codes.append(main(["threat", "--connect", f"udpout:127.0.0.1:{port}", "--wait", "5", "--repeat", "2",
-                           "--signing-key", str(key), "add", "--id", "7",
-                           "--lat", "36.13507", "--lon", "127.16665", "--sigma-m", "1500", "--pk-max", "0.9"]))
+        codes.append(
+            main(
+                [
+                    "threat",
+                    "--connect",
+                    f"udpout:127.0.0.1:{port}",
+                    "--wait",
+                    "5",
+                    "--repeat",
+                    "2",
+                    "--signing-key",
+                    str(key),
+                    "add",
+                    "--id",
+                    "7",
+                    "--lat",
+                    "36.13507",
+                    "--lon",
+                    "127.16665",
+                    "--sigma-m",
+                    "1500",
+                    "--pk-max",
+                    "0.9",
+                ]
+            )
+        )
 
     t = threading.Thread(target=operator)
     t.start()
     try:
-        rc = main(["fly", str(scenario), "--threats", f"udpin:127.0.0.1:{port}", "--events", str(events),
-                   "--speedup", "200", "--plot", str(plot), "--timeout", "40",
-                   "--length-weight", "0.01", "--signing-key", str(key)])
+        rc = main(
+            [
+                "fly",
+                str(scenario),
+                "--threats",
+                f"udpin:127.0.0.1:{port}",
+                "--events",
+                str(events),
+                "--speedup",
+                "200",
+                "--plot",
+                str(plot),
+                "--timeout",
+                "40",
+                "--length-weight",
+                "0.01",
+                "--signing-key",
+                str(key),
+            ]
+        )
     finally:
         t.join(10)
     assert rc == 0 and codes == [0]
@@ -97,16 +137,19 @@ def test_fly_without_threats_exits_0(scenario, tmp_path, capsys):
     assert "goal reached" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("argv, field", [
-    (["--speedup", "-2"], "--speedup"),
-    (["--speedup", "nan"], "--speedup"),
-    (["--timeout", "0"], "--timeout"),
-    (["--length-weight", "-1"], "--length-weight"),
-    (["--connect", "bogus:1"], "connect"),
-    (["--threats", "udpin:127.0.0.1:notaport"], "threats"),
-    (["--signing-key", "/nonexistent/key"], "signing key file"),
-    (["--events", "/nonexistent/dir/e.jsonl"], "--events"),
-])
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["--speedup", "-2"], "--speedup"),
+        (["--speedup", "nan"], "--speedup"),
+        (["--timeout", "0"], "--timeout"),
+        (["--length-weight", "-1"], "--length-weight"),
+        (["--connect", "bogus:1"], "connect"),
+        (["--threats", "udpin:127.0.0.1:notaport"], "threats"),
+        (["--signing-key", "/nonexistent/key"], "signing key file"),
+        (["--events", "/nonexistent/dir/e.jsonl"], "--events"),
+    ],
+)
 @pytest.mark.timeout(20)
 def test_fly_bad_input_exits_2_naming_the_field(scenario, capsys, argv, field):
     assert main(["fly", str(scenario), *argv]) == 2
@@ -123,13 +166,16 @@ def test_fly_bad_scenario_exits_2(tmp_path, capsys):
     assert main(["fly", str(tmp_path / "absent.toml")]) == 2
 
 
-@pytest.mark.parametrize("argv, field", [
-    (["add", "--id", "1", "--lat", "95", "--lon", "127", "--sigma-m", "100"], "--lat"),
-    (["add", "--id", "1", "--lat", "36", "--lon", "127", "--sigma-m", "0"], "--sigma-m"),
-    (["add", "--id", "1", "--lat", "36", "--lon", "127", "--sigma-m", "100", "--pk-max", "1.5"], "--pk-max"),
-    (["update", "--id", "-1", "--lat", "36", "--lon", "127", "--sigma-m", "100"], "--id"),
-    (["--repeat", "0", "clear"], "--repeat"),
-])
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["add", "--id", "1", "--lat", "95", "--lon", "127", "--sigma-m", "100"], "--lat"),
+        (["add", "--id", "1", "--lat", "36", "--lon", "127", "--sigma-m", "0"], "--sigma-m"),
+        (["add", "--id", "1", "--lat", "36", "--lon", "127", "--sigma-m", "100", "--pk-max", "1.5"], "--pk-max"),
+        (["update", "--id", "-1", "--lat", "36", "--lon", "127", "--sigma-m", "100"], "--id"),
+        (["--repeat", "0", "clear"], "--repeat"),
+    ],
+)
 @pytest.mark.timeout(20)
 def test_threat_bad_input_exits_2(capsys, argv, field):
     assert main(["threat", "--connect", "udpout:127.0.0.1:9", "--wait", "0", *argv]) == 2

@@ -11,10 +11,14 @@ from mavplan.planning.scenario import Threat, scenario_from_dict
 from mavplan.replan.splice import initial_plan, route_distance_km, same_route, splice
 from mavplan.replan.track import Track, field_of, simplify_km, track_survivability
 
-S = scenario_from_dict({
-    "origin": {"lat_deg": 36.0, "lon_deg": 127.0}, "area": {"x_km": [0, 30], "y_km": [0, 30]},
-    "route": {"start_km": [2, 2], "goal_km": [28, 28], "altitude_m": 500, "speed_m_s": 25,
-              "takeoff_alt_m": 80}, "threats": []})
+S = scenario_from_dict(
+    {
+        "origin": {"lat_deg": 36.0, "lon_deg": 127.0},
+        "area": {"x_km": [0, 30], "y_km": [0, 30]},
+        "route": {"start_km": [2, 2], "goal_km": [28, 28], "altitude_m": 500, "speed_m_s": 25, "takeoff_alt_m": 80},
+        "threats": [],
+    }
+)
 ROUTE = np.array([[2, 2], [10, 4], [16, 12], [22, 20], [28, 28]], dtype=float)
 
 
@@ -35,7 +39,7 @@ def test_splice_keeps_what_was_flown_and_puts_the_new_first_waypoint_at_the_curr
     new = np.array([pos, [14, 20], [20, 26], [28, 28]])
     q, first = splice(p, new, cur, S, flavour)
     assert first == cur
-    assert q.mission.items[:cur] == p.mission.items[:cur]       # home, takeoff, speed, flown waypoints
+    assert q.mission.items[:cur] == p.mission.items[:cur]  # home, takeoff, speed, flown waypoints
     n = len(q.mission)
     assert n == cur + 3 + 1 and q.mission.items[-1].command == 20
     assert [it.seq for it in q.mission.items] == list(range(n))

@@ -52,18 +52,21 @@ def test_json_with_the_same_keys(tmp_path):
     assert load_scenario(p) == s
 
 
-@pytest.mark.parametrize("old,new,field", [
-    ("sigma_km = 2.0", "sigma_km = -1.0", "threats[0].sigma_km"),
-    ("sigma_km = 2.0", "sigma_km = 0.0", "threats[0].sigma_km"),
-    ("sigma_km = 2.0", "sigma_km = nan", "threats[0].sigma_km"),
-    ("pk_max = 0.9", "pk_max = 1.5", "threats[0].pk_max"),
-    ("pk_max = 0.9", "pk_max = 0.0", "threats[0].pk_max"),
-    ("start_km = [1.0, 1.0]", "start_km = [-1.0, 1.0]", "route.start_km"),
-    ("goal_km = [29.0, 29.0]", "goal_km = [29.0, 31.0]", "route.goal_km"),
-    ("altitude_m = 500.0", "altitude_m = 500.0\nspeeed_m_s = 3", "route.speeed_m_s"),
-    ("lat_deg = 36.0", "lat_deg = 96.0", "origin.lat_deg"),
-    ("x_km = 15.0", 'x_km = "15"', "threats[0].x_km"),
-])
+@pytest.mark.parametrize(
+    "old,new,field",
+    [
+        ("sigma_km = 2.0", "sigma_km = -1.0", "threats[0].sigma_km"),
+        ("sigma_km = 2.0", "sigma_km = 0.0", "threats[0].sigma_km"),
+        ("sigma_km = 2.0", "sigma_km = nan", "threats[0].sigma_km"),
+        ("pk_max = 0.9", "pk_max = 1.5", "threats[0].pk_max"),
+        ("pk_max = 0.9", "pk_max = 0.0", "threats[0].pk_max"),
+        ("start_km = [1.0, 1.0]", "start_km = [-1.0, 1.0]", "route.start_km"),
+        ("goal_km = [29.0, 29.0]", "goal_km = [29.0, 31.0]", "route.goal_km"),
+        ("altitude_m = 500.0", "altitude_m = 500.0\nspeeed_m_s = 3", "route.speeed_m_s"),
+        ("lat_deg = 36.0", "lat_deg = 96.0", "origin.lat_deg"),
+        ("x_km = 15.0", 'x_km = "15"', "threats[0].x_km"),
+    ],
+)
 def test_bad_field_named_with_exit_code_2(tmp_path, capsys, old, new, field):
     p = write(tmp_path, GOOD.replace(old, new))
     with pytest.raises(ScenarioError) as e:
@@ -132,8 +135,10 @@ def test_plan_search_flag_chooses_the_waypoint_step(capsys):
 
 def test_the_cli_builds_its_parser_without_loading_the_planning_kernels():
     # `mavplan upload`, `sitl`, `show` ... start without numba and scipy (0.2 s instead of 0.55)
-    code = ("import sys; from mavplan.cli import build_parser; build_parser(); "
-            "print(sorted(m for m in ('numba', 'scipy') if m in sys.modules))")
+    code = (
+        "import sys; from mavplan.cli import build_parser; build_parser(); "
+        "print(sorted(m for m in ('numba', 'scipy') if m in sys.modules))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"

@@ -36,13 +36,16 @@ def test_key_from_hex_file_raw_file_and_environment(tmp_path):
     assert signing.load_key(env={signing.ENV_VAR: "  "}) is None
 
 
-@pytest.mark.parametrize("content, problem", [
-    (b"abcd", "64 hexadecimal digits or exactly 32 raw bytes"),
-    (b"\x01" * 31, "64 hexadecimal digits or exactly 32 raw bytes"),
-    (b"\x00" * 32, "all-zero"),
-    (b"0" * 64 + b"\n", "all-zero"),
-    (b"g" * 64, "64 hexadecimal digits or exactly 32 raw bytes"),
-])
+@pytest.mark.parametrize(
+    "content, problem",
+    [
+        (b"abcd", "64 hexadecimal digits or exactly 32 raw bytes"),
+        (b"\x01" * 31, "64 hexadecimal digits or exactly 32 raw bytes"),
+        (b"\x00" * 32, "all-zero"),
+        (b"0" * 64 + b"\n", "all-zero"),
+        (b"g" * 64, "64 hexadecimal digits or exactly 32 raw bytes"),
+    ],
+)
 def test_bad_key_files_are_refused_without_showing_the_key(tmp_path, content, problem):
     p = tmp_path / "key"
     p.write_bytes(content)
@@ -150,10 +153,19 @@ def test_signed_accepted_unsigned_wrong_key_and_replay_rejected_and_counted(link
     assert threat_ids(msgs) == [1, 4]
     bad = [m for m in msgs if m.get_type() == "BAD_DATA"]
     assert len(bad) == 3 and all(m.reason == "Invalid signature" for m in bad)
-    assert guard.counters.as_dict() == {"signed_accepted": 2, "unsigned_allowed": 0, "unsigned_rejected": 1,
-                                        "bad_signature_rejected": 1, "replay_rejected": 1, "rejected": 3}
+    assert guard.counters.as_dict() == {
+        "signed_accepted": 2,
+        "unsigned_allowed": 0,
+        "unsigned_rejected": 1,
+        "bad_signature_rejected": 1,
+        "replay_rejected": 1,
+        "rejected": 3,
+    }
     assert [(r.reason, r.msg_id, r.src_system) for r in guard.recent] == [
-        ("unsigned", 25000, None), ("bad_signature", 25000, 44), ("replay", 25000, 42)]
+        ("unsigned", 25000, None),
+        ("bad_signature", 25000, 44),
+        ("replay", 25000, 42),
+    ]
     assert signing.guard_of(rx) is guard and signing.guard_of(plain) is None
 
 

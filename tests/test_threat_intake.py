@@ -19,8 +19,12 @@ from mavplan.threats.intake import REASONS, ThreatValidator
 from mavplan.threats.store import ThreatSet
 
 mod = dialect.load()
-ADD, UPDATE, REMOVE, CLEAR = (mod.MAVPLAN_THREAT_ACTION_ADD, mod.MAVPLAN_THREAT_ACTION_UPDATE,
-                              mod.MAVPLAN_THREAT_ACTION_REMOVE, mod.MAVPLAN_THREAT_ACTION_CLEAR_ALL)
+ADD, UPDATE, REMOVE, CLEAR = (
+    mod.MAVPLAN_THREAT_ACTION_ADD,
+    mod.MAVPLAN_THREAT_ACTION_UPDATE,
+    mod.MAVPLAN_THREAT_ACTION_REMOVE,
+    mod.MAVPLAN_THREAT_ACTION_CLEAR_ALL,
+)
 LAT0, LON0 = 36.0, 127.0
 R_KM = 6371.0088
 GLOBAL_INT = mod.MAV_FRAME_GLOBAL_INT
@@ -42,21 +46,46 @@ def e7_of_km(x_km, y_km):
     return round(lat * 1e7), round(lon * 1e7)
 
 
-SCENARIO = scenario_from_dict({
-    "origin": {"lat_deg": LAT0, "lon_deg": LON0},
-    "area": {"x_km": [0, 30], "y_km": [0, 30]},
-    "route": {"start_km": [1, 1], "goal_km": [29, 29], "altitude_m": 500},
-    "threats": [{"x_km": 10, "y_km": 12, "sigma_km": 2, "pk_max": 0.8, "id": 1},
-                {"x_km": 20, "y_km": 18, "sigma_km": 1.5}],
-}, name="t")
+SCENARIO = scenario_from_dict(
+    {
+        "origin": {"lat_deg": LAT0, "lon_deg": LON0},
+        "area": {"x_km": [0, 30], "y_km": [0, 30]},
+        "route": {"start_km": [1, 1], "goal_km": [29, 29], "altitude_m": 500},
+        "threats": [
+            {"x_km": 10, "y_km": 12, "sigma_km": 2, "pk_max": 0.8, "id": 1},
+            {"x_km": 20, "y_km": 18, "sigma_km": 1.5},
+        ],
+    },
+    name="t",
+)
 
 
-def threat_msg(threat_id=7, action=ADD, x_km=15.0, y_km=14.0, sigma_m=1500.0, pk=0.9, time_usec=0,
-               src=(42, 1), target=(0, 0), lat=None, lon=None):
+def threat_msg(
+    threat_id=7,
+    action=ADD,
+    x_km=15.0,
+    y_km=14.0,
+    sigma_m=1500.0,
+    pk=0.9,
+    time_usec=0,
+    src=(42, 1),
+    target=(0, 0),
+    lat=None,
+    lon=None,
+):
     """A THREAT as the link delivers it: packed by the generated code and decoded again."""
     la, lo = e7_of_km(x_km, y_km)
-    msg = mod.MAVLink_threat_message(time_usec, target[0], target[1], threat_id, action,
-                                     la if lat is None else lat, lo if lon is None else lon, sigma_m, pk)
+    msg = mod.MAVLink_threat_message(
+        time_usec,
+        target[0],
+        target[1],
+        threat_id,
+        action,
+        la if lat is None else lat,
+        lo if lon is None else lon,
+        sigma_m,
+        pk,
+    )
     buf = msg.pack(mod.MAVLink(None, srcSystem=src[0], srcComponent=src[1]))
     out = mod.MAVLink(None).parse_buffer(buf)
     assert out[0].get_type() == "THREAT"
@@ -90,24 +119,27 @@ def test_a_valid_threat_becomes_a_scenario_threat_in_km(validator):
     assert t.sigma_km == 1.5 and t.pk_max == pytest.approx(0.9, abs=1e-7)  # float32 on the wire
 
 
-@pytest.mark.parametrize("kw, reason, field", [
-    ({"sigma_m": float("nan")}, "not_finite", "THREAT.sigma"),
-    ({"sigma_m": float("inf")}, "not_finite", "THREAT.sigma"),
-    ({"pk": float("nan")}, "not_finite", "THREAT.pk_max"),
-    ({"sigma_m": 0.0}, "out_of_range", "THREAT.sigma"),
-    ({"sigma_m": -10.0}, "out_of_range", "THREAT.sigma"),
-    ({"sigma_m": 1.0e9}, "out_of_range", "THREAT.sigma"),
-    ({"pk": 0.0}, "out_of_range", "THREAT.pk_max"),
-    ({"pk": 1.5}, "out_of_range", "THREAT.pk_max"),
-    ({"lat": 900000001}, "out_of_range", "THREAT.lat"),
-    ({"lon": -1800000001}, "out_of_range", "THREAT.lon"),
-    ({"x_km": 15.0, "y_km": 200.0}, "outside_area", "THREAT.lat/lon"),   # 170 km north of the area
-    ({"lat": 0, "lon": 0}, "outside_area", "THREAT.lat/lon"),            # lat/lon of 0: garbage
-    ({"action": 0}, "unknown_action", "THREAT.action"),
-    ({"action": 9}, "unknown_action", "THREAT.action"),
-    ({"target": (7, 0)}, "not_for_us", "THREAT.target_system"),
-    ({"target": (255, 1)}, "not_for_us", "THREAT.target_component"),
-])
+@pytest.mark.parametrize(
+    "kw, reason, field",
+    [
+        ({"sigma_m": float("nan")}, "not_finite", "THREAT.sigma"),
+        ({"sigma_m": float("inf")}, "not_finite", "THREAT.sigma"),
+        ({"pk": float("nan")}, "not_finite", "THREAT.pk_max"),
+        ({"sigma_m": 0.0}, "out_of_range", "THREAT.sigma"),
+        ({"sigma_m": -10.0}, "out_of_range", "THREAT.sigma"),
+        ({"sigma_m": 1.0e9}, "out_of_range", "THREAT.sigma"),
+        ({"pk": 0.0}, "out_of_range", "THREAT.pk_max"),
+        ({"pk": 1.5}, "out_of_range", "THREAT.pk_max"),
+        ({"lat": 900000001}, "out_of_range", "THREAT.lat"),
+        ({"lon": -1800000001}, "out_of_range", "THREAT.lon"),
+        ({"x_km": 15.0, "y_km": 200.0}, "outside_area", "THREAT.lat/lon"),  # 170 km north of the area
+        ({"lat": 0, "lon": 0}, "outside_area", "THREAT.lat/lon"),  # lat/lon of 0: garbage
+        ({"action": 0}, "unknown_action", "THREAT.action"),
+        ({"action": 9}, "unknown_action", "THREAT.action"),
+        ({"target": (7, 0)}, "not_for_us", "THREAT.target_system"),
+        ({"target": (255, 1)}, "not_for_us", "THREAT.target_component"),
+    ],
+)
 def test_bad_threat_fields_are_rejected_with_the_reason(validator, kw, reason, field):
     r = validator.threat_message(threat_msg(**kw))
     assert r.reason == reason and r.field == field, r
@@ -132,8 +164,9 @@ def test_limits_follow_the_area_and_can_be_set():
     assert v.threat_message(threat_msg(x_km=-6.0, y_km=15.0)).reason == "outside_area"
     assert v.threat_message(threat_msg(x_km=-4.0, y_km=15.0)).action == "add"
     assert v.threat_message(threat_msg(sigma_m=3500.0)).reason == "out_of_range"
-    big = ThreatValidator(scenario_from_dict({**SCENARIO.to_dict(), "area": {"x_km": [0, 400], "y_km": [0, 400]}}).area,
-                          to_enu_km)
+    big = ThreatValidator(
+        scenario_from_dict({**SCENARIO.to_dict(), "area": {"x_km": [0, 400], "y_km": [0, 400]}}).area, to_enu_km
+    )
     assert big.margin_km == 400.0 and big.max_sigma_km == 800.0
 
 
@@ -174,9 +207,9 @@ def test_fence_exclusion_circles_map_to_sigma_by_the_inverse_of_the_plan_export(
 def test_other_fence_items_and_bad_circles_are_rejected(validator):
     items = [
         fence_item(0, 2000.0, 10.0, 10.0, command=5003),  # inclusion circle
-        fence_item(1, 4.0, 10.0, 10.0, command=5001),     # inclusion polygon vertex
-        fence_item(2, 4.0, 10.0, 10.0, command=5002),     # exclusion polygon vertex
-        fence_item(3, 0.0, 10.0, 10.0, command=5000),     # return point
+        fence_item(1, 4.0, 10.0, 10.0, command=5001),  # inclusion polygon vertex
+        fence_item(2, 4.0, 10.0, 10.0, command=5002),  # exclusion polygon vertex
+        fence_item(3, 0.0, 10.0, 10.0, command=5000),  # return point
         fence_item(4, 2000.0, 10.0, 10.0, frame=mod.MAV_FRAME_LOCAL_NED),
         fence_item(5, 0.0, 10.0, 10.0),
         fence_item(6, float("nan"), 10.0, 10.0),
@@ -186,9 +219,15 @@ def test_other_fence_items_and_bad_circles_are_rejected(validator):
     circles, rejected = validator.fence_items(items)
     assert [c.seq for c in circles] == [8]
     assert [(r.seq, r.reason) for r in rejected] == [
-        (0, "not_exclusion_circle"), (1, "not_exclusion_circle"), (2, "not_exclusion_circle"),
-        (3, "not_exclusion_circle"), (4, "bad_frame"), (5, "out_of_range"), (6, "not_finite"),
-        (7, "outside_area")]
+        (0, "not_exclusion_circle"),
+        (1, "not_exclusion_circle"),
+        (2, "not_exclusion_circle"),
+        (3, "not_exclusion_circle"),
+        (4, "bad_frame"),
+        (5, "out_of_range"),
+        (6, "not_finite"),
+        (7, "outside_area"),
+    ]
     assert rejected[7].field == "fence[7].lat/lon"
 
 
@@ -241,15 +280,15 @@ def test_store_orders_by_timestamp_per_sender(validator):
     s = ThreatSet()
     m = lambda *a, **k: validator.threat_message(threat_msg(*a, **k))
     assert s.apply(m(7, UPDATE, 15, 14, time_usec=200)).kind == "added"
-    assert s.apply(m(7, ADD, 10, 10, time_usec=100)).kind == "stale"        # delayed older add
+    assert s.apply(m(7, ADD, 10, 10, time_usec=100)).kind == "stale"  # delayed older add
     assert s.get(7).x_km == pytest.approx(15.0, abs=1e-4)
     assert s.apply(m(7, REMOVE, time_usec=300)).kind == "removed"
-    assert s.apply(m(7, UPDATE, 15, 14, time_usec=250)).kind == "stale"     # no resurrection
+    assert s.apply(m(7, UPDATE, 15, 14, time_usec=250)).kind == "stale"  # no resurrection
     assert 7 not in s
     assert s.apply(m(7, ADD, 12, 12, time_usec=250, src=(43, 1))).kind == "added"  # another sender
-    assert s.apply(m(9, ADD, 12, 12, time_usec=0)).kind == "added"          # no timestamp: arrival order
+    assert s.apply(m(9, ADD, 12, 12, time_usec=0)).kind == "added"  # no timestamp: arrival order
     assert s.apply(m(0, CLEAR, time_usec=500)).kind == "cleared"
-    assert s.apply(m(5, ADD, 12, 12, time_usec=400)).kind == "stale"        # older than the clear
+    assert s.apply(m(5, ADD, 12, 12, time_usec=400)).kind == "stale"  # older than the clear
     assert s.apply(m(5, ADD, 12, 12, time_usec=600)).kind == "added"
     assert s.apply(m(0, CLEAR, time_usec=450)).kind == "stale"
 
@@ -270,13 +309,18 @@ def test_fence_upload_replaces_the_fence_and_dedupes_exported_circles(validator)
     s = ThreatSet(SCENARIO.threats)
     known = SCENARIO.threats[0]
     r_m = float(exclusion_radius_km(known.sigma_km, known.pk_max)) * 1000.0
-    circles, _ = validator.fence_items([fence_item(0, r_m, known.x_km, known.y_km),   # mavplan's own export
-                                        fence_item(1, 2000.0, 5.0, 25.0)])
+    circles, _ = validator.fence_items(
+        [
+            fence_item(0, r_m, known.x_km, known.y_km),  # mavplan's own export
+            fence_item(1, 2000.0, 5.0, 25.0),
+        ]
+    )
     out = s.set_fence(circles)
     assert [o.kind for o in out.circles] == ["matched", "added"] and out.removed == ()
     assert out.circles[0].key == 1 and len(s) == 3
-    again = s.set_fence(validator.fence_items([fence_item(0, r_m, known.x_km, known.y_km),
-                                               fence_item(1, 2000.0, 5.0, 25.0)])[0])
+    again = s.set_fence(
+        validator.fence_items([fence_item(0, r_m, known.x_km, known.y_km), fence_item(1, 2000.0, 5.0, 25.0)])[0]
+    )
     assert not again.changed
     moved = s.set_fence(validator.fence_items([fence_item(0, 2500.0, 6.0, 24.0)])[0])
     assert [o.kind for o in moved.circles] == ["added"] and [o.key for o in moved.removed] == [("fence", 1)]
@@ -313,7 +357,7 @@ def test_coalescer_timing():
     c.note(1.10)
     assert c.due_at() == pytest.approx(1.58)  # not sooner than min_interval after the last batch
     assert c.take(1.58) == (1.10, 1.10)
-    for t in np.arange(2.0, 2.5, 0.01):       # a steady trickle: due max_delay after its first
+    for t in np.arange(2.0, 2.5, 0.01):  # a steady trickle: due max_delay after its first
         c.note(float(t))
     assert c.due_at() == pytest.approx(2.25)
 
@@ -362,7 +406,9 @@ def test_rejections_show_in_verdicts_and_stats():
     assert f.stats.rejected == {"not_finite": 1} and f.poll(5.0) is None
     vs = f.offer_fence([fence_item(0, 2000.0, 5, 5), fence_item(1, 1.0, 5, 5, command=5001)], (255, 190), now_s=6.0)
     assert [(v.accepted, v.outcome.kind if v.outcome else v.reason) for v in vs] == [
-        (True, "added"), (False, "not_exclusion_circle")]
+        (True, "added"),
+        (False, "not_exclusion_circle"),
+    ]
     assert vs[0].as_event()["key"] == "fence[0]"
     b = f.poll(7.0)
     assert b is not None and len(b.threats) == 3 and f.stats.fence_uploads == 1
@@ -399,10 +445,10 @@ def test_a_flood_of_10000_messages_is_bounded(flood, same_id):
         if i % 50 == 0:
             batches += f.poll(now) is not None
             peak = max(peak, f.memory_items)
-    assert n_accepted(f) <= 200 + 50 * duration + 1      # one sender's bucket: burst + rate x time
+    assert n_accepted(f) <= 200 + 50 * duration + 1  # one sender's bucket: burst + rate x time
     assert f.stats.rate_limited >= n - 301
     assert len(f.threats) <= 2 + (1 if same_id else 301)
-    assert batches <= duration / 0.25 + 2               # at most one batch per min_interval
+    assert batches <= duration / 0.25 + 2  # at most one batch per min_interval
     assert peak <= 2 * (2 + 301) + 1 + Batch.MAX_CHANGES
 
 
@@ -507,11 +553,11 @@ def test_threats_over_udp_flood_is_shed_and_the_loop_keeps_up(udp_link):
         sender.join(timeout=30)
         other.close()
     assert not sender.is_alive()
-    assert 8 in {t.id for t in f.threats}          # the marker got through the flood
+    assert 8 in {t.id for t in f.threats}  # the marker got through the flood
     assert received > 0
     elapsed = max(1.0, time.monotonic() - (deadline - 20))
     flood_accepted = n_accepted(f) - 1
-    assert flood_accepted <= 200 + 50 * elapsed + 1   # burst + rate x time, whatever arrived
+    assert flood_accepted <= 200 + 50 * elapsed + 1  # burst + rate x time, whatever arrived
     assert f.stats.rate_limited == received - n_accepted(f)
     print(f"flood over UDP: {received} received, {n_accepted(f)} accepted, {f.stats.rate_limited} rate-limited")
     assert len(f.threats) <= 4 and f.memory_items < 400
@@ -528,11 +574,11 @@ def test_with_signing_only_signed_threats_reach_the_feed(udp_link):
     try:
         f = ThreatFeed(SCENARIO, to_enu_km=to_enu_km)
         la, lo = e7_of_km(15, 15)
-        plain.mav.threat_send(0, 0, 0, 66, ADD, la, lo, 900.0, 0.7)       # unsigned: dropped
+        plain.mav.threat_send(0, 0, 0, 66, ADD, la, lo, 900.0, 0.7)  # unsigned: dropped
         msg = tx.mav.threat_encode(0, 0, 0, 67, ADD, la, lo, 900.0, 0.7)  # signed: taken
         tx.mav.send(msg)
-        tx.write(bytes(msg.get_msgbuf()))                                  # replayed: dropped
-        tx.mav.threat_send(0, 0, 0, 68, REMOVE, 0, 0, 0.0, 0.0)           # signed marker
+        tx.write(bytes(msg.get_msgbuf()))  # replayed: dropped
+        tx.mav.threat_send(0, 0, 0, 68, REMOVE, 0, 0, 0.0, 0.0)  # signed marker
         drain(rx, f, until_id=68)
     finally:
         plain.close()

@@ -89,14 +89,19 @@ def fig14(quick):
         tg, g = timed(lambda: vvco(P, f, lo, hi, search="global"), r)
         ts, sq = timed(lambda: simultaneous(P, f, lo, hi, jac=True), max(1, r // 2))
         tf, fd = timed(lambda: simultaneous(P, f, lo, hi, jac="2-point"), 1)
-        rows.append((len(P) - 2, path_cost(P, f), tv, v.cost, ts, sq.cost, tf, fd.cost, tg, g.cost,
-                     len(P) > len(longest)))
-    out = ["| waypoints | J initial | VVCO nearest ms | J | VVCO global ms | J | SLSQP (analytic) ms | J "
-           "| SLSQP (finite diff.) ms | J | SLSQP/VVCO nearest | SLSQP-FD/VVCO nearest | SLSQP/VVCO global |",
-           "|" + "---|" * 13]
+        rows.append(
+            (len(P) - 2, path_cost(P, f), tv, v.cost, ts, sq.cost, tf, fd.cost, tg, g.cost, len(P) > len(longest))
+        )
+    out = [
+        "| waypoints | J initial | VVCO nearest ms | J | VVCO global ms | J | SLSQP (analytic) ms | J "
+        "| SLSQP (finite diff.) ms | J | SLSQP/VVCO nearest | SLSQP-FD/VVCO nearest | SLSQP/VVCO global |",
+        "|" + "---|" * 13,
+    ]
     for n, J0, tv, Jv, ts, Js, tf, Jf, tg, Jg, dense in rows:
-        out.append(f"| {n}{' (densified)' if dense else ''} | {J0:.3f} | {tv * 1e3:.2f} | {Jv:.3f} | {tg * 1e3:.1f} | {Jg:.3f} | {ts * 1e3:.1f} "
-                   f"| {Js:.3f} | {tf * 1e3:.0f} | {Jf:.3f} | {ts / tv:.0f}x | {tf / tv:.0f}x | {ts / tg:.1f}x |")
+        out.append(
+            f"| {n}{' (densified)' if dense else ''} | {J0:.3f} | {tv * 1e3:.2f} | {Jv:.3f} | {tg * 1e3:.1f} | {Jg:.3f} | {ts * 1e3:.1f} "
+            f"| {Js:.3f} | {tf * 1e3:.0f} | {Jf:.3f} | {ts / tv:.0f}x | {tf / tv:.0f}x | {ts / tg:.1f}x |"
+        )
     return "\n".join(out), rows
 
 
@@ -130,11 +135,16 @@ def restarts_reference(s, n, seed=50):
 
 
 def scenarios(quick):
-    out = ["| scenario | plan | waypoints | S initial | S final | J final | median ms (roadmap + optimise + prune) |",
-           "|---|---|---|---|---|---|---|"]
-    quality = ["| scenario | J default plan | best J of restarts | gap (target <= 0.5) | J --paper "
-               "| J --paper --search nearest | J SLSQP, same start | --paper/SLSQP - 1 (target within 5%) "
-               "| nearest/SLSQP - 1 | J SLSQP from nearest's end | J nearest from SLSQP's end |", "|" + "---|" * 11]
+    out = [
+        "| scenario | plan | waypoints | S initial | S final | J final | median ms (roadmap + optimise + prune) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    quality = [
+        "| scenario | J default plan | best J of restarts | gap (target <= 0.5) | J --paper "
+        "| J --paper --search nearest | J SLSQP, same start | --paper/SLSQP - 1 (target within 5%) "
+        "| nearest/SLSQP - 1 | J SLSQP from nearest's end | J nearest from SLSQP's end |",
+        "|" + "---|" * 11,
+    ]
     results = {}
     for name in ("paper-30km", "paper-400km"):
         s = load_scenario(ROOT / "missions" / f"{name}.toml")
@@ -143,11 +153,17 @@ def scenarios(quick):
         t_pap, rp = timed(lambda: plan(s, paper=True), reps)
         t_near, rn = timed(lambda: plan(s, paper=True, search="nearest"), reps)
         t_sq, rs = timed(lambda: plan(s, method="simultaneous", paper=True), max(3, reps // 4))
-        for label, t, res in (("default", t_def, r), ("--paper", t_pap, rp), ("--paper --search nearest", t_near, rn),
-                              ("--paper --method simultaneous", t_sq, rs)):
-            out.append(f"| {name} | {label} | {len(res.initial.waypoints_km) - 2} -> {len(res.optimized.waypoints_km) - 2} "
-                       f"| {res.initial.survivability:.4f} | {res.optimized.survivability:.4f} | {res.optimized.cost:.3f} "
-                       f"| {t * 1e3:.1f} |")
+        for label, t, res in (
+            ("default", t_def, r),
+            ("--paper", t_pap, rp),
+            ("--paper --search nearest", t_near, rn),
+            ("--paper --method simultaneous", t_sq, rs),
+        ):
+            out.append(
+                f"| {name} | {label} | {len(res.initial.waypoints_km) - 2} -> {len(res.optimized.waypoints_km) - 2} "
+                f"| {res.initial.survivability:.4f} | {res.optimized.survivability:.4f} | {res.optimized.cost:.3f} "
+                f"| {t * 1e3:.1f} |"
+            )
         best = restarts_reference(s, 10 if quick else 50)
         gap = r.optimized.cost - best
         rel = rp.optimized.cost / rs.optimized.cost - 1.0
@@ -158,9 +174,11 @@ def scenarios(quick):
         lo, hi = s.area.lower_km, s.area.upper_km
         j_sv = simultaneous(rn.optimized.waypoints_km, f, lo, hi, jac=True).cost
         j_vs = vvco(rs.optimized.waypoints_km, f, lo, hi, search="nearest").cost
-        quality.append(f"| {name} | {r.optimized.cost:.4f} | {best:.4f} | {gap:+.4f} | {rp.optimized.cost:.4f} | "
-                       f"{rn.optimized.cost:.4f} | {rs.optimized.cost:.4f} | {rel * 100:+.2f}% | {rel_near * 100:+.2f}% "
-                       f"| {j_sv:.4f} | {j_vs:.4f} |")
+        quality.append(
+            f"| {name} | {r.optimized.cost:.4f} | {best:.4f} | {gap:+.4f} | {rp.optimized.cost:.4f} | "
+            f"{rn.optimized.cost:.4f} | {rs.optimized.cost:.4f} | {rel * 100:+.2f}% | {rel_near * 100:+.2f}% "
+            f"| {j_sv:.4f} | {j_vs:.4f} |"
+        )
         results[name] = (t_def, gap, rel, rel_near, t_sq / t_pap)
     return "\n".join(out), "\n".join(quality), results
 
@@ -186,26 +204,36 @@ def paper_vs_slsqp(quick, n_pairs=None, seed=4):
             t, v = timed(lambda: vvco(P, f, lo, hi, search=search), 3)
             times[search].append(t)
             rel[search].append(v.cost / sq.cost - 1.0)
-    out = [f"{n_pairs} start/goal pairs (seed {seed}), VVCO/SLSQP - 1 in J (negative: VVCO better):", "",
-           "| VVCO search | median | best | worst | pairs beyond +5% | pairs better than SLSQP by > 5% "
-           "| median ms | SLSQP median ms |", "|" + "---|" * 8]
+    out = [
+        f"{n_pairs} start/goal pairs (seed {seed}), VVCO/SLSQP - 1 in J (negative: VVCO better):",
+        "",
+        "| VVCO search | median | best | worst | pairs beyond +5% | pairs better than SLSQP by > 5% "
+        "| median ms | SLSQP median ms |",
+        "|" + "---|" * 8,
+    ]
     for search, r in rel.items():
         r = np.asarray(r)
-        out.append(f"| {search} | {np.median(r) * 100:+.1f}% | {r.min() * 100:+.1f}% | {r.max() * 100:+.1f}% "
-                   f"| {(r > 0.05).sum()} | {(r < -0.05).sum()} | {statistics.median(times[search]) * 1e3:.1f} "
-                   f"| {statistics.median(times['slsqp']) * 1e3:.0f} |")
+        out.append(
+            f"| {search} | {np.median(r) * 100:+.1f}% | {r.min() * 100:+.1f}% | {r.max() * 100:+.1f}% "
+            f"| {(r > 0.05).sum()} | {(r < -0.05).sum()} | {statistics.median(times[search]) * 1e3:.1f} "
+            f"| {statistics.median(times['slsqp']) * 1e3:.0f} |"
+        )
     return "\n".join(out), {k: float(np.max(v)) for k, v in rel.items()}
 
 
 def large(quick):
-    out = ["| threats | area (km) | waypoints initial -> final | S initial | S final | roadmap ms | optimise ms "
-           "| whole plan ms (median) |", "|---|---|---|---|---|---|---|---|"]
+    out = [
+        "| threats | area (km) | waypoints initial -> final | S initial | S final | roadmap ms | optimise ms "
+        "| whole plan ms (median) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     res = {}
     for m in (1000, 10000):
         size = 400.0 * np.sqrt(m / 100.0)
         xy, sigma, pk = random_field(m, size, seed=m)
-        d = scenario_dict(f"field-{m}", size, (0.05 * size, 0.05 * size), (0.95 * size, 0.95 * size), xy, sigma, pk,
-                          1000.0, 100.0)
+        d = scenario_dict(
+            f"field-{m}", size, (0.05 * size, 0.05 * size), (0.95 * size, 0.95 * size), xy, sigma, pk, 1000.0, 100.0
+        )
         s = scenario_from_dict(d)
         f = ThreatField.from_scenario(s)
         reps = 3 if quick else 5
@@ -221,9 +249,11 @@ def large(quick):
             times.append((time.perf_counter() - t, r.timing_s))
         med = statistics.median(t for t, _ in times)
         ts = statistics.median(x["roadmap"] for _, x in times), statistics.median(x["optimize"] for _, x in times)
-        out.append(f"| {m} | {size:.0f} x {size:.0f} | {len(r.initial.waypoints_km) - 2} -> "
-                   f"{len(r.optimized.waypoints_km) - 2} | {r.initial.survivability:.3g} | {r.optimized.survivability:.3g} "
-                   f"| {ts[0] * 1e3:.0f} | {ts[1] * 1e3:.0f} | {med * 1e3:.0f} |")
+        out.append(
+            f"| {m} | {size:.0f} x {size:.0f} | {len(r.initial.waypoints_km) - 2} -> "
+            f"{len(r.optimized.waypoints_km) - 2} | {r.initial.survivability:.3g} | {r.optimized.survivability:.3g} "
+            f"| {ts[0] * 1e3:.0f} | {ts[1] * 1e3:.0f} | {med * 1e3:.0f} |"
+        )
         res[m] = med
     return "\n".join(out), res
 
@@ -239,10 +269,13 @@ def main(argv=None) -> int:
     tl, lres = large(args.quick)
     tpv, worst_pv = paper_vs_slsqp(args.quick)
     n24 = min(rows14, key=lambda r: abs(r[0] - 24))
-    head = (f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
-            f"`python tools/bench.py{' --quick' if args.quick else ''}`.")
+    head = (
+        f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
+        f"`python tools/bench.py{' --quick' if args.quick else ''}`."
+    )
     summary = [
-        "| target | measured | met |", "|---|---|---|",
+        "| target | measured | met |",
+        "|---|---|---|",
         f"| 400 km / 100 threats: whole default plan <= 20 ms (median) | {sres['paper-400km'][0] * 1e3:.1f} ms "
         f"| {'yes' if sres['paper-400km'][0] <= 0.020 else 'no'} |",
         f"| VVCO (nearest, the paper's Fig. 14) >= 20x faster than SLSQP (analytic gradient), {n24[0]} waypoints "
@@ -253,25 +286,49 @@ def main(argv=None) -> int:
         f"| {n24[4] / n24[8]:.1f}x | - |",
     ]
     for name, (_, gap, rel, rel_near, _) in sres.items():
-        summary.append(f"| {name}: default J within 0.5 of best restart | {gap:+.3f} | {'yes' if gap <= 0.5 else 'no'} |")
-        summary.append(f"| {name}: --paper J within 5% of SLSQP from the same start | {rel * 100:+.2f}% "
-                       f"| {'yes' if rel <= 0.05 else 'no'} |")
-        summary.append(f"| ({name}: --paper --search nearest, the paper's rule exactly, against SLSQP) "
-                       f"| {rel_near * 100:+.2f}% | {'yes' if rel_near <= 0.05 else 'no'} |")
-    summary.append(f"| (d) random pairs: worst --paper/SLSQP - 1 (global; nearest) "
-                   f"| {worst_pv['global'] * 100:+.1f}%; {worst_pv['nearest'] * 100:+.1f}% "
-                   f"| {'yes' if worst_pv['global'] <= 0.05 else 'no'}; {'yes' if worst_pv['nearest'] <= 0.05 else 'no'} |")
-    summary.append(f"| 10,000 threats: whole plan <= 1 s | {lres[10000] * 1e3:.0f} ms | {'yes' if lres[10000] <= 1.0 else 'no'} |")
-    text = "\n\n".join([head, "### Targets", "\n".join(summary),
-                        "### (a) Fig. 14: optimisation time against the number of waypoints (paper-400km field)",
-                        "Start and goal drawn at random in the field until each bin of 5, 10, ... 40 waypoints has a "
-                        "case: length-weighted Dijkstra routes in this 100-threat field have at most about 26 "
-                        "waypoints (1,500 random pairs: median 9, 99th percentile 22). The rows marked densified "
-                        "extend the curve: the longest route found, with midpoints inserted in its longest "
-                        "segments up to 30, 35 and 40 waypoints.", t14,
-                        "### (b) The paper scenarios", tsc, tq,
-                        "### (c) Large threat fields", tl,
-                        "### (d) --paper against SLSQP over random start/goal pairs (paper-400km field)", tpv]) + "\n"
+        summary.append(
+            f"| {name}: default J within 0.5 of best restart | {gap:+.3f} | {'yes' if gap <= 0.5 else 'no'} |"
+        )
+        summary.append(
+            f"| {name}: --paper J within 5% of SLSQP from the same start | {rel * 100:+.2f}% "
+            f"| {'yes' if rel <= 0.05 else 'no'} |"
+        )
+        summary.append(
+            f"| ({name}: --paper --search nearest, the paper's rule exactly, against SLSQP) "
+            f"| {rel_near * 100:+.2f}% | {'yes' if rel_near <= 0.05 else 'no'} |"
+        )
+    summary.append(
+        f"| (d) random pairs: worst --paper/SLSQP - 1 (global; nearest) "
+        f"| {worst_pv['global'] * 100:+.1f}%; {worst_pv['nearest'] * 100:+.1f}% "
+        f"| {'yes' if worst_pv['global'] <= 0.05 else 'no'}; {'yes' if worst_pv['nearest'] <= 0.05 else 'no'} |"
+    )
+    summary.append(
+        f"| 10,000 threats: whole plan <= 1 s | {lres[10000] * 1e3:.0f} ms | {'yes' if lres[10000] <= 1.0 else 'no'} |"
+    )
+    text = (
+        "\n\n".join(
+            [
+                head,
+                "### Targets",
+                "\n".join(summary),
+                "### (a) Fig. 14: optimisation time against the number of waypoints (paper-400km field)",
+                "Start and goal drawn at random in the field until each bin of 5, 10, ... 40 waypoints has a "
+                "case: length-weighted Dijkstra routes in this 100-threat field have at most about 26 "
+                "waypoints (1,500 random pairs: median 9, 99th percentile 22). The rows marked densified "
+                "extend the curve: the longest route found, with midpoints inserted in its longest "
+                "segments up to 30, 35 and 40 waypoints.",
+                t14,
+                "### (b) The paper scenarios",
+                tsc,
+                tq,
+                "### (c) Large threat fields",
+                tl,
+                "### (d) --paper against SLSQP over random start/goal pairs (paper-400km field)",
+                tpv,
+            ]
+        )
+        + "\n"
+    )
     print(text)
     if args.out:
         args.out.write_text(text)

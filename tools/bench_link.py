@@ -57,8 +57,14 @@ def bench_loopback(runs: int, n: int = 500) -> dict:
             up.append(rep.elapsed_s)
             ver.append(rep.verify_s)
             assert rep.verified and v.mission(MISSION) == m
-    return {"runs": runs, "n": n, "median_s": statistics.median(times), "max_s": max(times),
-            "upload_median_s": statistics.median(up), "verify_median_s": statistics.median(ver)}
+    return {
+        "runs": runs,
+        "n": n,
+        "median_s": statistics.median(times),
+        "max_s": max(times),
+        "upload_median_s": statistics.median(up),
+        "verify_median_s": statistics.median(ver),
+    }
 
 
 def _lossy(loss: float, seed: int) -> dict:
@@ -70,8 +76,7 @@ def bench_loss(loss: float, uploads: int, n: int, seed: int, client_kw=None, pro
     ``loss`` each way; every outcome classified."""
     missions = [sample_mission(n, offset=k * 10_000) for k in range(2)]
     times, verified_times = [], []
-    counts = {"verified": 0, "failed, old kept": 0, "failed, new whole": 0, "mix": 0,
-              "verified but vehicle differs": 0}
+    counts = {"verified": 0, "failed, old kept": 0, "failed, new whole": 0, "mix": 0, "verified but vehicle differs": 0}
     results: dict[str, int] = {}
     with vehicle_link(relay=_lossy(loss, seed), link_timeout_s=30, client_kw=client_kw) as (v, link, c):
         for i in range(uploads):
@@ -98,20 +103,30 @@ def bench_loss(loss: float, uploads: int, n: int, seed: int, client_kw=None, pro
             times.append(dt)
             if progress:
                 progress(i + 1, uploads, dt)
-    return {"loss": loss, "uploads": uploads, "n": n, "counts": counts, "results": results,
-            "median_s": statistics.median(times), "p95_s": pct(times, 0.95), "max_s": max(times),
-            "verified_median_s": statistics.median(verified_times) if verified_times else float("nan")}
+    return {
+        "loss": loss,
+        "uploads": uploads,
+        "n": n,
+        "counts": counts,
+        "results": results,
+        "median_s": statistics.median(times),
+        "p95_s": pct(times, 0.95),
+        "max_s": max(times),
+        "verified_median_s": statistics.median(verified_times) if verified_times else float("nan"),
+    }
 
 
 def _loss_row(label: str, c: dict) -> str:
     cc = c["counts"]
     res = ", ".join(f"{k} {v}" for k, v in sorted(c["results"].items())) or "none"
     ok = cc["mix"] == 0 and not cc["verified but vehicle differs"]
-    return (f"| {label} {c['n']}-item upload + read-back, {c['loss']:.0%} loss each way{c.get('note', '')} | "
-            f"{c['uploads']} | {cc['verified']} verified; {cc['failed, old kept']} failed with the old "
-            f"mission kept, {cc['failed, new whole']} failed with the new one whole (its final ACK or "
-            f"read-back lost); {cc['mix']} mixed (failures: {res}) | {c['median_s']:.2f} s | "
-            f"{c['p95_s']:.2f} s | {c['max_s']:.2f} s | no mix: {'met' if ok else 'NOT met'} |")
+    return (
+        f"| {label} {c['n']}-item upload + read-back, {c['loss']:.0%} loss each way{c.get('note', '')} | "
+        f"{c['uploads']} | {cc['verified']} verified; {cc['failed, old kept']} failed with the old "
+        f"mission kept, {cc['failed, new whole']} failed with the new one whole (its final ACK or "
+        f"read-back lost); {cc['mix']} mixed (failures: {res}) | {c['median_s']:.2f} s | "
+        f"{c['p95_s']:.2f} s | {c['max_s']:.2f} s | no mix: {'met' if ok else 'NOT met'} |"
+    )
 
 
 def table(parts: dict, cmd: str, wall_s: float) -> str:
@@ -128,7 +143,8 @@ def table(parts: dict, cmd: str, wall_s: float) -> str:
             f"| (a) {a['n']}-item upload + read-back, loopback | {a['runs']} | all verified "
             f"(upload {a['upload_median_s']:.3f} s + read-back {a['verify_median_s']:.3f} s) | "
             f"{a['median_s']:.3f} s | | {a['max_s']:.3f} s | < 1 s: "
-            f"{'met' if a['median_s'] < 1.0 else 'NOT met'} |")
+            f"{'met' if a['median_s'] < 1.0 else 'NOT met'} |"
+        )
     if "b" in parts:
         b = parts["b"]
         bc = b["counts"]
@@ -136,7 +152,8 @@ def table(parts: dict, cmd: str, wall_s: float) -> str:
             f"| (b) {b['n']}-item upload + read-back, {b['loss']:.0%} loss each way | {b['uploads']} | "
             f"{bc['verified']} verified, {b['uploads'] - bc['verified']} not | {b['median_s']:.2f} s | "
             f"{b['p95_s']:.2f} s | {b['max_s']:.2f} s | all verified: "
-            f"{'met' if bc['verified'] == b['uploads'] else 'NOT met'} |")
+            f"{'met' if bc['verified'] == b['uploads'] else 'NOT met'} |"
+        )
     if "c" in parts:
         lines.append(_loss_row("(c)", parts["c"]))
     if "d" in parts:
@@ -146,8 +163,9 @@ def table(parts: dict, cmd: str, wall_s: float) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true",
-                    help="fewer runs: (a) 3, (b) 10, (c) 3 and (d) 5 uploads of a 20-item mission")
+    ap.add_argument(
+        "--quick", action="store_true", help="fewer runs: (a) 3, (b) 10, (c) 3 and (d) 5 uploads of a 20-item mission"
+    )
     ap.add_argument("--out", metavar="FILE", help="also write the markdown table to FILE")
     ap.add_argument("--seed", type=int, default=1, help="relay seed (default 1)")
     ap.add_argument("--uploads-50", type=int, default=None, metavar="N", help="uploads in (c) (default 10)")
@@ -161,6 +179,7 @@ def main(argv=None) -> int:
     def prog(label):
         def f(i, n, dt):
             print(f"  {label} {i}/{n}: {dt:.2f} s", file=sys.stderr, flush=True)
+
         return f
 
     parts: dict = {}
@@ -172,16 +191,23 @@ def main(argv=None) -> int:
         parts["b"] = bench_loss(0.2, up_b, 50, args.seed, progress=prog("20%"))
     if "c" in args.parts:
         print("(c) 50% loss ...", file=sys.stderr, flush=True)
-        parts["c"] = bench_loss(0.5, up_c, n_c, args.seed + 1, client_kw=dict(deadline_s=20.0),
-                                progress=prog("50%"))
+        parts["c"] = bench_loss(0.5, up_c, n_c, args.seed + 1, client_kw=dict(deadline_s=20.0), progress=prog("50%"))
     if "d" in args.parts:
         print("(d) 50% loss, impatient client ...", file=sys.stderr, flush=True)
-        parts["d"] = bench_loss(0.5, up_d, n_c, args.seed + 2,
-                                client_kw=dict(timeout_s=0.3, retries=3, min_timeout_s=0.1, deadline_s=15.0),
-                                progress=prog("50%/d"))
+        parts["d"] = bench_loss(
+            0.5,
+            up_d,
+            n_c,
+            args.seed + 2,
+            client_kw=dict(timeout_s=0.3, retries=3, min_timeout_s=0.1, deadline_s=15.0),
+            progress=prog("50%/d"),
+        )
         parts["d"]["note"] = ", client giving up after 1.2 s without progress"
-    cmd = "python tools/bench_link.py" + (" --quick" if args.quick else "") + (
-        f" --parts {args.parts}" if args.parts != "abcd" else "")
+    cmd = (
+        "python tools/bench_link.py"
+        + (" --quick" if args.quick else "")
+        + (f" --parts {args.parts}" if args.parts != "abcd" else "")
+    )
     text = table(parts, cmd, time.perf_counter() - t0)
     print(text)
     if args.out:

@@ -81,9 +81,24 @@ class Sitl:
         self.flavour = flavour
         env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "mavplan", "sitl", "--listen", f"udpin:127.0.0.1:{self.port}",
-             "--flavour", flavour, "--home", HOME], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            text=True, env=env, cwd=ROOT)
+            [
+                sys.executable,
+                "-m",
+                "mavplan",
+                "sitl",
+                "--listen",
+                f"udpin:127.0.0.1:{self.port}",
+                "--flavour",
+                flavour,
+                "--home",
+                HOME,
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+            cwd=ROOT,
+        )
         self.out = Lines(self.proc)
         if not self.out.wait_for("mavplan sitl:", 15):
             self.stop()
@@ -122,8 +137,15 @@ def check_mavproxy(venv: Path, flavour: str) -> None:
         return
     sitl = Sitl(flavour)
     work = Path(tempfile.mkdtemp(prefix="mavproxy-"))
-    proc = subprocess.Popen([str(exe), f"--master={sitl.connect}", "--nowait"], stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1, cwd=work)
+    proc = subprocess.Popen(
+        [str(exe), f"--master={sitl.connect}", "--nowait"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        bufsize=1,
+        cwd=work,
+    )
     out = Lines(proc)
     try:
         if not out.wait_for("online system", 15):
@@ -144,11 +166,18 @@ def check_mavproxy(venv: Path, flavour: str) -> None:
         as_is = not mission_differences(mf.mission, held)
         without_home = not mission_differences(to_vehicle(mf.mission, "px4"), held)
         if loaded and (as_is or without_home):
-            report("PASS", f"{name} wp load", f"{sent_line.strip()}, ACCEPTED; the vehicle holds the "
-                   f"{n} file items {'as they are' if as_is else 'without the home item'}")
+            report(
+                "PASS",
+                f"{name} wp load",
+                f"{sent_line.strip()}, ACCEPTED; the vehicle holds the "
+                f"{n} file items {'as they are' if as_is else 'without the home item'}",
+            )
         else:
-            report("FAIL", f"{name} wp load", f"ack={'ACCEPTED' if loaded else 'none'}; vehicle holds "
-                   f"{len(held)} items: {_diff(mf.mission, held)}")
+            report(
+                "FAIL",
+                f"{name} wp load",
+                f"ack={'ACCEPTED' if loaded else 'none'}; vehicle holds {len(held)} items: {_diff(mf.mission, held)}",
+            )
         mark = len(out.lines)
         saved = work / "listed.waypoints"
         proc.stdin.write("wp list\n")
@@ -162,11 +191,19 @@ def check_mavproxy(venv: Path, flavour: str) -> None:
             got = read_mission_file(saved).mission
             want = held
             ok = len(got) == len(want) and all(
-                g.command == w.command and g.frame == w.frame and abs(g.x - w.x) <= 10 and abs(g.y - w.y) <= 10
-                and abs(g.z - w.z) < 1e-3 for g, w in zip(got.items, want.items))
-            report("PASS" if ok else "FAIL", f"{name} wp list + wp save",
-                   f"MAVProxy read {len(got)} items back; commands, frames and positions "
-                   f"{'match' if ok else 'differ from'} what the vehicle holds (its file keeps 6 decimals)")
+                g.command == w.command
+                and g.frame == w.frame
+                and abs(g.x - w.x) <= 10
+                and abs(g.y - w.y) <= 10
+                and abs(g.z - w.z) < 1e-3
+                for g, w in zip(got.items, want.items)
+            )
+            report(
+                "PASS" if ok else "FAIL",
+                f"{name} wp list + wp save",
+                f"MAVProxy read {len(got)} items back; commands, frames and positions "
+                f"{'match' if ok else 'differ from'} what the vehicle holds (its file keeps 6 decimals)",
+            )
         else:
             report("FAIL", f"{name} wp list", "no list or no saved file: " + " | ".join(out.lines[mark:][-5:]))
     finally:
@@ -185,7 +222,7 @@ def check_mavproxy(venv: Path, flavour: str) -> None:
 
 
 # -- MAVSDK --------------------------------------------------------------------------------
-SDK_SCRIPT = r'''
+SDK_SCRIPT = r"""
 import json, sys
 from mavsdk import Configuration, Mavsdk
 from mavsdk.component_type import ComponentType
@@ -219,7 +256,7 @@ try:
 finally:
     sdk.destroy()
 print("RESULT " + json.dumps(out))
-'''
+"""
 
 
 def _items_json(m: Mission) -> list[dict]:
@@ -233,8 +270,13 @@ def _mission_of(lst, mission_type: int) -> Mission:
 def check_mavsdk(venv: Path, flavour: str) -> None:
     py = venv / "bin" / "python"
     name = f"MAVSDK mission_raw [{flavour}]"
-    probe = subprocess.run([str(py), "-c", "import mavsdk; print(getattr(mavsdk, '__version__', '?'))"],
-                           capture_output=True, text=True) if py.exists() else None
+    probe = (
+        subprocess.run(
+            [str(py), "-c", "import mavsdk; print(getattr(mavsdk, '__version__', '?'))"], capture_output=True, text=True
+        )
+        if py.exists()
+        else None
+    )
     if probe is None or probe.returncode != 0:
         report("SKIP", name, f"the mavsdk package is not importable with {py} (pip install mavsdk)")
         return
@@ -244,26 +286,40 @@ def check_mavsdk(venv: Path, flavour: str) -> None:
         mf = read_mission_file(MISSION_FILE)
         mission = to_vehicle(mf.mission, flavour)
         fence, rally = sample_mission(4, FENCE), sample_mission(3, RALLY)
-        job = [("upload_mission", _items_json(mission)), ("download_mission", None),
-               ("upload_geofence", _items_json(fence)), ("download_geofence", None),
-               ("upload_rally_points", _items_json(rally)), ("download_rallypoints", None)]
+        job = [
+            ("upload_mission", _items_json(mission)),
+            ("download_mission", None),
+            ("upload_geofence", _items_json(fence)),
+            ("download_geofence", None),
+            ("upload_rally_points", _items_json(rally)),
+            ("download_rallypoints", None),
+        ]
         (work / "job.json").write_text(json.dumps(job))
         script = work / "sdk.py"
         script.write_text(SDK_SCRIPT)
-        r = subprocess.run([str(py), str(script), f"udpout://127.0.0.1:{sitl.port}", str(work / "job.json")],
-                           capture_output=True, text=True, timeout=120, cwd=work)
+        r = subprocess.run(
+            [str(py), str(script), f"udpout://127.0.0.1:{sitl.port}", str(work / "job.json")],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            cwd=work,
+        )
         line = next((ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")), None)
         if line is None:
-            report("FAIL", name, f"the MAVSDK script failed (exit {r.returncode}): "
-                   f"{(r.stderr or r.stdout).strip().splitlines()[-1:]}")
+            report(
+                "FAIL",
+                name,
+                f"the MAVSDK script failed (exit {r.returncode}): {(r.stderr or r.stdout).strip().splitlines()[-1:]}",
+            )
             return
         res = json.loads(line[7:])
         link, client = sitl.client()
         try:
             for kind, mt, sent, up, down in (
-                    ("mission", MISSION, mission, "upload_mission", "download_mission"),
-                    ("geofence", FENCE, fence, "upload_geofence", "download_geofence"),
-                    ("rally points", RALLY, rally, "upload_rally_points", "download_rallypoints")):
+                ("mission", MISSION, mission, "upload_mission", "download_mission"),
+                ("geofence", FENCE, fence, "upload_geofence", "download_geofence"),
+                ("rally points", RALLY, rally, "upload_rally_points", "download_rallypoints"),
+            ):
                 if res.get(up) != "ok":
                     report("FAIL", f"{name} upload {kind}", str(res.get(up)))
                     continue
@@ -276,22 +332,31 @@ def check_mavsdk(venv: Path, flavour: str) -> None:
                 back = _mission_of(dl, mt)
                 bd = _diff(sent, back)
                 ok = vd == "equal" and bd == "equal"
-                report("PASS" if ok else "FAIL", f"{name} upload + download {kind}",
-                       f"{len(sent)} items; the vehicle holds them: {vd}; MAVSDK read back: {bd}")
+                report(
+                    "PASS" if ok else "FAIL",
+                    f"{name} upload + download {kind}",
+                    f"{len(sent)} items; the vehicle holds them: {vd}; MAVSDK read back: {bd}",
+                )
             # the other way round: mavplan uploads, MAVSDK downloads
             other = to_vehicle(sample_mission(12, offset=50_000), flavour)
             client.upload(other, verify=True)
         finally:
             link.close()
         (work / "job2.json").write_text(json.dumps([("download_mission", None)]))
-        r = subprocess.run([str(py), str(script), f"udpout://127.0.0.1:{sitl.port}", str(work / "job2.json")],
-                           capture_output=True, text=True, timeout=60, cwd=work)
+        r = subprocess.run(
+            [str(py), str(script), f"udpout://127.0.0.1:{sitl.port}", str(work / "job2.json")],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            cwd=work,
+        )
         line = next((ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")), None)
         got = json.loads(line[7:]).get("download_mission") if line else "no result"
         if isinstance(got, list):
             d = _diff(other, _mission_of(got, MISSION))
-            report("PASS" if d == "equal" else "FAIL", f"{name} download of a mavplan upload",
-                   f"{len(other)} items: {d}")
+            report(
+                "PASS" if d == "equal" else "FAIL", f"{name} download of a mavplan upload", f"{len(other)} items: {d}"
+            )
         else:
             report("FAIL", f"{name} download of a mavplan upload", str(got))
     finally:
@@ -302,10 +367,15 @@ def check_mavsdk(venv: Path, flavour: str) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--gcs-venv", type=Path, default=Path(os.environ.get("MAVPLAN_GCS_VENV", "/tmp/gcs-venv")),
-                    help="venv holding mavproxy and mavsdk (default /tmp/gcs-venv or $MAVPLAN_GCS_VENV)")
-    ap.add_argument("--flavour", choices=("ardupilot", "px4"), action="append",
-                    help="flavour(s) to check (default both)")
+    ap.add_argument(
+        "--gcs-venv",
+        type=Path,
+        default=Path(os.environ.get("MAVPLAN_GCS_VENV", "/tmp/gcs-venv")),
+        help="venv holding mavproxy and mavsdk (default /tmp/gcs-venv or $MAVPLAN_GCS_VENV)",
+    )
+    ap.add_argument(
+        "--flavour", choices=("ardupilot", "px4"), action="append", help="flavour(s) to check (default both)"
+    )
     ap.add_argument("--only", choices=("mavproxy", "mavsdk"), default=None)
     args = ap.parse_args(argv)
     for flavour in args.flavour or ["ardupilot", "px4"]:

@@ -36,8 +36,9 @@ def _fake_autopilot(autopilot: int, stop: threading.Event) -> None:
     conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{PORT}", source_system=1, source_component=1)
     try:
         while not stop.is_set():
-            conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_FIXED_WING, autopilot, 0, 0,
-                                    mavutil.mavlink.MAV_STATE_STANDBY)
+            conn.mav.heartbeat_send(
+                mavutil.mavlink.MAV_TYPE_FIXED_WING, autopilot, 0, 0, mavutil.mavlink.MAV_STATE_STANDBY
+            )
             stop.wait(0.2)
     finally:
         conn.close()
@@ -46,9 +47,10 @@ def _fake_autopilot(autopilot: int, stop: threading.Event) -> None:
 def _same(a, b) -> bool:
     fa = (a.seq, a.frame, a.command, a.autocontinue, a.x, a.y, a.mission_type)
     fb = (b.seq, b.frame, b.command, b.autocontinue, b.x, b.y, b.mission_type)
-    floats = all((math.isnan(u) and math.isnan(v)) or math.isclose(u, v, rel_tol=1e-6, abs_tol=1e-6)
-                 for u, v in zip((a.param1, a.param2, a.param3, a.param4, a.z),
-                                 (b.param1, b.param2, b.param3, b.param4, b.z)))
+    floats = all(
+        (math.isnan(u) and math.isnan(v)) or math.isclose(u, v, rel_tol=1e-6, abs_tol=1e-6)
+        for u, v in zip((a.param1, a.param2, a.param3, a.param4, a.z), (b.param1, b.param2, b.param3, b.param4, b.z))
+    )
     return fa == fb and floats
 
 
@@ -91,9 +93,11 @@ def check(plan_path: Path, autopilot: int) -> list[str]:
         for g, w in zip(data.geofence_items, fence):
             if (g.command, g.x, g.y) != (w.command, w.x, w.y) or not math.isclose(g.param1, w.param1, rel_tol=1e-6):
                 problems.append(f"fence item {g.seq}: MAVSDK {vars(g)} mavplan {w}")
-        print(f"{plan_path} as {'ArduPilot' if autopilot == 3 else 'PX4'}: MAVSDK imported "
-              f"{len(got)} mission items, {len(data.geofence_items)} fence items, {len(data.rally_items)} rally "
-              f"items; {'OK' if not problems else f'{len(problems)} differences'}")
+        print(
+            f"{plan_path} as {'ArduPilot' if autopilot == 3 else 'PX4'}: MAVSDK imported "
+            f"{len(got)} mission items, {len(data.geofence_items)} fence items, {len(data.rally_items)} rally "
+            f"items; {'OK' if not problems else f'{len(problems)} differences'}"
+        )
     finally:
         stop.set()
         if hb.is_alive():

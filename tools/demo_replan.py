@@ -60,8 +60,17 @@ def speed_km_s(scenario) -> float:
 def send_threat(tx, scenario, tid: int, x_km: float, y_km: float, sigma_km: float, pk_max: float) -> None:
     """Send one THREAT (add) at (x_km, y_km) of the scenario's ENU frame on ``tx``."""
     lat, lon = enu_km_to_geodetic(x_km, y_km, scenario.origin)
-    tx.mav.threat_send(int(time.time() * 1e6), 0, 0, tid, ADD, round(float(lat) * 1e7), round(float(lon) * 1e7),
-                       sigma_km * 1000.0, pk_max)
+    tx.mav.threat_send(
+        int(time.time() * 1e6),
+        0,
+        0,
+        tid,
+        ADD,
+        round(float(lat) * 1e7),
+        round(float(lon) * 1e7),
+        sigma_km * 1000.0,
+        pk_max,
+    )
 
 
 def schedule(scenario, route, n: int, rng, ahead_km: float):
@@ -117,8 +126,9 @@ def burst(scenario, route, rng, *, n: int, speedup: float, timeout_s: float):
     pts = [along(route, (0.25 + 0.03 * k) * length) for k in range(n // 10)]
     pts += [rng.uniform(lo, hi) for _ in range(n - len(pts))]
     events = EventLog()
-    with FlySession(scenario, threats="udpin:127.0.0.1:0", speedup=speedup, events=events,
-                    options=FlyOptions(timeout_s=timeout_s)) as fs:
+    with FlySession(
+        scenario, threats="udpin:127.0.0.1:0", speedup=speedup, events=events, options=FlyOptions(timeout_s=timeout_s)
+    ) as fs:
         rp = fs.replanner
         tx = dialect.connect(fs.threat_link.connect_string, source_system=42, source_component=1)
         try:
@@ -167,44 +177,66 @@ def main(argv=None) -> int:
         e2e_all += e2e
         plan_s += [e["plan_s"] for e in reps]
         up_s += [e["upload_s"] for e in reps]
-        rows.append((run + 1, len(sched), with_r["replans_uploaded"], with_r["replans"], with_r["flown_survivability"],
-                     without["flown_survivability"], with_r["goal_reached"] and without["goal_reached"]))
-        print(f"run {run + 1}: S {with_r['flown_survivability']:.4g} with replanning, "
-              f"{without['flown_survivability']:.4g} without; {with_r['replans_uploaded']} replans", file=sys.stderr)
+        rows.append(
+            (
+                run + 1,
+                len(sched),
+                with_r["replans_uploaded"],
+                with_r["replans"],
+                with_r["flown_survivability"],
+                without["flown_survivability"],
+                with_r["goal_reached"] and without["goal_reached"],
+            )
+        )
+        print(
+            f"run {run + 1}: S {with_r['flown_survivability']:.4g} with replanning, "
+            f"{without['flown_survivability']:.4g} without; {with_r['replans_uploaded']} replans",
+            file=sys.stderr,
+        )
     b_reps, b_batches, b_sent = burst(scenario, route, rng, n=args.burst, speedup=args.speedup, timeout_s=args.timeout)
     b_up = [e for e in b_reps if e["uploaded"]]
-    lines = [f"Scenario `{scenario.name}` ({len(scenario.threats)} threats), embedded vehicle at x{args.speedup:g}, "
-             f"{args.threats_per_run} threats sent per run on the route {args.ahead_km:g} km ahead (seed {args.seed}).",
-             "",
-             "| run | threats sent | replans uploaded / made | S flown, replanning | S flown, no replanning | ratio | goal reached |",
-             "|---:|---:|---:|---:|---:|---:|:---:|"]
+    lines = [
+        f"Scenario `{scenario.name}` ({len(scenario.threats)} threats), embedded vehicle at x{args.speedup:g}, "
+        f"{args.threats_per_run} threats sent per run on the route {args.ahead_km:g} km ahead (seed {args.seed}).",
+        "",
+        "| run | threats sent | replans uploaded / made | S flown, replanning | S flown, no replanning | ratio | goal reached |",
+        "|---:|---:|---:|---:|---:|---:|:---:|",
+    ]
     for r in rows:
-        lines.append(f"| {r[0]} | {r[1]} | {r[2]} / {r[3]} | {r[4]:.4g} | {r[5]:.4g} | {r[4] / max(r[5], 1e-300):.3g}x "
-                     f"| {'yes' if r[6] else 'NO'} |")
+        lines.append(
+            f"| {r[0]} | {r[1]} | {r[2]} / {r[3]} | {r[4]:.4g} | {r[5]:.4g} | {r[4] / max(r[5], 1e-300):.3g}x "
+            f"| {'yes' if r[6] else 'NO'} |"
+        )
     better = sum(r[4] > r[5] for r in rows)
-    lines += ["",
-              f"With replanning the flown track is more survivable in {better} of {len(rows)} runs "
-              f"(geometric mean ratio {np.exp(np.mean([np.log(r[4] / max(r[5], 1e-300)) for r in rows])):.3g}x).",
-              "",
-              f"| latency over {len(lat)} replans | median | p95 | max |",
-              "|---|---:|---:|---:|",
-              f"| first THREAT received -> new mission accepted (verified) | {pct(lat, 50) * 1e3:.1f} ms "
-              f"| {pct(lat, 95) * 1e3:.1f} ms | {max(lat, default=float('nan')) * 1e3:.1f} ms |",
-              f"| THREAT sent -> replan logged (after MISSION_SET_CURRENT) | {pct(e2e_all, 50) * 1e3:.1f} ms "
-              f"| {pct(e2e_all, 95) * 1e3:.1f} ms | {max(e2e_all, default=float('nan')) * 1e3:.1f} ms |",
-              f"| of which planning (plan_route, {len(scenario.threats) + 1}+ threats) | {pct(plan_s, 50) * 1e3:.1f} ms "
-              f"| {pct(plan_s, 95) * 1e3:.1f} ms | {max(plan_s, default=float('nan')) * 1e3:.1f} ms |",
-              f"| of which upload with read-back | {pct(up_s, 50) * 1e3:.1f} ms | {pct(up_s, 95) * 1e3:.1f} ms "
-              f"| {max(up_s, default=float('nan')) * 1e3:.1f} ms |",
-              "",
-              "The latency includes the feed's coalescing wait (quiet_s = 50 ms after the last change), which is "
-              "what makes a burst one replan.",
-              "",
-              f"Burst: {args.burst} THREAT messages sent at once (a tenth on the route ahead) made "
-              f"{len(b_batches)} batch(es) and {len(b_reps)} replan(s), {len(b_up)} uploaded"
-              + (f"; first message received -> new mission accepted {b_up[0]['latency_s'] * 1e3:.1f} ms, "
-                 f"planning {b_up[0]['plan_s'] * 1e3:.1f} ms with {b_up[0]['threats']} threats" if b_up else "")
-              + "."]
+    lines += [
+        "",
+        f"With replanning the flown track is more survivable in {better} of {len(rows)} runs "
+        f"(geometric mean ratio {np.exp(np.mean([np.log(r[4] / max(r[5], 1e-300)) for r in rows])):.3g}x).",
+        "",
+        f"| latency over {len(lat)} replans | median | p95 | max |",
+        "|---|---:|---:|---:|",
+        f"| first THREAT received -> new mission accepted (verified) | {pct(lat, 50) * 1e3:.1f} ms "
+        f"| {pct(lat, 95) * 1e3:.1f} ms | {max(lat, default=float('nan')) * 1e3:.1f} ms |",
+        f"| THREAT sent -> replan logged (after MISSION_SET_CURRENT) | {pct(e2e_all, 50) * 1e3:.1f} ms "
+        f"| {pct(e2e_all, 95) * 1e3:.1f} ms | {max(e2e_all, default=float('nan')) * 1e3:.1f} ms |",
+        f"| of which planning (plan_route, {len(scenario.threats) + 1}+ threats) | {pct(plan_s, 50) * 1e3:.1f} ms "
+        f"| {pct(plan_s, 95) * 1e3:.1f} ms | {max(plan_s, default=float('nan')) * 1e3:.1f} ms |",
+        f"| of which upload with read-back | {pct(up_s, 50) * 1e3:.1f} ms | {pct(up_s, 95) * 1e3:.1f} ms "
+        f"| {max(up_s, default=float('nan')) * 1e3:.1f} ms |",
+        "",
+        "The latency includes the feed's coalescing wait (quiet_s = 50 ms after the last change), which is "
+        "what makes a burst one replan.",
+        "",
+        f"Burst: {args.burst} THREAT messages sent at once (a tenth on the route ahead) made "
+        f"{len(b_batches)} batch(es) and {len(b_reps)} replan(s), {len(b_up)} uploaded"
+        + (
+            f"; first message received -> new mission accepted {b_up[0]['latency_s'] * 1e3:.1f} ms, "
+            f"planning {b_up[0]['plan_s'] * 1e3:.1f} ms with {b_up[0]['threats']} threats"
+            if b_up
+            else ""
+        )
+        + ".",
+    ]
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:

@@ -31,14 +31,12 @@ def make(scenario_path: Path, flavour: str = "ardupilot") -> list[Path]:
     scenario = load_scenario(scenario_path)
     result = plan(scenario)
     route_km = result.optimized.waypoints_km
-    return [export_route(scenario_path.with_suffix(suffix), scenario, route_km, flavour=flavour)
-            for suffix in SUFFIXES]
+    return [export_route(scenario_path.with_suffix(suffix), scenario, route_km, flavour=flavour) for suffix in SUFFIXES]
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("scenarios", nargs="*", type=Path,
-                    help="scenario files (default: every missions/*.toml)")
+    ap.add_argument("scenarios", nargs="*", type=Path, help="scenario files (default: every missions/*.toml)")
     args = ap.parse_args(argv)
     paths = args.scenarios or sorted((ROOT / "missions").glob("*.toml"))
     if not paths:

@@ -34,12 +34,24 @@ def scenario_dict(name, size_km, start_km, goal_km, xy, sigma, pk, altitude_m, s
         "name": name,
         "origin": dict(ORIGIN),
         "area": {"x_km": [0.0, size_km], "y_km": [0.0, size_km]},
-        "route": {"start_km": [float(v) for v in start_km], "goal_km": [float(v) for v in goal_km],
-                  "altitude_m": altitude_m,
-                  "speed_m_s": speed_m_s, "takeoff_alt_m": 100.0, "final_action": "RTL"},
-        "threats": [{"id": i + 1, "x_km": round(float(x), 3), "y_km": round(float(y), 3),
-                     "sigma_km": round(float(s), 3), "pk_max": round(float(p), 3)}
-                    for i, ((x, y), s, p) in enumerate(zip(xy, sigma, pk))],
+        "route": {
+            "start_km": [float(v) for v in start_km],
+            "goal_km": [float(v) for v in goal_km],
+            "altitude_m": altitude_m,
+            "speed_m_s": speed_m_s,
+            "takeoff_alt_m": 100.0,
+            "final_action": "RTL",
+        },
+        "threats": [
+            {
+                "id": i + 1,
+                "x_km": round(float(x), 3),
+                "y_km": round(float(y), 3),
+                "sigma_km": round(float(s), 3),
+                "pk_max": round(float(p), 3),
+            }
+            for i, ((x, y), s, p) in enumerate(zip(xy, sigma, pk))
+        ],
     }
 
 
@@ -58,8 +70,9 @@ def paper_30km():
 
 def paper_400km():
     xy, sigma, pk = random_field(100, 400.0, seed=400)
-    return scenario_dict("paper-400km", 400.0, (20.0, 20.0), (380.0, 380.0), xy, sigma, pk,
-                         altitude_m=1000.0, speed_m_s=100.0)
+    return scenario_dict(
+        "paper-400km", 400.0, (20.0, 20.0), (380.0, 380.0), xy, sigma, pk, altitude_m=1000.0, speed_m_s=100.0
+    )
 
 
 def to_toml(d) -> str:

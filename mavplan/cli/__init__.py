@@ -29,8 +29,13 @@ class _Subcommands:
 
 
 def _verbosity(parser: argparse.ArgumentParser, default) -> None:
-    parser.add_argument("-v", "--verbose", action="count", default=default,
-                        help="log what the link does to stderr: -v each recovery and warning, -vv every resend")
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=default,
+        help="log what the link does to stderr: -v each recovery and warning, -vv every resend",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -17,13 +17,19 @@ from ..missionfiles import read_mission_file, suffix_of, write_mission_file
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "convert", help="convert a mission file (.waypoints, .plan, .geojson) to another format",
+        "convert",
+        help="convert a mission file (.waypoints, .plan, .geojson) to another format",
         description="Convert a mission file between QGC WPL 110 .waypoints, QGroundControl .plan and "
-                    "GeoJSON; the formats are picked from the suffixes.")
+        "GeoJSON; the formats are picked from the suffixes.",
+    )
     p.add_argument("input", metavar="IN", help="mission file to read (.waypoints, .plan, .geojson)")
     p.add_argument("output", metavar="OUT", help="mission file to write (.waypoints, .plan, .geojson)")
-    p.add_argument("--flavour", choices=LAYOUT_NAMES, default=None,
-                   help="autopilot recorded in the output (.plan firmwareType); default: the input's, else ardupilot")
+    p.add_argument(
+        "--flavour",
+        choices=LAYOUT_NAMES,
+        default=None,
+        help="autopilot recorded in the output (.plan firmwareType); default: the input's, else ardupilot",
+    )
     p.set_defaults(func=run)
 
 

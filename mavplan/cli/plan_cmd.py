@@ -10,27 +10,56 @@ from ..planning.options import METHODS, SEARCHES
 
 
 def register(sub) -> None:
-    p = sub.add_parser("plan", help="plan a survivable route through a scenario's threats",
-                       description="Plan a route: Voronoi + Dijkstra (step 1), VVCO (step 2), pruning.")
+    p = sub.add_parser(
+        "plan",
+        help="plan a survivable route through a scenario's threats",
+        description="Plan a route: Voronoi + Dijkstra (step 1), VVCO (step 2), pruning.",
+    )
     p.add_argument("scenario", metavar="SCENARIO", help="scenario file (.toml or .json)")
-    p.add_argument("--method", choices=METHODS, default="vvco",
-                   help="vvco (one waypoint at a time, default) or simultaneous (SLSQP on all at once)")
-    p.add_argument("--paper", action="store_true",
-                   help="the paper's procedure: length-weighted Dijkstra, VVCO, no pruning "
-                        "(add --search nearest for the paper's waypoint step exactly)")
-    p.add_argument("--search", choices=SEARCHES, default="global",
-                   help="VVCO's waypoint step: global (default: each waypoint also checks a grid about "
-                        "its neighbours for a better position, paper section 2.4.2) or nearest (only "
-                        "the local minimum nearest it, section 2.4.3, as the paper)")
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        default="vvco",
+        help="vvco (one waypoint at a time, default) or simultaneous (SLSQP on all at once)",
+    )
+    p.add_argument(
+        "--paper",
+        action="store_true",
+        help="the paper's procedure: length-weighted Dijkstra, VVCO, no pruning "
+        "(add --search nearest for the paper's waypoint step exactly)",
+    )
+    p.add_argument(
+        "--search",
+        choices=SEARCHES,
+        default="global",
+        help="VVCO's waypoint step: global (default: each waypoint also checks a grid about "
+        "its neighbours for a better position, paper section 2.4.2) or nearest (only "
+        "the local minimum nearest it, section 2.4.3, as the paper)",
+    )
     p.add_argument("--json", action="store_true", help="print the plan as one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="draw the threat field, roadmap and routes")
-    p.add_argument("--length-weight", type=float, default=0.0, metavar="PER_KM",
-                   help="weight (1/km) of path length added to -ln S (default 0)")
+    p.add_argument(
+        "--length-weight",
+        type=float,
+        default=0.0,
+        metavar="PER_KM",
+        help="weight (1/km) of path length added to -ln S (default 0)",
+    )
     p.add_argument("--no-prune", action="store_true", help="keep every waypoint")
-    p.add_argument("-o", "--output", action="append", default=[], metavar="FILE",
-                   help="write the mission; the format follows the suffix (.waypoints, .plan, .geojson); repeatable")
-    p.add_argument("--flavour", choices=LAYOUT_NAMES, default="ardupilot",
-                   help="mission layout for -o files (ArduPilot keeps home at seq 0)")
+    p.add_argument(
+        "-o",
+        "--output",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="write the mission; the format follows the suffix (.waypoints, .plan, .geojson); repeatable",
+    )
+    p.add_argument(
+        "--flavour",
+        choices=LAYOUT_NAMES,
+        default="ardupilot",
+        help="mission layout for -o files (ArduPilot keeps home at seq 0)",
+    )
     p.set_defaults(func=run)
 
 
@@ -45,9 +74,16 @@ def run(args) -> int:
         raise InputError("--length-weight", args.length_weight, "must be a number >= 0")
     scenario = load_scenario(args.scenario)
     warm_up()  # timings in the report are of the planning, not of loading compiled code
-    result = plan(scenario, PlanOptions(method=args.method, paper=args.paper,
-                                        length_weight=args.length_weight, search=args.search,
-                                        prune=False if args.no_prune else None))
+    result = plan(
+        scenario,
+        PlanOptions(
+            method=args.method,
+            paper=args.paper,
+            length_weight=args.length_weight,
+            search=args.search,
+            prune=False if args.no_prune else None,
+        ),
+    )
     if args.output:
         from ..missionfiles import export_route
 

@@ -15,8 +15,11 @@ from ..missionfiles import read_mission_file
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("show", help="print a mission file as a table",
-                              description="Print the items of a mission file (.waypoints, .plan, .geojson).")
+    p = subparsers.add_parser(
+        "show",
+        help="print a mission file as a table",
+        description="Print the items of a mission file (.waypoints, .plan, .geojson).",
+    )
     p.add_argument("file", metavar="FILE", help="mission file (.waypoints, .plan, .geojson)")
     p.set_defaults(func=run)
 

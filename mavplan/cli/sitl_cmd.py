@@ -40,11 +40,16 @@ def _parse_home(text: str | None):
 
 def _status_line(v, s) -> str:
     m = v.mission(MISSION)
-    pos = ("no position" if not math.isfinite(s.lat_deg)
-           else f"{s.lat_deg:.6f},{s.lon_deg:.6f} {s.alt_m:.0f} m {s.groundspeed_m_s:.0f} m/s")
-    return (f"t={s.sim_time_s:7.1f}s {s.mode:<7} {'ARMED' if s.armed else 'disarmed':<8} "
-            f"item {s.current_seq}/{len(m)} {s.mission_state:<11} {pos} | mission v{s.mission_versions[0]} "
-            f"({len(m)}) fence {len(v.mission(FENCE))} rally {len(v.mission(RALLY))}")
+    pos = (
+        "no position"
+        if not math.isfinite(s.lat_deg)
+        else f"{s.lat_deg:.6f},{s.lon_deg:.6f} {s.alt_m:.0f} m {s.groundspeed_m_s:.0f} m/s"
+    )
+    return (
+        f"t={s.sim_time_s:7.1f}s {s.mode:<7} {'ARMED' if s.armed else 'disarmed':<8} "
+        f"item {s.current_seq}/{len(m)} {s.mission_state:<11} {pos} | mission v{s.mission_versions[0]} "
+        f"({len(m)}) fence {len(v.mission(FENCE))} rally {len(v.mission(RALLY))}"
+    )
 
 
 def run_sitl(args) -> int:
@@ -60,13 +65,15 @@ def run_sitl(args) -> int:
         stop.set()
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    vehicle = SimVehicle(args.listen, flavour=args.flavour, fault=fault, speedup=args.speedup,
-                         home=home)
+    vehicle = SimVehicle(args.listen, flavour=args.flavour, fault=fault, speedup=args.speedup, home=home)
     try:
         vehicle.start()
-        print(f"mavplan sitl: {args.flavour} fixed-wing, system 1 component 1, on {args.listen} "
-              f"(ground stations: {vehicle.connect_string}); failure mode {fault.value}; "
-              f"speedup {args.speedup:g}", flush=True)
+        print(
+            f"mavplan sitl: {args.flavour} fixed-wing, system 1 component 1, on {args.listen} "
+            f"(ground stations: {vehicle.connect_string}); failure mode {fault.value}; "
+            f"speedup {args.speedup:g}",
+            flush=True,
+        )
         last_key, next_line = None, 0.0
         while not stop.is_set():
             if vehicle.error is not None:
@@ -90,16 +97,31 @@ def run_sitl(args) -> int:
 def register(sub) -> None:
     from ..sim.faults import fault_names
 
-    p = sub.add_parser("sitl", help="run the simulated vehicle (a MAVLink fixed-wing) until Ctrl-C",
-                       description="A simulated fixed-wing autopilot: mission protocol with atomic commit, "
-                                   "arming, AUTO, kinematic flight; failure modes for testing ground "
-                                   "stations. Failure modes: " + ", ".join(fault_names()))
-    p.add_argument("--listen", default=DEFAULT_LISTEN, metavar="STR",
-                   help="udpin:HOST:PORT (default %(default)s), udpout:HOST:PORT or tcpin:HOST:PORT")
-    p.add_argument("--flavour", choices=LAYOUT_NAMES, default="ardupilot",
-                   help="autopilot to act as (HEARTBEAT autopilot field, home item, mode numbers)")
+    p = sub.add_parser(
+        "sitl",
+        help="run the simulated vehicle (a MAVLink fixed-wing) until Ctrl-C",
+        description="A simulated fixed-wing autopilot: mission protocol with atomic commit, "
+        "arming, AUTO, kinematic flight; failure modes for testing ground "
+        "stations. Failure modes: " + ", ".join(fault_names()),
+    )
+    p.add_argument(
+        "--listen",
+        default=DEFAULT_LISTEN,
+        metavar="STR",
+        help="udpin:HOST:PORT (default %(default)s), udpout:HOST:PORT or tcpin:HOST:PORT",
+    )
+    p.add_argument(
+        "--flavour",
+        choices=LAYOUT_NAMES,
+        default="ardupilot",
+        help="autopilot to act as (HEARTBEAT autopilot field, home item, mode numbers)",
+    )
     p.add_argument("--fail", default=None, metavar="MODE", help="failure mode of the mission protocol")
     p.add_argument("--speedup", type=float, default=1.0, metavar="X", help="time acceleration (default 1)")
-    p.add_argument("--home", default=None, metavar="LAT,LON,ALT",
-                   help="home position (deg, deg, m AMSL); default: the first mission's home")
+    p.add_argument(
+        "--home",
+        default=None,
+        metavar="LAT,LON,ALT",
+        help="home position (deg, deg, m AMSL); default: the first mission's home",
+    )
     p.set_defaults(func=run_sitl)

@@ -17,20 +17,38 @@ from ..errors import InputError, MavplanError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("threat", help="send a THREAT message (add, update, remove, clear) to a planner",
-                       description="Send one THREAT message of the mavplan dialect, e.g. to the --threats link "
-                                   "of `mavplan fly`.")
-    p.add_argument("--connect", required=True, metavar="STR",
-                   help="where the planner listens, e.g. udpout:127.0.0.1:14551")
+    p = sub.add_parser(
+        "threat",
+        help="send a THREAT message (add, update, remove, clear) to a planner",
+        description="Send one THREAT message of the mavplan dialect, e.g. to the --threats link of `mavplan fly`.",
+    )
+    p.add_argument(
+        "--connect", required=True, metavar="STR", help="where the planner listens, e.g. udpout:127.0.0.1:14551"
+    )
     p.add_argument("--signing-key", metavar="FILE", help="signing key file; default $MAVPLAN_SIGNING_KEY")
     p.add_argument("--sysid", type=int, default=255, help="our MAVLink system id (default 255, a GCS)")
-    p.add_argument("--target-system", type=int, default=0, help="THREAT.target_system: 0 (any planner, the default) or the planner's system id "
-                        "on that link (1 on `mavplan fly --threats`)")
-    p.add_argument("--wait", type=float, default=3.0, metavar="S",
-                   help="seconds to wait for the planner's HEARTBEAT first (0: send without waiting)")
-    p.add_argument("--repeat", type=int, default=1, metavar="N",
-                   help="send the message N times, 0.1 s apart, against loss on the way (default 1; "
-                        "the repeats carry the same time_usec, so they change nothing more)")
+    p.add_argument(
+        "--target-system",
+        type=int,
+        default=0,
+        help="THREAT.target_system: 0 (any planner, the default) or the planner's system id "
+        "on that link (1 on `mavplan fly --threats`)",
+    )
+    p.add_argument(
+        "--wait",
+        type=float,
+        default=3.0,
+        metavar="S",
+        help="seconds to wait for the planner's HEARTBEAT first (0: send without waiting)",
+    )
+    p.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        metavar="N",
+        help="send the message N times, 0.1 s apart, against loss on the way (default 1; "
+        "the repeats carry the same time_usec, so they change nothing more)",
+    )
     acts = p.add_subparsers(dest="action", metavar="ACTION", required=True)
     for name in ("add", "update"):
         a = acts.add_parser(name, help=f"{name} a threat")
@@ -85,10 +103,17 @@ def run(args) -> int:
                 raise MavplanError(f"no HEARTBEAT from a planner on {args.connect} within {args.wait:g} s")
             buf = bytes(hb.get_msgbuf())
             if key is None and len(buf) > 2 and buf[0] == 0xFD and buf[2] & 0x01:  # MAVLINK_IFLAG_SIGNED
-                print("mavplan threat: warning: the planner signs its messages; an unsigned THREAT will be "
-                      "refused (give --signing-key or set MAVPLAN_SIGNING_KEY)", file=sys.stderr)
-        action = {"add": dialect.THREAT_ADD, "update": dialect.THREAT_UPDATE, "remove": dialect.THREAT_REMOVE,
-                  "clear": dialect.THREAT_CLEAR_ALL}[args.action]
+                print(
+                    "mavplan threat: warning: the planner signs its messages; an unsigned THREAT will be "
+                    "refused (give --signing-key or set MAVPLAN_SIGNING_KEY)",
+                    file=sys.stderr,
+                )
+        action = {
+            "add": dialect.THREAT_ADD,
+            "update": dialect.THREAT_UPDATE,
+            "remove": dialect.THREAT_REMOVE,
+            "clear": dialect.THREAT_CLEAR_ALL,
+        }[args.action]
         tid = getattr(args, "id", 0)
         if args.action in ("add", "update"):
             lat, lon, sigma, pk = round(args.lat * 1e7), round(args.lon * 1e7), args.sigma_m, args.pk_max

@@ -33,19 +33,34 @@ TYPES = {"mission": MISSION, "fence": FENCE, "rally": RALLY}
 
 # -- shared options --------------------------------------------------------------------------
 def _add_link_options(p, *, types: tuple[str, ...] = ("mission", "fence", "rally")) -> None:
-    p.add_argument("--connect", default=DEFAULT_CONNECT, metavar="STR",
-                   help="connection string: udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, "
-                        "tcpin:HOST:PORT, serial:DEVICE[:BAUD] (default %(default)s, which reaches "
-                        "`mavplan sitl`; ArduPilot SITL: tcp:127.0.0.1:5760, PX4 SITL: "
-                        "udpin:127.0.0.1:14540)")
-    p.add_argument("--wait", type=float, default=10.0, metavar="S",
-                   help="how long to wait for the autopilot's HEARTBEAT (default %(default)s s)")
-    p.add_argument("--timeout", type=float, default=None, metavar="S",
-                   help="longest wait before a resend (default 1.5 s, as QGroundControl); the transfer "
-                        "gives up after 6 times that without progress")
+    p.add_argument(
+        "--connect",
+        default=DEFAULT_CONNECT,
+        metavar="STR",
+        help="connection string: udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, "
+        "tcpin:HOST:PORT, serial:DEVICE[:BAUD] (default %(default)s, which reaches "
+        "`mavplan sitl`; ArduPilot SITL: tcp:127.0.0.1:5760, PX4 SITL: "
+        "udpin:127.0.0.1:14540)",
+    )
+    p.add_argument(
+        "--wait",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="how long to wait for the autopilot's HEARTBEAT (default %(default)s s)",
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        metavar="S",
+        help="longest wait before a resend (default 1.5 s, as QGroundControl); the transfer "
+        "gives up after 6 times that without progress",
+    )
     if types:
-        p.add_argument("--type", choices=types, default="mission", dest="mission_type",
-                       help="mission type (default %(default)s)")
+        p.add_argument(
+            "--type", choices=types, default="mission", dest="mission_type", help="mission type (default %(default)s)"
+        )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
 
@@ -62,8 +77,7 @@ def _open(args):
     check_positive("--wait", args.wait)
     check_positive("--timeout", args.timeout)
     link = open_link(args.connect, timeout_s=args.wait, field_name="--connect")
-    kw = {} if args.timeout is None else {"timeout_s": args.timeout,
-                                          "min_timeout_s": min(0.1, args.timeout)}
+    kw = {} if args.timeout is None else {"timeout_s": args.timeout, "min_timeout_s": min(0.1, args.timeout)}
     return link, MissionClient(link, **kw)
 
 
@@ -102,9 +116,13 @@ def _source_kind(path: str) -> str:
         return "file"
     if s in SCENARIO_SUFFIXES:
         return "scenario"
-    raise InputError("SOURCE", path, f"unknown suffix {s or '(none)'!r}: a mission file "
-                                     f"({', '.join(MISSION_FILE_SUFFIXES)}) or a scenario "
-                                     f"({', '.join(SCENARIO_SUFFIXES)})")
+    raise InputError(
+        "SOURCE",
+        path,
+        f"unknown suffix {s or '(none)'!r}: a mission file "
+        f"({', '.join(MISSION_FILE_SUFFIXES)}) or a scenario "
+        f"({', '.join(SCENARIO_SUFFIXES)})",
+    )
 
 
 def _prepare(args):
@@ -129,8 +147,10 @@ def _prepare(args):
                 missions.append(fence_from_scenario(scenario))
             return missions
 
-        label = (f"scenario {scenario.name!r}: planned route of {len(route)} points, "
-                 f"survivability {result.optimized.survivability:.4f}")
+        label = (
+            f"scenario {scenario.name!r}: planned route of {len(route)} points, "
+            f"survivability {result.optimized.survivability:.4f}"
+        )
         return build, label
     from ..mission.layout import to_vehicle
     from ..missionfiles import read_mission_file
@@ -145,8 +165,11 @@ def _prepare(args):
 
     home_only = len(mf.mission) == 1
     if home_only and not (args.fence or args.rally):
-        raise InputError("SOURCE", args.source, "the file holds only its home item, no mission to send "
-                                                "(to empty the vehicle's mission use mavplan clear)")
+        raise InputError(
+            "SOURCE",
+            args.source,
+            "the file holds only its home item, no mission to send (to empty the vehicle's mission use mavplan clear)",
+        )
 
     def build(flavour):
         # a file with only its home item carries a fence or rally points: send just those
@@ -169,18 +192,15 @@ def run_upload(args) -> int:
         for mission in build(link.flavour):
             kind = MISSION_TYPE_NAMES[mission.mission_type]
             rep = client.upload(mission, verify=not args.no_verify, progress=bar)
-            check = (f", read back and verified in {rep.verify_s:.2f} s" if rep.verified
-                     else " (not verified)")
-            print(f"uploaded {len(mission)} {kind} items to {_describe(link)} in "
-                  f"{rep.elapsed_s:.2f} s{check}")
+            check = f", read back and verified in {rep.verify_s:.2f} s" if rep.verified else " (not verified)"
+            print(f"uploaded {len(mission)} {kind} items to {_describe(link)} in {rep.elapsed_s:.2f} s{check}")
             for w in rep.warnings:
                 print(f"warning: {w}", file=sys.stderr)
     return 0
 
 
 # -- download --------------------------------------------------------------------------------
-_DOWNLOAD_SUFFIXES = {"mission": MISSION_FILE_SUFFIXES, "fence": (".plan", ".geojson"),
-                      "rally": (".plan",)}
+_DOWNLOAD_SUFFIXES = {"mission": MISSION_FILE_SUFFIXES, "fence": (".plan", ".geojson"), "rally": (".plan",)}
 
 
 def _vehicle_home(link, wait_s: float = 1.5):
@@ -191,9 +211,19 @@ def _vehicle_home(link, wait_s: float = 1.5):
 
     m = link.conn.messages.get("HOME_POSITION")
     if m is None or m.get_srcSystem() != link.target_system:
-        link.mav.command_long_send(link.target_system, link.target_component,
-                                   mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
-                                   mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)
+        link.mav.command_long_send(
+            link.target_system,
+            link.target_component,
+            mavlink.MAV_CMD_REQUEST_MESSAGE,
+            0,
+            mavlink.MAVLINK_MSG_ID_HOME_POSITION,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
         m = link.recv(wait_s, ("HOME_POSITION",))
     if m is None:
         return None
@@ -207,13 +237,11 @@ def _fence_shapes(fence: Mission):
     from ..missionfiles import FenceCircle, FencePolygon
 
     circles, polygons, run, run_cmd = [], [], [], None
-    vertex = (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-              mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+    vertex = (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
 
     def flush():
         if run:
-            polygons.append(FencePolygon(tuple((it.lat_deg, it.lon_deg) for it in run),
-                                         inclusion=run_cmd == vertex[0]))
+            polygons.append(FencePolygon(tuple((it.lat_deg, it.lon_deg) for it in run), inclusion=run_cmd == vertex[0]))
         run.clear()
 
     for it in fence.items:
@@ -224,10 +252,15 @@ def _fence_shapes(fence: Mission):
             run.append(it)
             continue
         flush()
-        if it.command in (mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
-                          mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION):
-            circles.append(FenceCircle(it.lat_deg, it.lon_deg, float(it.param1),
-                                       inclusion=it.command == mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION))
+        if it.command in (mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION):
+            circles.append(
+                FenceCircle(
+                    it.lat_deg,
+                    it.lon_deg,
+                    float(it.param1),
+                    inclusion=it.command == mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+                )
+            )
     flush()
     return tuple(circles), tuple(polygons)
 
@@ -238,9 +271,11 @@ def run_download(args) -> int:
 
     suffix = suffix_of(args.output, "--output")
     if suffix not in _DOWNLOAD_SUFFIXES[args.mission_type]:
-        raise InputError("--output", args.output,
-                         f"a {args.mission_type} download is written as "
-                         f"{' or '.join(_DOWNLOAD_SUFFIXES[args.mission_type])}")
+        raise InputError(
+            "--output",
+            args.output,
+            f"a {args.mission_type} download is written as {' or '.join(_DOWNLOAD_SUFFIXES[args.mission_type])}",
+        )
     if not Path(args.output).resolve().parent.is_dir():
         raise InputError("--output", args.output, "its folder does not exist")
     link, client = _open(args)
@@ -262,8 +297,9 @@ def run_download(args) -> int:
 
                 home = home_item(got[0].lat_deg, got[0].lon_deg, 0.0)
             if home is None:
-                raise InputError("--type", args.mission_type,
-                                 "the vehicle's list is empty and it reports no home: nothing to write")
+                raise InputError(
+                    "--type", args.mission_type, "the vehicle's list is empty and it reports no home: nothing to write"
+                )
             base = add_home(Mission((), MISSION), home)
             if mt == FENCE:
                 circles, polygons = _fence_shapes(got)
@@ -272,8 +308,10 @@ def run_download(args) -> int:
                 rally = tuple((it.lat_deg, it.lon_deg, float(it.z)) for it in got.items)
                 mf = MissionFile(mission=base, flavour=flavour, rally=rally)
         path = write_mission_file(args.output, mf)
-        print(f"downloaded {len(got)} {args.mission_type} items from {_describe(link)} "
-              f"in {client.last_report.elapsed_s:.2f} s -> {path}")
+        print(
+            f"downloaded {len(got)} {args.mission_type} items from {_describe(link)} "
+            f"in {client.last_report.elapsed_s:.2f} s -> {path}"
+        )
     return 0
 
 
@@ -290,27 +328,45 @@ def run_clear(args) -> int:
 
 # -- registration ----------------------------------------------------------------------------
 def register(sub) -> None:
-    p = sub.add_parser("upload", help="send a mission file or a planned scenario to a vehicle",
-                       description="Send a mission file's items (PX4: without the home item) or a "
-                                   "scenario's planned route, then read it back and compare.")
-    p.add_argument("source", metavar="FILE|SCENARIO",
-                   help="mission file (.waypoints, .plan, .geojson) or scenario (.toml, .json)")
+    p = sub.add_parser(
+        "upload",
+        help="send a mission file or a planned scenario to a vehicle",
+        description="Send a mission file's items (PX4: without the home item) or a "
+        "scenario's planned route, then read it back and compare.",
+    )
+    p.add_argument(
+        "source", metavar="FILE|SCENARIO", help="mission file (.waypoints, .plan, .geojson) or scenario (.toml, .json)"
+    )
     _add_link_options(p, types=())
     p.add_argument("--no-verify", action="store_true", help="skip the read-back check")
-    p.add_argument("--fence", action="store_true",
-                   help="also send the fence: a scenario's threats as exclusion circles, or the file's fence")
+    p.add_argument(
+        "--fence",
+        action="store_true",
+        help="also send the fence: a scenario's threats as exclusion circles, or the file's fence",
+    )
     p.add_argument("--rally", action="store_true", help="also send the file's rally points (.plan)")
     p.set_defaults(func=run_upload)
 
-    p = sub.add_parser("download", help="read a vehicle's mission, fence or rally points into a file",
-                       description="Download from the vehicle and write the file atomically "
-                                   "(format from the suffix; a PX4 mission gets its home item back).")
+    p = sub.add_parser(
+        "download",
+        help="read a vehicle's mission, fence or rally points into a file",
+        description="Download from the vehicle and write the file atomically "
+        "(format from the suffix; a PX4 mission gets its home item back).",
+    )
     _add_link_options(p)
-    p.add_argument("-o", "--output", required=True, metavar="FILE",
-                   help="file to write (.waypoints, .plan, .geojson; fence: .plan/.geojson; rally: .plan)")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="FILE",
+        help="file to write (.waypoints, .plan, .geojson; fence: .plan/.geojson; rally: .plan)",
+    )
     p.set_defaults(func=run_download)
 
-    p = sub.add_parser("clear", help="clear a vehicle's mission, fence or rally points",
-                       description="MISSION_CLEAR_ALL for one mission type, or all three.")
+    p = sub.add_parser(
+        "clear",
+        help="clear a vehicle's mission, fence or rally points",
+        description="MISSION_CLEAR_ALL for one mission type, or all three.",
+    )
     _add_link_options(p, types=("mission", "fence", "rally", "all"))
     p.set_defaults(func=run_clear)

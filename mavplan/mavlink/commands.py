@@ -44,19 +44,23 @@ class CommandError(MavplanError):
         super().__init__(f"{command}: {self.result_name}" + (f" ({detail})" if detail else ""))
 
 
-def send_command(link: Link, command: int, params=(0, 0, 0, 0, 0, 0, 0), *,
-                 timeout_s: float = DEFAULT_TIMEOUT_S, retries: int = DEFAULT_RETRIES) -> int:
+def send_command(
+    link: Link,
+    command: int,
+    params=(0, 0, 0, 0, 0, 0, 0),
+    *,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+    retries: int = DEFAULT_RETRIES,
+) -> int:
     """Send COMMAND_LONG ``command`` with up to seven params and wait for its ACCEPTED ACK.
     Returns MAV_RESULT_ACCEPTED; raises CommandError otherwise."""
     p = list(params) + [0.0] * (7 - len(params))
     name = _command_name(command)
     for confirmation in range(retries + 1):
-        link.mav.command_long_send(link.target_system, link.target_component, command,
-                                   min(confirmation, 255), *p)
+        link.mav.command_long_send(link.target_system, link.target_component, command, min(confirmation, 255), *p)
         deadline = time.monotonic() + timeout_s
         while True:
-            m = link.recv(max(0.0, deadline - time.monotonic()), ("COMMAND_ACK",),
-                          lambda m: m.command == command)
+            m = link.recv(max(0.0, deadline - time.monotonic()), ("COMMAND_ACK",), lambda m: m.command == command)
             if m is None:
                 break
             if m.result == mavlink.MAV_RESULT_IN_PROGRESS:
@@ -65,8 +69,7 @@ def send_command(link: Link, command: int, params=(0, 0, 0, 0, 0, 0, 0), *,
             if m.result != mavlink.MAV_RESULT_ACCEPTED:
                 raise CommandError(name, m.result)
             return m.result
-    raise CommandError(name, None, f"no COMMAND_ACK after {retries + 1} sends, "
-                                   f"{timeout_s:g} s apart")
+    raise CommandError(name, None, f"no COMMAND_ACK after {retries + 1} sends, {timeout_s:g} s apart")
 
 
 def arm(link: Link, **kw) -> None:

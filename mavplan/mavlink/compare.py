@@ -63,8 +63,7 @@ def item_differences(a: MissionItem, b: MissionItem, *, home: bool = False) -> l
     return out
 
 
-def mission_differences(sent: Mission, got: Mission, *, ignore_home: bool = False,
-                        limit: int = 5) -> list[str]:
+def mission_differences(sent: Mission, got: Mission, *, ignore_home: bool = False, limit: int = 5) -> list[str]:
     """The first ``limit`` differences between two missions (empty when they are equal on the
     wire). ``ignore_home`` compares only the command of item 0 (ArduPilot's home item)."""
     out: list[str] = []

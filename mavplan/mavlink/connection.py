@@ -98,13 +98,21 @@ def parse_connection(text: str, field_name: str = "connect", baud: int = 57600) 
     if text.startswith("/dev/") or text.upper().startswith("COM") or os.path.exists(text):
         dev, _, b = text.partition(",")
         return Endpoint("serial", device=dev, baud=int(b) if b.isdigit() else baud)
-    raise InputError(field_name, text,
-                     "unknown connection string; use udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
-                     "tcpin:HOST:PORT or serial:DEVICE[:BAUD]")
+    raise InputError(
+        field_name,
+        text,
+        "unknown connection string; use udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+        "tcpin:HOST:PORT or serial:DEVICE[:BAUD]",
+    )
 
 
-def open_mavfile(endpoint: Endpoint | str, *, source_system: int = GCS_SYSTEM_ID,
-                 source_component: int = GCS_COMPONENT_ID, dialect=None) -> mavutil.mavfile:
+def open_mavfile(
+    endpoint: Endpoint | str,
+    *,
+    source_system: int = GCS_SYSTEM_ID,
+    source_component: int = GCS_COMPONENT_ID,
+    dialect=None,
+) -> mavutil.mavfile:
     """A pymavlink connection for ``endpoint``, MAVLink 2. ``dialect`` is an optional generated
     dialect module (pymavlink mavgen output) to encode and decode with instead of ardupilotmega."""
     ep = parse_connection(endpoint) if isinstance(endpoint, str) else endpoint
@@ -112,12 +120,13 @@ def open_mavfile(endpoint: Endpoint | str, *, source_system: int = GCS_SYSTEM_ID
         _check_udp_free(ep)
     try:
         if ep.kind == "serial":
-            conn = mavutil.mavlink_connection(ep.device, baud=ep.baud, source_system=source_system,
-                                              source_component=source_component)
+            conn = mavutil.mavlink_connection(
+                ep.device, baud=ep.baud, source_system=source_system, source_component=source_component
+            )
         else:
-            conn = mavutil.mavlink_connection(ep.device_string(), source_system=source_system,
-                                              source_component=source_component,
-                                              retries=3)
+            conn = mavutil.mavlink_connection(
+                ep.device_string(), source_system=source_system, source_component=source_component, retries=3
+            )
     except (OSError, ValueError) as e:
         raise LinkError(f"cannot open {ep.device_string()}: {e}") from None
     if dialect is not None:
@@ -200,8 +209,7 @@ class Link:
         tc = getattr(m, "target_component", 0)
         return ts in (0, self.source_system) and tc in (0, self.source_component)
 
-    def recv(self, timeout_s: float, types: Iterable[str] | None = None,
-             condition: Callable | None = None):
+    def recv(self, timeout_s: float, types: Iterable[str] | None = None, condition: Callable | None = None):
         """The next message from the target addressed to us (or broadcast) of one of ``types``
         (all when None) for which ``condition(msg)`` holds, or None after ``timeout_s`` seconds.
         Other messages are read and dropped here (pymavlink's hooks and tables still see them)."""
@@ -254,12 +262,10 @@ class Link:
 
 
 def send_gcs_heartbeat(conn) -> None:
-    conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                            mavlink.MAV_STATE_ACTIVE)
+    conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
 
 
-def wait_autopilot(conn, timeout_s: float, target_system: int | None = None,
-                   heartbeat_period_s: float = 0.5):
+def wait_autopilot(conn, timeout_s: float, target_system: int | None = None, heartbeat_period_s: float = 0.5):
     """Wait for an autopilot HEARTBEAT (component 1, not a GCS) and return it, or None.
     A GCS HEARTBEAT goes out every ``heartbeat_period_s`` meanwhile."""
     deadline = time.monotonic() + timeout_s
@@ -287,18 +293,25 @@ def wait_autopilot(conn, timeout_s: float, target_system: int | None = None,
         return m
 
 
-def open_link(connect: str, *, timeout_s: float = 10.0, target_system: int | None = None,
-              source_system: int = GCS_SYSTEM_ID, source_component: int = GCS_COMPONENT_ID,
-              baud: int = 57600, dialect=None, signing_key: bytes | None = None,
-              field_name: str = "connect") -> Link:
+def open_link(
+    connect: str,
+    *,
+    timeout_s: float = 10.0,
+    target_system: int | None = None,
+    source_system: int = GCS_SYSTEM_ID,
+    source_component: int = GCS_COMPONENT_ID,
+    baud: int = 57600,
+    dialect=None,
+    signing_key: bytes | None = None,
+    field_name: str = "connect",
+) -> Link:
     """Open ``connect`` (a connection string), wait up to ``timeout_s`` for the autopilot's
     HEARTBEAT and return the :class:`Link`. With ``signing_key`` (32 bytes) the link signs from
     its first byte and refuses unsigned, badly signed and replayed messages
     (:func:`mavplan.mavlink.signing.setup_signing`). Raises InputError for a malformed string (naming
     ``field_name``) and LinkError when the port cannot be opened or no autopilot answers in time."""
     ep = parse_connection(connect, field_name, baud=baud)
-    conn = open_mavfile(ep, source_system=source_system, source_component=source_component,
-                        dialect=dialect)
+    conn = open_mavfile(ep, source_system=source_system, source_component=source_component, dialect=dialect)
     try:
         if signing_key is not None:
             setup_signing(conn, signing_key)
@@ -310,7 +323,6 @@ def open_link(connect: str, *, timeout_s: float = 10.0, target_system: int | Non
         conn.close()
         signed = " (with signing on, the vehicle must sign with the same key)" if signing_key is not None else ""
         raise LinkError(f"no autopilot HEARTBEAT (component 1) on {connect} within {timeout_s:g} s{signed}")
-    link = Link(conn, hb.get_srcSystem(), hb.get_srcComponent(), hb.autopilot, hb.type,
-                description=connect)
+    link = Link(conn, hb.get_srcSystem(), hb.get_srcComponent(), hb.autopilot, hb.type, description=connect)
     link._next_heartbeat = time.monotonic() + link.heartbeat_period_s
     return link

@@ -118,8 +118,9 @@ def source_files() -> list[tuple[str, bytes]]:
                 data = p.read_bytes()
                 break
         else:
-            raise DialectError(f"{name}, included by the mavplan dialect, is in none of "
-                               + ", ".join(str(d) for d in search))
+            raise DialectError(
+                f"{name}, included by the mavplan dialect, is in none of " + ", ".join(str(d) for d in search)
+            )
         files.append((name, data))
         todo.extend(_INCLUDE_RE.findall(data))
     return files
@@ -151,8 +152,7 @@ def generate(files: list[tuple[str, bytes]] | None = None) -> str:
         for name, data in files:
             (Path(tmp) / name).write_bytes(data)
         out = Path(tmp) / "mavplan_v20.py"
-        opts = mavgen.Opts(str(out), wire_protocol=mavparse.PROTOCOL_2_0, language="Python3",
-                           validate=True)
+        opts = mavgen.Opts(str(out), wire_protocol=mavparse.PROTOCOL_2_0, language="Python3", validate=True)
         log = io.StringIO()
         try:
             with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
@@ -227,8 +227,9 @@ def load() -> ModuleType:
                 p.write_text(generate(files), encoding="utf-8")
                 module = _import_file(p)
         if getattr(module, "MAVLINK_MSG_ID_THREAT", None) != MSG_ID_THREAT:
-            raise DialectError("the generated dialect has no THREAT message with id "
-                               f"{MSG_ID_THREAT}; is {DIALECT_XML} intact?")
+            raise DialectError(
+                f"the generated dialect has no THREAT message with id {MSG_ID_THREAT}; is {DIALECT_XML} intact?"
+            )
         sys.modules[MODULE_NAME] = module
         _module = module
         return module
@@ -257,7 +258,10 @@ def attach(conn):
     new.robust_parsing = old.robust_parsing
     new.callback, new.callback_args, new.callback_kwargs = old.callback, old.callback_args, old.callback_kwargs
     new.send_callback, new.send_callback_args, new.send_callback_kwargs = (
-        old.send_callback, old.send_callback_args, old.send_callback_kwargs)
+        old.send_callback,
+        old.send_callback_args,
+        old.send_callback_kwargs,
+    )
     conn.mav = new
     conn.WIRE_PROTOCOL_VERSION = mod.WIRE_PROTOCOL_VERSION
     return conn

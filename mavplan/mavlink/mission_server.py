@@ -46,11 +46,15 @@ from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, Missi
 from ..mission.wire import MISSION_TYPES, item_float_fields, item_from_message, item_int_fields
 from .server_rules import NO_DEVIATIONS, Deviations
 
-FENCE_COMMANDS = frozenset({
-    mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-    mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
-    mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
-})
+FENCE_COMMANDS = frozenset(
+    {
+        mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT,
+        mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+        mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+        mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+        mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+    }
+)
 RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
 DEFAULT_MAX_ITEMS = 10000
 log = logging.getLogger(__name__)
@@ -139,14 +143,24 @@ class MissionServer:
     them on connecting.
     """
 
-    def __init__(self, mav, store: MissionStore, *, system_id: int = 1, component_id: int = 1,
-                 flavour: Flavour | str = Flavour.ARDUPILOT, deviations: Deviations = NO_DEVIATIONS,
-                 upload_timeout_s: float = 5.0, request_retry_s: float = 0.25,
-                 max_items: int = DEFAULT_MAX_ITEMS, legacy_requests: bool | None = None,
-                 home_item: Callable[[], MissionItem | None] | None = None,
-                 on_commit: Callable[[Mission, tuple[int, int]], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic,
-                 upload_types: tuple[int, ...] = MISSION_TYPES):
+    def __init__(
+        self,
+        mav,
+        store: MissionStore,
+        *,
+        system_id: int = 1,
+        component_id: int = 1,
+        flavour: Flavour | str = Flavour.ARDUPILOT,
+        deviations: Deviations = NO_DEVIATIONS,
+        upload_timeout_s: float = 5.0,
+        request_retry_s: float = 0.25,
+        max_items: int = DEFAULT_MAX_ITEMS,
+        legacy_requests: bool | None = None,
+        home_item: Callable[[], MissionItem | None] | None = None,
+        on_commit: Callable[[Mission, tuple[int, int]], None] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        upload_types: tuple[int, ...] = MISSION_TYPES,
+    ):
         if not set(upload_types) <= set(MISSION_TYPES):
             raise ValueError(f"upload_types must be among {MISSION_TYPES}, got {upload_types!r}")
         self.mav = mav
@@ -188,8 +202,9 @@ class MissionServer:
             if now - up.last_rx > self.upload_timeout_s:
                 del self._uploads[mt]
                 self.stats.timed_out += 1
-                log.warning("upload of type %d from %s timed out at item %d of %d", mt, up.sender, up.expected,
-                            up.count)
+                log.warning(
+                    "upload of type %d from %s timed out at item %d of %d", mt, up.sender, up.expected, up.count
+                )
                 self._ack(up.sender, mavlink.MAV_MISSION_OPERATION_CANCELLED, mt)
             elif not up.stalled and now - up.last_request >= self.request_retry_s:
                 self._request(up, up.expected, first=False, now=now)
@@ -282,16 +297,23 @@ class MissionServer:
         up = self._uploads.get(mt)
         if up is None or up.sender != sender:
             fin = self._finished.get(mt)
-            if (fin is not None and fin.sender == sender and fin.count and m.seq == fin.count - 1
-                    and self.deviations.final_ack() != "silent"):
+            if (
+                fin is not None
+                and fin.sender == sender
+                and fin.count
+                and m.seq == fin.count - 1
+                and self.deviations.final_ack() != "silent"
+            ):
                 self._ack(sender, fin.result, mt)  # the ground station lost our final ACK
             return
         up.last_rx = now
         if up.stalled:
             return
         if m.seq != up.expected:
-            if (m.seq == up.expected - 1
-                    and now - up.last_request >= self.request_retry_s * DUPLICATE_REREQUEST_FRACTION):
+            if (
+                m.seq == up.expected - 1
+                and now - up.last_request >= self.request_retry_s * DUPLICATE_REREQUEST_FRACTION
+            ):
                 # The sender repeated the item we already have: it did not hear our request
                 # for the next one. Ask again now rather than at the retry timer (rate-limited,
                 # so a duplicating link does not multiply the traffic).

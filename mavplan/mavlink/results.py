@@ -75,8 +75,7 @@ _LOCAL_DESCRIPTIONS = {
     TransferResult.VERIFY_FAILED: "the read-back differs from the mission sent",
     TransferResult.LINK_ERROR: "the link failed",
 }
-_BY_MAV = {m.mav_result: m for m in TransferResult
-           if m.mav_result is not None and m is not TransferResult.SUCCESS}
+_BY_MAV = {m.mav_result: m for m in TransferResult if m.mav_result is not None and m is not TransferResult.SUCCESS}
 
 
 class MissionTransferError(MavplanError):

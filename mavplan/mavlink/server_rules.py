@@ -37,7 +37,7 @@ class Deviations:
         return False
 
     def final_ack(self) -> str:
-        """"accept" (commit, ACCEPTED), "error" (no commit, error ACK) or "silent" (commit, no ACK)."""
+        """ "accept" (commit, ACCEPTED), "error" (no commit, error ACK) or "silent" (commit, no ACK)."""
         return "accept"
 
     def take_list(self, mission_type: int) -> bool:

@@ -92,8 +92,7 @@ def _check_key(key: bytes, where: str) -> bytes:
 def _from_hex(text: str, where: str) -> bytes:
     t = text.strip()
     if len(t) != 2 * KEY_LEN or any(c not in "0123456789abcdefABCDEF" for c in t):
-        raise SigningKeyError(where, None, f"must be {2 * KEY_LEN} hexadecimal digits "
-                              f"(got {len(t)} characters)")
+        raise SigningKeyError(where, None, f"must be {2 * KEY_LEN} hexadecimal digits (got {len(t)} characters)")
     return _check_key(bytes.fromhex(t), where)
 
 
@@ -106,8 +105,11 @@ def parse_key(data: bytes | str, where: str = "signing key") -> bytes:
         return _from_hex(stripped.decode("ascii"), where)
     if len(data) == KEY_LEN:
         return _check_key(data, where)
-    raise SigningKeyError(where, None, f"must hold {2 * KEY_LEN} hexadecimal digits or exactly "
-                          f"{KEY_LEN} raw bytes (got {len(data)} bytes)")
+    raise SigningKeyError(
+        where,
+        None,
+        f"must hold {2 * KEY_LEN} hexadecimal digits or exactly {KEY_LEN} raw bytes (got {len(data)} bytes)",
+    )
 
 
 def load_key(path: str | os.PathLike | None = None, env: Mapping[str, str] | None = None) -> bytes | None:
@@ -242,8 +244,9 @@ class SigningGuard:
         log.debug("refused message %d from %s/%s: %s", msg_id, src_system, src_component, reason)
         self.recent.append(Rejection(reason, msg_id, src_system, src_component))
 
-    def install(self, conn, sign_outgoing: bool = True, link_id: int | None = None,
-                initial_timestamp: int | None = None):
+    def install(
+        self, conn, sign_outgoing: bool = True, link_id: int | None = None, initial_timestamp: int | None = None
+    ):
         """Set up signing on the mavutil connection ``conn`` with this guard; returns ``conn``."""
         mav = conn.mav
         module = sys.modules.get(type(mav).__module__)
@@ -253,9 +256,13 @@ class SigningGuard:
             raise RuntimeError("signing needs a MAVLink 2 connection: mavplan.mavlink.dialect.attach() it first")
         if getattr(mav, "_mavplan_signing_guard", None) is not None:
             raise RuntimeError("signing is already set up on this connection")
-        conn.setup_signing(self._key, sign_outgoing=sign_outgoing,
-                           allow_unsigned_callback=self._allow_unsigned,
-                           initial_timestamp=initial_timestamp, link_id=link_id)
+        conn.setup_signing(
+            self._key,
+            sign_outgoing=sign_outgoing,
+            allow_unsigned_callback=self._allow_unsigned,
+            initial_timestamp=initial_timestamp,
+            link_id=link_id,
+        )
         self._mav = mav
         mav.check_signature = self._check_signature  # decode() calls self.check_signature(...)
         mav._mavplan_signing_guard = self
@@ -282,9 +289,14 @@ def _resolve_ids(conn, allow_unsigned) -> set[int]:
     return ids
 
 
-def setup_signing(conn, key: bytes, allow_unsigned: Collection[int | str] = (),
-                  sign_outgoing: bool = True, link_id: int | None = None,
-                  initial_timestamp: int | None = None) -> SigningGuard:
+def setup_signing(
+    conn,
+    key: bytes,
+    allow_unsigned: Collection[int | str] = (),
+    sign_outgoing: bool = True,
+    link_id: int | None = None,
+    initial_timestamp: int | None = None,
+) -> SigningGuard:
     """Sign what ``conn`` sends and refuse, and count, what it receives unsigned, badly signed
     or replayed. ``allow_unsigned``: message names (``"RADIO_STATUS"``) or ids accepted
     unsigned. ``link_id``: the signature's link id (mavutil picks a new one per connection when

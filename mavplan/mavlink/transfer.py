@@ -96,9 +96,15 @@ class MissionClient:
     operation (s), by default ``30 + 0.25 * count``. Tests and benchmarks scale them down.
     """
 
-    def __init__(self, link: Link, *, timeout_s: float = DEFAULT_TIMEOUT_S,
-                 retries: int = DEFAULT_RETRIES, min_timeout_s: float = DEFAULT_MIN_TIMEOUT_S,
-                 deadline_s: float | None = None):
+    def __init__(
+        self,
+        link: Link,
+        *,
+        timeout_s: float = DEFAULT_TIMEOUT_S,
+        retries: int = DEFAULT_RETRIES,
+        min_timeout_s: float = DEFAULT_MIN_TIMEOUT_S,
+        deadline_s: float | None = None,
+    ):
         if not timeout_s > 0:
             raise InputError("timeout_s", timeout_s, "must be > 0")
         if not 0 < min_timeout_s <= timeout_s:
@@ -167,8 +173,7 @@ class MissionClient:
         ``copies`` times (a lossy link may drop some)."""
         try:
             for _ in range(copies):
-                self.link.mav.mission_ack_send(*self._ts(), mavlink.MAV_MISSION_OPERATION_CANCELLED,
-                                               mission_type)
+                self.link.mav.mission_ack_send(*self._ts(), mavlink.MAV_MISSION_OPERATION_CANCELLED, mission_type)
         except OSError:  # pragma: no cover
             pass
 
@@ -183,8 +188,9 @@ class MissionClient:
         ArduPilot sends for a duplicate) fails the operation, saying what it ``answered``."""
         result = TransferResult.from_mav(m.type)
         if result not in (TransferResult.SUCCESS, TransferResult.INVALID_SEQUENCE):
-            self._fail(result, mt, f"the vehicle answered {answered} with {result.value} "
-                                   f"({result.description})", cancel=False)
+            self._fail(
+                result, mt, f"the vehicle answered {answered} with {result.value} ({result.description})", cancel=False
+            )
         return result
 
     def _waited(self, why: str) -> str:
@@ -192,8 +198,17 @@ class MissionClient:
             return "within the deadline"
         return f"for {self.patience_s:g} s"
 
-    def _await(self, ex: Exchange, deadline: float, types, mt: int, rep: TransferReport, resend,
-               timeout_detail: str, cancel: bool = False):
+    def _await(
+        self,
+        ex: Exchange,
+        deadline: float,
+        types,
+        mt: int,
+        rep: TransferReport,
+        resend,
+        timeout_detail: str,
+        cancel: bool = False,
+    ):
         """The next message of ``types``; on silence ``resend()`` (counted in ``rep``) until the
         patience or the deadline runs out, then fail with TIMEOUT and ``timeout_detail``, in
         which ``{waited}`` says how long was waited."""
@@ -203,8 +218,9 @@ class MissionClient:
                 return m
             why = self._out_of_time(ex, deadline)
             if why is not None:
-                self._fail(TransferResult.TIMEOUT, mt, timeout_detail.replace("{waited}", self._waited(why)),
-                           cancel=cancel)
+                self._fail(
+                    TransferResult.TIMEOUT, mt, timeout_detail.replace("{waited}", self._waited(why)), cancel=cancel
+                )
             log.debug("%s: no answer in %.3f s, resending", rep.operation, time.monotonic() - ex.sent_at)
             resend()
             ex.sent(time.monotonic(), True)
@@ -212,8 +228,7 @@ class MissionClient:
             rep.resent += 1
 
     # -- upload ----------------------------------------------------------------------------
-    def upload(self, mission: Mission, *, verify: bool = False,
-               progress: ProgressFn | None = None) -> TransferReport:
+    def upload(self, mission: Mission, *, verify: bool = False, progress: ProgressFn | None = None) -> TransferReport:
         """Send ``mission`` (its items as they are, of its mission type). With ``verify``,
         download it again and compare. Returns the report; raises MissionTransferError."""
         mt = check_mission_type(mission.mission_type)
@@ -238,9 +253,12 @@ class MissionClient:
         rep.elapsed_s = time.monotonic() - t0
         if ack_missing:
             if not verify:
-                self._fail(TransferResult.TIMEOUT, mt,
-                           f"all {n} items sent but no final MISSION_ACK {self._waited('patience')}",
-                           cancel=False)
+                self._fail(
+                    TransferResult.TIMEOUT,
+                    mt,
+                    f"all {n} items sent but no final MISSION_ACK {self._waited('patience')}",
+                    cancel=False,
+                )
             rep.warnings.append("no final MISSION_ACK; the read-back decides")
             log.warning("upload: all %d items sent but no final MISSION_ACK; reading back", n)
         if verify:
@@ -248,25 +266,26 @@ class MissionClient:
             try:
                 got = self.download(mt, progress=progress, _phase="verify")
             except MissionTransferError as e:
-                done = ("all items sent, no final MISSION_ACK" if ack_missing
-                        else "the vehicle accepted the upload")
-                raise MissionTransferError(e.result, mt, f"{done}, but the read-back failed: "
-                                                         f"{e.detail}") from None
-            diffs = mission_differences(mission, got,
-                                        ignore_home=(mt == MISSION and self.link.flavour is Flavour.ARDUPILOT))
+                done = "all items sent, no final MISSION_ACK" if ack_missing else "the vehicle accepted the upload"
+                raise MissionTransferError(e.result, mt, f"{done}, but the read-back failed: {e.detail}") from None
+            diffs = mission_differences(
+                mission, got, ignore_home=(mt == MISSION and self.link.flavour is Flavour.ARDUPILOT)
+            )
             rep.verify_s = time.monotonic() - tv
             if diffs:
                 extra = " (and no final MISSION_ACK)" if ack_missing else ""
-                raise MissionTransferError(TransferResult.VERIFY_FAILED, mt,
-                                           "read-back differs" + extra + ": " + "; ".join(diffs))
+                raise MissionTransferError(
+                    TransferResult.VERIFY_FAILED, mt, "read-back differs" + extra + ": " + "; ".join(diffs)
+                )
             rep.verified = True
             if ack_missing:
                 rep.warnings[-1] = "no final MISSION_ACK, but the read-back equals the mission sent"
         self.last_report = rep
         return rep
 
-    def _upload_items(self, mission: Mission, mt: int, n: int, rep: TransferReport,
-                      ex: Exchange, deadline: float, progress) -> bool:
+    def _upload_items(
+        self, mission: Mission, mt: int, n: int, rep: TransferReport, ex: Exchange, deadline: float, progress
+    ) -> bool:
         """The protocol of an upload up to the final ACK; True when that ACK never came."""
         sent: set[int] = set()
         last_sent: int | None = None
@@ -280,13 +299,18 @@ class MissionClient:
                 why = self._out_of_time(ex, deadline)
                 if why is not None:
                     if last_sent is None:
-                        self._fail(TransferResult.TIMEOUT, mt,
-                                   f"no MISSION_REQUEST for item 0 {self._waited(why)} after "
-                                   f"MISSION_COUNT{noted}")
+                        self._fail(
+                            TransferResult.TIMEOUT,
+                            mt,
+                            f"no MISSION_REQUEST for item 0 {self._waited(why)} after MISSION_COUNT{noted}",
+                        )
                     if len(sent) < n:
-                        self._fail(TransferResult.TIMEOUT, mt,
-                                   f"the vehicle stopped requesting items: {len(sent)} of {n} sent, "
-                                   f"no request for a new one {self._waited(why)}{noted}")
+                        self._fail(
+                            TransferResult.TIMEOUT,
+                            mt,
+                            f"the vehicle stopped requesting items: {len(sent)} of {n} sent, "
+                            f"no request for a new one {self._waited(why)}{noted}",
+                        )
                     ack_missing = True
                     break
                 if last_sent is None:
@@ -308,12 +332,17 @@ class MissionClient:
                     continue
                 if result is not TransferResult.SUCCESS:
                     where = "before item 0" if last_sent is None else f"after item {last_sent}"
-                    self._fail(result, mt, f"the vehicle answered {result.value} {where} "
-                                           f"({result.description})", cancel=False)
+                    self._fail(
+                        result, mt, f"the vehicle answered {result.value} {where} ({result.description})", cancel=False
+                    )
                 if len(sent) < n:
-                    self._fail(TransferResult.PROTOCOL_ERROR, mt,
-                               f"the vehicle sent MISSION_ACK ACCEPTED after {len(sent)} of {n} "
-                               f"items; it cannot have the whole mission", cancel=False)
+                    self._fail(
+                        TransferResult.PROTOCOL_ERROR,
+                        mt,
+                        f"the vehicle sent MISSION_ACK ACCEPTED after {len(sent)} of {n} "
+                        f"items; it cannot have the whole mission",
+                        cancel=False,
+                    )
                 self._answered(ex, now)
                 break
             seq = m.seq
@@ -324,8 +353,7 @@ class MissionClient:
                 # for item 0 once our COUNT arrives (or re-asks after a wrong first request).
                 continue
             if seq >= n:
-                self._fail(TransferResult.PROTOCOL_ERROR, mt,
-                           f"the vehicle requested item {seq} of a {n}-item mission")
+                self._fail(TransferResult.PROTOCOL_ERROR, mt, f"the vehicle requested item {seq} of a {n}-item mission")
             if seq not in sent and (last_sent is None or seq == last_sent + 1):
                 self._answered(ex, now)  # an answer to what we sent, not the vehicle's re-request
             self._send_item(mission[seq])
@@ -343,8 +371,9 @@ class MissionClient:
         return ack_missing
 
     # -- download --------------------------------------------------------------------------
-    def download(self, mission_type: int = MISSION, *, progress: ProgressFn | None = None,
-                 _phase: str = "download") -> Mission:
+    def download(
+        self, mission_type: int = MISSION, *, progress: ProgressFn | None = None, _phase: str = "download"
+    ) -> Mission:
         """The vehicle's mission of ``mission_type``; raises MissionTransferError."""
         mt = check_mission_type(mission_type)
         t0 = time.monotonic()
@@ -359,8 +388,15 @@ class MissionClient:
         request_list()
         rep.sent += 1
         while True:
-            m = self._await(ex, deadline, ("MISSION_COUNT", "MISSION_ACK"), mt, rep, request_list,
-                            "no MISSION_COUNT {waited} after MISSION_REQUEST_LIST")
+            m = self._await(
+                ex,
+                deadline,
+                ("MISSION_COUNT", "MISSION_ACK"),
+                mt,
+                rep,
+                request_list,
+                "no MISSION_COUNT {waited} after MISSION_REQUEST_LIST",
+            )
             if m.get_type() == "MISSION_ACK":
                 self._ack_result(m, mt, "the request for the list")
                 continue  # a stale ACK of something earlier
@@ -379,16 +415,27 @@ class MissionClient:
             ex = Exchange(time.monotonic())
             rep.sent += 1
             while True:
-                m = self._await(ex, deadline, _ITEMS + ("MISSION_ACK",), mt, rep, request_item,
-                                f"no answer to the request for item {seq} of {n} {{waited}}", cancel=True)
+                m = self._await(
+                    ex,
+                    deadline,
+                    _ITEMS + ("MISSION_ACK",),
+                    mt,
+                    rep,
+                    request_item,
+                    f"no answer to the request for item {seq} of {n} {{waited}}",
+                    cancel=True,
+                )
                 if m.get_type() == "MISSION_ACK":
                     self._ack_result(m, mt, f"the request for item {seq}")
                     continue
                 if m.seq < seq:
                     continue  # a late duplicate of an item we already have
                 if m.seq > seq:
-                    self._fail(TransferResult.PROTOCOL_ERROR, mt,
-                               f"the vehicle answered the request for item {seq} with item {m.seq}")
+                    self._fail(
+                        TransferResult.PROTOCOL_ERROR,
+                        mt,
+                        f"the vehicle answered the request for item {seq} with item {m.seq}",
+                    )
                 self._answered(ex, time.monotonic())
                 items.append(item_from_message(m))
                 break
@@ -417,8 +464,9 @@ class MissionClient:
         clear_all()
         rep.sent += 1
         while True:
-            m = self._await(ex, deadline, ("MISSION_ACK",), mt, rep, clear_all,
-                            "no MISSION_ACK to MISSION_CLEAR_ALL {waited}")
+            m = self._await(
+                ex, deadline, ("MISSION_ACK",), mt, rep, clear_all, "no MISSION_ACK to MISSION_CLEAR_ALL {waited}"
+            )
             if self._ack_result(m, mt, "MISSION_CLEAR_ALL") is TransferResult.INVALID_SEQUENCE:
                 continue
             self._answered(ex, time.monotonic())
@@ -444,8 +492,15 @@ class MissionClient:
         send_set_current()
         rep.sent += 1
         while True:
-            m = self._await(ex, deadline, ("MISSION_CURRENT",), MISSION, rep, send_set_current,
-                            f"the vehicle did not report item {seq} as current {{waited}}")
+            m = self._await(
+                ex,
+                deadline,
+                ("MISSION_CURRENT",),
+                MISSION,
+                rep,
+                send_set_current,
+                f"the vehicle did not report item {seq} as current {{waited}}",
+            )
             if m.seq == seq:
                 break
         rep.elapsed_s = time.monotonic() - t0

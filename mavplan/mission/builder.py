@@ -72,8 +72,9 @@ def check_route_km(route_km) -> np.ndarray:
     return r
 
 
-def build_mission(route_km, scenario, flavour: Flavour | str = Flavour.ARDUPILOT,
-                  frame: int = DEFAULT_FRAME) -> Mission:
+def build_mission(
+    route_km, scenario, flavour: Flavour | str = Flavour.ARDUPILOT, frame: int = DEFAULT_FRAME
+) -> Mission:
     """The mission for ``route_km`` ((N, 2) km in the ENU frame of ``scenario.origin``, start
     and goal included) with the options of ``scenario.route``, in ``flavour``'s layout.
 
@@ -94,17 +95,32 @@ def build_mission(route_km, scenario, flavour: Flavour | str = Flavour.ARDUPILOT
         items.append(MissionItem(seq=len(items), **kw))
 
     if flavour is Flavour.ARDUPILOT:
-        add(frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
-            x=start_x, y=start_y, z=float(scenario.origin.alt_m))
+        add(
+            frame=mavlink.MAV_FRAME_GLOBAL,
+            command=mavlink.MAV_CMD_NAV_WAYPOINT,
+            x=start_x,
+            y=start_y,
+            z=float(scenario.origin.alt_m),
+        )
     if route.takeoff_alt_m is not None:
-        add(frame=frame, command=mavlink.MAV_CMD_NAV_TAKEOFF,
-            x=start_x, y=start_y, z=float(route.takeoff_alt_m))
+        add(frame=frame, command=mavlink.MAV_CMD_NAV_TAKEOFF, x=start_x, y=start_y, z=float(route.takeoff_alt_m))
     if route.speed_m_s is not None:
-        add(frame=mavlink.MAV_FRAME_MISSION, command=mavlink.MAV_CMD_DO_CHANGE_SPEED,
-            param1=0.0, param2=float(route.speed_m_s), param3=-1.0)
+        add(
+            frame=mavlink.MAV_FRAME_MISSION,
+            command=mavlink.MAV_CMD_DO_CHANGE_SPEED,
+            param1=0.0,
+            param2=float(route.speed_m_s),
+            param3=-1.0,
+        )
     for x, y in zip(xs[1:], ys[1:]):
-        add(frame=frame, command=mavlink.MAV_CMD_NAV_WAYPOINT,
-            param2=float(route.acceptance_radius_m), x=int(x), y=int(y), z=float(route.altitude_m))
+        add(
+            frame=frame,
+            command=mavlink.MAV_CMD_NAV_WAYPOINT,
+            param2=float(route.acceptance_radius_m),
+            x=int(x),
+            y=int(y),
+            z=float(route.altitude_m),
+        )
     action = str(route.final_action).upper()
     if action not in _FINAL_COMMANDS:
         raise InputError("route.final_action", route.final_action, f"must be one of {', '.join(_FINAL_COMMANDS)}")
@@ -167,7 +183,15 @@ def fence_from_scenario(scenario, level: float = DEFAULT_FENCE_PK) -> Mission:
     for la, lo, r in zip(np.atleast_1d(lat), np.atleast_1d(lon), radius_m):
         if r <= 0.0:
             continue
-        items.append(MissionItem(seq=len(items), frame=mavlink.MAV_FRAME_GLOBAL,
-                                 command=mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, param1=float(r),
-                                 x=deg_to_e7(la), y=deg_to_e7(lo), mission_type=FENCE))
+        items.append(
+            MissionItem(
+                seq=len(items),
+                frame=mavlink.MAV_FRAME_GLOBAL,
+                command=mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+                param1=float(r),
+                x=deg_to_e7(la),
+                y=deg_to_e7(lo),
+                mission_type=FENCE,
+            )
+        )
     return Mission(tuple(items), FENCE)

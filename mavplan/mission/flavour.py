@@ -26,8 +26,9 @@ class Flavour(TextEnum):
     GENERIC = "generic"
 
     @classmethod
-    def parse(cls, value: Flavour | str, field_name: str = "flavour",
-              allowed: tuple[Flavour, ...] | None = None) -> Flavour:
+    def parse(
+        cls, value: Flavour | str, field_name: str = "flavour", allowed: tuple[Flavour, ...] | None = None
+    ) -> Flavour:
         """The member named ``value`` (any case); InputError naming ``field_name`` otherwise
         (or when it is not one of ``allowed``)."""
         allowed = allowed or tuple(cls)
@@ -62,8 +63,11 @@ class Flavour(TextEnum):
         return Flavour.PX4 if self is Flavour.PX4 else Flavour.ARDUPILOT
 
 
-_AUTOPILOT = {Flavour.ARDUPILOT: mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, Flavour.PX4: mavlink.MAV_AUTOPILOT_PX4,
-              Flavour.GENERIC: mavlink.MAV_AUTOPILOT_GENERIC}
+_AUTOPILOT = {
+    Flavour.ARDUPILOT: mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+    Flavour.PX4: mavlink.MAV_AUTOPILOT_PX4,
+    Flavour.GENERIC: mavlink.MAV_AUTOPILOT_GENERIC,
+}
 _BY_AUTOPILOT = {mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: Flavour.ARDUPILOT, mavlink.MAV_AUTOPILOT_PX4: Flavour.PX4}
 #: The flavours a mission can be laid out in (files, ``plan --flavour``, the simulated vehicle).
 LAYOUTS = (Flavour.ARDUPILOT, Flavour.PX4)

@@ -21,11 +21,16 @@ RALLY = mavlink.MAV_MISSION_TYPE_RALLY
 MISSION_TYPE_NAMES = {MISSION: "mission", FENCE: "fence", RALLY: "rally"}
 
 #: Frames whose x/y are latitude/longitude in degE7.
-GLOBAL_FRAMES = frozenset({
-    mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
-})
+GLOBAL_FRAMES = frozenset(
+    {
+        mavlink.MAV_FRAME_GLOBAL,
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        mavlink.MAV_FRAME_GLOBAL_INT,
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+        mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -92,8 +97,7 @@ class Mission:
     @classmethod
     def renumbered(cls, items, mission_type: int = MISSION) -> Mission:
         """A mission from items in order, seq set to 0..n-1 and mission_type to ``mission_type``."""
-        return cls(tuple(replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items)),
-                   mission_type)
+        return cls(tuple(replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items)), mission_type)
 
 
 def home_item(lat_deg: float, lon_deg: float, alt_amsl_m: float) -> MissionItem:
@@ -103,8 +107,14 @@ def home_item(lat_deg: float, lon_deg: float, alt_amsl_m: float) -> MissionItem:
     >>> (it.x, it.y, it.z, frame_name(it.frame))
     (360000000, 1270000000, 52.5, 'GLOBAL')
     """
-    return MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
-                       x=round(lat_deg * 1e7), y=round(lon_deg * 1e7), z=float(alt_amsl_m))
+    return MissionItem(
+        seq=0,
+        frame=mavlink.MAV_FRAME_GLOBAL,
+        command=mavlink.MAV_CMD_NAV_WAYPOINT,
+        x=round(lat_deg * 1e7),
+        y=round(lon_deg * 1e7),
+        z=float(alt_amsl_m),
+    )
 
 
 def frame_name(frame: int) -> str:

@@ -32,10 +32,21 @@ def item_from_message(m) -> MissionItem:
     if m.get_type() == "MISSION_ITEM":
         scale = legacy_xy_scale(m.frame)
         x, y = round(x * scale), round(y * scale)
-    return MissionItem(seq=m.seq, frame=m.frame, command=m.command, current=m.current,
-                       autocontinue=m.autocontinue, param1=m.param1, param2=m.param2,
-                       param3=m.param3, param4=m.param4, x=int(x), y=int(y), z=m.z,
-                       mission_type=getattr(m, "mission_type", MISSION))
+    return MissionItem(
+        seq=m.seq,
+        frame=m.frame,
+        command=m.command,
+        current=m.current,
+        autocontinue=m.autocontinue,
+        param1=m.param1,
+        param2=m.param2,
+        param3=m.param3,
+        param4=m.param4,
+        x=int(x),
+        y=int(y),
+        z=m.z,
+        mission_type=getattr(m, "mission_type", MISSION),
+    )
 
 
 def check_mission_type(mission_type: int) -> int:
@@ -47,14 +58,38 @@ def check_mission_type(mission_type: int) -> int:
 def item_int_fields(item: MissionItem) -> tuple:
     """The fields of MISSION_ITEM_INT after its target ids, in order, for ``item``
     (``mav.mission_item_int_send(target_system, target_component, *item_int_fields(item))``)."""
-    return (item.seq, item.frame, item.command, item.current, item.autocontinue, item.param1,
-            item.param2, item.param3, item.param4, int(item.x), int(item.y), item.z,
-            item.mission_type)
+    return (
+        item.seq,
+        item.frame,
+        item.command,
+        item.current,
+        item.autocontinue,
+        item.param1,
+        item.param2,
+        item.param3,
+        item.param4,
+        int(item.x),
+        int(item.y),
+        item.z,
+        item.mission_type,
+    )
 
 
 def item_float_fields(item: MissionItem) -> tuple:
     """The same for the legacy MISSION_ITEM: x/y scaled by :func:`legacy_xy_scale`."""
     scale = legacy_xy_scale(item.frame)
-    return (item.seq, item.frame, item.command, item.current, item.autocontinue, item.param1,
-            item.param2, item.param3, item.param4, item.x / scale, item.y / scale, item.z,
-            item.mission_type)
+    return (
+        item.seq,
+        item.frame,
+        item.command,
+        item.current,
+        item.autocontinue,
+        item.param1,
+        item.param2,
+        item.param3,
+        item.param4,
+        item.x / scale,
+        item.y / scale,
+        item.z,
+        item.mission_type,
+    )

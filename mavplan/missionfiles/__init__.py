@@ -30,8 +30,7 @@ def suffix_of(path: str | Path, field: str = "file") -> str:
     """The mission-file suffix of ``path``; InputError naming the suffix when it is not one."""
     s = Path(path).suffix.lower()
     if s not in _READERS:
-        raise InputError(field, str(path), f"unknown mission file suffix {s or '(none)'!r}: "
-                         f"use {', '.join(SUFFIXES)}")
+        raise InputError(field, str(path), f"unknown mission file suffix {s or '(none)'!r}: use {', '.join(SUFFIXES)}")
     return s
 
 
@@ -91,5 +90,15 @@ def export_route(path: str | Path, scenario, route_km, flavour: Flavour | str = 
     return write_mission(path, mission, scenario=scenario, flavour=flavour)
 
 
-__all__ = ["SUFFIXES", "FenceCircle", "FencePolygon", "MissionFile", "export_route", "read_mission",
-           "read_mission_file", "suffix_of", "write_mission", "write_mission_file"]
+__all__ = [
+    "SUFFIXES",
+    "FenceCircle",
+    "FencePolygon",
+    "MissionFile",
+    "export_route",
+    "read_mission",
+    "read_mission_file",
+    "suffix_of",
+    "write_mission",
+    "write_mission_file",
+]

@@ -67,20 +67,32 @@ def _circle_ring(lat: float, lon: float, radius_m: float, origin=None) -> list[l
 
 def geojson_dict(mf: MissionFile, pk_level: float = DEFAULT_FENCE_PK) -> dict[str, Any]:
     features: list[dict[str, Any]] = []
-    route = [it for it in mf.mission.items
-             if it.is_global and (it.seq == 0 or it.command == mavlink.MAV_CMD_NAV_WAYPOINT)]
+    route = [
+        it for it in mf.mission.items if it.is_global and (it.seq == 0 or it.command == mavlink.MAV_CMD_NAV_WAYPOINT)
+    ]
     if len(route) >= 2:
         wp_alt = next((it.z for it in route[1:]), None)
-        features.append({"type": "Feature",
-                         "geometry": {"type": "LineString", "coordinates": [[it.y / 1e7, it.x / 1e7] for it in route]},
-                         "properties": {"kind": "route", "name": mf.name, "altitude_m": _j(wp_alt)}})
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "LineString", "coordinates": [[it.y / 1e7, it.x / 1e7] for it in route]},
+                "properties": {"kind": "route", "name": mf.name, "altitude_m": _j(wp_alt)},
+            }
+        )
     for it in mf.mission.items:
         props: dict[str, Any] = {
-            "kind": "mission_item", "seq": it.seq,
-            "command": it.command, "command_name": command_name(it.command),
-            "frame": it.frame, "frame_name": frame_name(it.frame),
-            "current": it.current, "autocontinue": it.autocontinue,
-            "param1": _j(it.param1), "param2": _j(it.param2), "param3": _j(it.param3), "param4": _j(it.param4),
+            "kind": "mission_item",
+            "seq": it.seq,
+            "command": it.command,
+            "command_name": command_name(it.command),
+            "frame": it.frame,
+            "frame_name": frame_name(it.frame),
+            "current": it.current,
+            "autocontinue": it.autocontinue,
+            "param1": _j(it.param1),
+            "param2": _j(it.param2),
+            "param3": _j(it.param3),
+            "param4": _j(it.param4),
             "altitude_m": _j(it.z),
         }
         if it.is_global:
@@ -90,23 +102,45 @@ def geojson_dict(mf: MissionFile, pk_level: float = DEFAULT_FENCE_PK) -> dict[st
             props["x"], props["y"] = it.x, it.y
         features.append({"type": "Feature", "geometry": geometry, "properties": props})
     for c in mf.circles:
-        props = {"kind": "threat", "radius_m": float(c.radius_m), "center_lat_deg": c.lat_deg,
-                 "center_lon_deg": c.lon_deg, "sigma_km": c.sigma_km, "pk_max": c.pk_max, "id": c.threat_id,
-                 "inclusion": bool(c.inclusion), "pk_level": pk_level}
-        geometry = ({"type": "Polygon", "coordinates": [_circle_ring(c.lat_deg, c.lon_deg, c.radius_m, mf.origin)]}
-                    if c.radius_m > 0 else {"type": "Point", "coordinates": [c.lon_deg, c.lat_deg]})
+        props = {
+            "kind": "threat",
+            "radius_m": float(c.radius_m),
+            "center_lat_deg": c.lat_deg,
+            "center_lon_deg": c.lon_deg,
+            "sigma_km": c.sigma_km,
+            "pk_max": c.pk_max,
+            "id": c.threat_id,
+            "inclusion": bool(c.inclusion),
+            "pk_level": pk_level,
+        }
+        geometry = (
+            {"type": "Polygon", "coordinates": [_circle_ring(c.lat_deg, c.lon_deg, c.radius_m, mf.origin)]}
+            if c.radius_m > 0
+            else {"type": "Point", "coordinates": [c.lon_deg, c.lat_deg]}
+        )
         features.append({"type": "Feature", "geometry": geometry, "properties": props})
     for p in mf.polygons:
         ring = [[lo, la] for la, lo in p.vertices_deg]
         if ring:
             ring.append(ring[0])
-        features.append({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [ring]},
-                         "properties": {"kind": "fence_polygon", "inclusion": bool(p.inclusion)}})
-    return {"type": "FeatureCollection",
-            "mavplan": {"format": FORMAT_VERSION, "name": mf.name, "flavour": mf.flavour,
-                        "cruise_speed_m_s": mf.cruise_speed_m_s,
-                        "origin": list(mf.origin) if mf.origin is not None else None},
-            "features": features}
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Polygon", "coordinates": [ring]},
+                "properties": {"kind": "fence_polygon", "inclusion": bool(p.inclusion)},
+            }
+        )
+    return {
+        "type": "FeatureCollection",
+        "mavplan": {
+            "format": FORMAT_VERSION,
+            "name": mf.name,
+            "flavour": mf.flavour,
+            "cruise_speed_m_s": mf.cruise_speed_m_s,
+            "origin": list(mf.origin) if mf.origin is not None else None,
+        },
+        "features": features,
+    }
 
 
 def format_geojson(mf: MissionFile) -> str:
@@ -145,16 +179,20 @@ def _point(geom: Any, where: str) -> tuple[float, float]:
     if not isinstance(geom, dict) or geom.get("type") != "Point":
         raise MissionFileError(f"{where}.geometry", None, "must be a Point for an item in a global frame")
     c = geom.get("coordinates")
-    if (not isinstance(c, list) or len(c) < 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in c[:2])):
+    if (
+        not isinstance(c, list)
+        or len(c) < 2
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in c[:2])
+    ):
         raise MissionFileError(f"{where}.geometry.coordinates", c, "must be [lon, lat]")
     return float(c[1]), float(c[0])
 
 
 def geojson_from_dict(root: Any, source: str = "<geojson>") -> MissionFile:
     if not isinstance(root, dict) or root.get("type") != "FeatureCollection":
-        raise MissionFileError("type", root.get("type") if isinstance(root, dict) else None,
-                               "must be a GeoJSON FeatureCollection")
+        raise MissionFileError(
+            "type", root.get("type") if isinstance(root, dict) else None, "must be a GeoJSON FeatureCollection"
+        )
     feats = root.get("features")
     if not isinstance(feats, list):
         raise MissionFileError("features", None, "must be a list")
@@ -183,10 +221,20 @@ def geojson_from_dict(root: Any, source: str = "<geojson>") -> MissionFile:
             else:
                 x, y = _int(props, "x", pw, 0), _int(props, "y", pw, 0)
             z = _float(props, "altitude_m", pw)
-            by_seq[seq] = MissionItem(seq=seq, frame=frame, command=command, current=current,
-                                      autocontinue=autocontinue, param1=_float(props, "param1", pw),
-                                      param2=_float(props, "param2", pw), param3=_float(props, "param3", pw),
-                                      param4=_float(props, "param4", pw), x=x, y=y, z=z)
+            by_seq[seq] = MissionItem(
+                seq=seq,
+                frame=frame,
+                command=command,
+                current=current,
+                autocontinue=autocontinue,
+                param1=_float(props, "param1", pw),
+                param2=_float(props, "param2", pw),
+                param3=_float(props, "param3", pw),
+                param4=_float(props, "param4", pw),
+                x=x,
+                y=y,
+                z=z,
+            )
         elif kind == "threat":
             lat = _float(props, "center_lat_deg", pw, nullable=False)
             lon = _float(props, "center_lon_deg", pw, nullable=False)
@@ -196,11 +244,17 @@ def geojson_from_dict(root: Any, source: str = "<geojson>") -> MissionFile:
                 raise MissionFileError(f"{pw}.radius_m", radius, "must be a finite number >= 0")
             sigma, pk = props.get("sigma_km"), props.get("pk_max")
             tid = props.get("id")
-            circles.append(FenceCircle(lat_deg=lat, lon_deg=lon, radius_m=radius,
-                                       inclusion=bool(props.get("inclusion", False)),
-                                       sigma_km=float(sigma) if isinstance(sigma, (int, float)) else None,
-                                       pk_max=float(pk) if isinstance(pk, (int, float)) else None,
-                                       threat_id=tid if isinstance(tid, int) and not isinstance(tid, bool) else None))
+            circles.append(
+                FenceCircle(
+                    lat_deg=lat,
+                    lon_deg=lon,
+                    radius_m=radius,
+                    inclusion=bool(props.get("inclusion", False)),
+                    sigma_km=float(sigma) if isinstance(sigma, (int, float)) else None,
+                    pk_max=float(pk) if isinstance(pk, (int, float)) else None,
+                    threat_id=tid if isinstance(tid, int) and not isinstance(tid, bool) else None,
+                )
+            )
         elif kind == "fence_polygon":
             geom = f.get("geometry")
             try:
@@ -212,29 +266,42 @@ def geojson_from_dict(root: Any, source: str = "<geojson>") -> MissionFile:
                 verts = verts[:-1]
             polygons.append(FencePolygon(vertices_deg=verts, inclusion=bool(props.get("inclusion", True))))
     if not by_seq:
-        raise MissionFileError("features", None, "no mission items (Features with properties.kind = "
-                               "'mission_item'): only GeoJSON written by mavplan can be read as a mission")
+        raise MissionFileError(
+            "features",
+            None,
+            "no mission items (Features with properties.kind = "
+            "'mission_item'): only GeoJSON written by mavplan can be read as a mission",
+        )
     missing = sorted(set(range(len(by_seq))) - set(by_seq))
     if missing:
         raise MissionFileError("features", missing[0], "mission item seq missing (seq must run 0, 1, 2, ...)")
     flavour = Flavour(meta["flavour"]) if meta.get("flavour") in LAYOUT_NAMES else None
     cruise = meta.get("cruise_speed_m_s")
     origin = meta.get("origin")
-    if not (isinstance(origin, list) and len(origin) == 3
-            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in origin)):
+    if not (
+        isinstance(origin, list)
+        and len(origin) == 3
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in origin)
+    ):
         origin = None
-    return MissionFile(mission=Mission(tuple(by_seq[i] for i in range(len(by_seq))), MISSION),
-                       flavour=flavour, circles=tuple(circles), polygons=tuple(polygons),
-                       cruise_speed_m_s=float(cruise) if isinstance(cruise, (int, float)) else None,
-                       name=meta.get("name") if isinstance(meta.get("name"), str) else None,
-                       origin=tuple(float(v) for v in origin) if origin is not None else None)
+    return MissionFile(
+        mission=Mission(tuple(by_seq[i] for i in range(len(by_seq))), MISSION),
+        flavour=flavour,
+        circles=tuple(circles),
+        polygons=tuple(polygons),
+        cruise_speed_m_s=float(cruise) if isinstance(cruise, (int, float)) else None,
+        name=meta.get("name") if isinstance(meta.get("name"), str) else None,
+        origin=tuple(float(v) for v in origin) if origin is not None else None,
+    )
 
 
 def parse_geojson(text: str, source: str = "<geojson>") -> MissionFile:
     try:
         root = json.loads(text)
     except json.JSONDecodeError as e:
-        raise MissionFileError(f"{source}: line {e.lineno} column {e.colno}", None, f"malformed JSON: {e.msg}") from None
+        raise MissionFileError(
+            f"{source}: line {e.lineno} column {e.colno}", None, f"malformed JSON: {e.msg}"
+        ) from None
     try:
         return geojson_from_dict(root, source)
     except MissionFileError as e:

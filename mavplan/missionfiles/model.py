@@ -85,8 +85,7 @@ class MissionFile:
             raise MissionFileError("mission", None, "is empty: a mission file needs the home item at seq 0")
         h = self.mission[0]
         if not h.is_global:
-            raise MissionFileError("mission[0].frame", h.frame,
-                                   "item 0 must be the home position, in a global frame")
+            raise MissionFileError("mission[0].frame", h.frame, "item 0 must be the home position, in a global frame")
         return h
 
     def fence_mission(self) -> Mission:
@@ -94,26 +93,56 @@ class MissionFile:
         vertex count) then circles (param1 = radius m), the order MAVSDK's .plan import uses."""
         items = []
         for poly in self.polygons:
-            cmd = (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION if poly.inclusion
-                   else mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+            cmd = (
+                mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+                if poly.inclusion
+                else mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+            )
             for lat, lon in poly.vertices_deg:
-                items.append(MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=cmd,
-                                         param1=float(len(poly.vertices_deg)),
-                                         x=deg_to_e7(lat), y=deg_to_e7(lon), mission_type=FENCE))
+                items.append(
+                    MissionItem(
+                        seq=0,
+                        frame=mavlink.MAV_FRAME_GLOBAL,
+                        command=cmd,
+                        param1=float(len(poly.vertices_deg)),
+                        x=deg_to_e7(lat),
+                        y=deg_to_e7(lon),
+                        mission_type=FENCE,
+                    )
+                )
         for c in self.circles:
-            cmd = (mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION if c.inclusion
-                   else mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION)
-            items.append(MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=cmd,
-                                     param1=float(c.radius_m), x=deg_to_e7(c.lat_deg),
-                                     y=deg_to_e7(c.lon_deg), mission_type=FENCE))
+            cmd = (
+                mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+                if c.inclusion
+                else mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+            )
+            items.append(
+                MissionItem(
+                    seq=0,
+                    frame=mavlink.MAV_FRAME_GLOBAL,
+                    command=cmd,
+                    param1=float(c.radius_m),
+                    x=deg_to_e7(c.lat_deg),
+                    y=deg_to_e7(c.lon_deg),
+                    mission_type=FENCE,
+                )
+            )
         return Mission.renumbered(items, FENCE)
 
     def rally_mission(self) -> Mission:
         """The rally points as RALLY mission items (NAV_RALLY_POINT, frame GLOBAL_RELATIVE_ALT)."""
-        items = [MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                             command=mavlink.MAV_CMD_NAV_RALLY_POINT, x=deg_to_e7(lat), y=deg_to_e7(lon),
-                             z=float(alt), mission_type=RALLY)
-                 for lat, lon, alt in self.rally]
+        items = [
+            MissionItem(
+                seq=0,
+                frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                command=mavlink.MAV_CMD_NAV_RALLY_POINT,
+                x=deg_to_e7(lat),
+                y=deg_to_e7(lon),
+                z=float(alt),
+                mission_type=RALLY,
+            )
+            for lat, lon, alt in self.rally
+        ]
         return Mission.renumbered(items, RALLY)
 
 
@@ -130,8 +159,17 @@ def circles_from_scenario(scenario, level: float = DEFAULT_FENCE_PK) -> tuple[Fe
     out = []
     for t, la, lo, r in zip(scenario.threats, np.atleast_1d(lat), np.atleast_1d(lon), radius_km):
         if r > 0.0:
-            out.append(FenceCircle(lat_deg=float(la), lon_deg=float(lo), radius_m=float(r) * 1000.0,
-                                   inclusion=False, sigma_km=t.sigma_km, pk_max=t.pk_max, threat_id=t.id))
+            out.append(
+                FenceCircle(
+                    lat_deg=float(la),
+                    lon_deg=float(lo),
+                    radius_m=float(r) * 1000.0,
+                    inclusion=False,
+                    sigma_km=t.sigma_km,
+                    pk_max=t.pk_max,
+                    threat_id=t.id,
+                )
+            )
     return tuple(out)
 
 
@@ -165,11 +203,18 @@ def position_from_file(frame: int, p5: float, p6: float, where: str) -> tuple[in
     return int(x), int(y)
 
 
-_LOCAL_FRAMES = frozenset({
-    mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_ENU, mavlink.MAV_FRAME_LOCAL_OFFSET_NED,
-    mavlink.MAV_FRAME_BODY_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED, mavlink.MAV_FRAME_BODY_FRD,
-    mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_LOCAL_FLU,
-})
+_LOCAL_FRAMES = frozenset(
+    {
+        mavlink.MAV_FRAME_LOCAL_NED,
+        mavlink.MAV_FRAME_LOCAL_ENU,
+        mavlink.MAV_FRAME_LOCAL_OFFSET_NED,
+        mavlink.MAV_FRAME_BODY_NED,
+        mavlink.MAV_FRAME_BODY_OFFSET_NED,
+        mavlink.MAV_FRAME_BODY_FRD,
+        mavlink.MAV_FRAME_LOCAL_FRD,
+        mavlink.MAV_FRAME_LOCAL_FLU,
+    }
+)
 
 
 def check_item_numbers(frame: int, command: int, current: int, autocontinue: int, where: str) -> None:
@@ -184,5 +229,15 @@ def check_item_numbers(frame: int, command: int, current: int, autocontinue: int
         raise MissionFileError(where, autocontinue, "autocontinue must be 0 or 1")
 
 
-__all__ = ["FenceCircle", "FencePolygon", "MissionFile", "MISSION", "FENCE", "RALLY",
-           "circles_from_scenario", "flavour_of_firmware", "position_to_file", "position_from_file"]
+__all__ = [
+    "FenceCircle",
+    "FencePolygon",
+    "MissionFile",
+    "MISSION",
+    "FENCE",
+    "RALLY",
+    "circles_from_scenario",
+    "flavour_of_firmware",
+    "position_to_file",
+    "position_from_file",
+]

@@ -55,9 +55,12 @@ DEFAULT_CRUISE_SPEED_M_S = 15.0
 DEFAULT_HOVER_SPEED_M_S = 5.0
 
 _ALT_MODE = {  # QGroundControlQmlGlobal::AltMode of a frame
-    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: 1,
-    mavlink.MAV_FRAME_GLOBAL: 2, mavlink.MAV_FRAME_GLOBAL_INT: 2,
-    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: 4, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: 4,
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: 1,
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: 1,
+    mavlink.MAV_FRAME_GLOBAL: 2,
+    mavlink.MAV_FRAME_GLOBAL_INT: 2,
+    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: 4,
+    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: 4,
 }
 
 
@@ -92,13 +95,18 @@ def plan_dict(mf: MissionFile) -> dict[str, Any]:
         items.append(d)
     circles = []
     for c in mf.circles:
-        cd: dict[str, Any] = {"circle": {"center": [c.lat_deg, c.lon_deg], "radius": float(c.radius_m)},
-                              "inclusion": bool(c.inclusion), "version": 1}
+        cd: dict[str, Any] = {
+            "circle": {"center": [c.lat_deg, c.lon_deg], "radius": float(c.radius_m)},
+            "inclusion": bool(c.inclusion),
+            "version": 1,
+        }
         if c.sigma_km is not None or c.pk_max is not None or c.threat_id is not None:
             cd["mavplan_threat"] = {"sigma_km": c.sigma_km, "pk_max": c.pk_max, "id": c.threat_id}
         circles.append(cd)
-    polygons = [{"inclusion": bool(p.inclusion), "polygon": [[la, lo] for la, lo in p.vertices_deg], "version": 1}
-                for p in mf.polygons]
+    polygons = [
+        {"inclusion": bool(p.inclusion), "polygon": [[la, lo] for la, lo in p.vertices_deg], "version": 1}
+        for p in mf.polygons
+    ]
     return {
         "fileType": "Plan",
         "version": 1,
@@ -160,8 +168,9 @@ def _param(v, name: str) -> float:
 def _latlon(v, name: str, need_alt: bool) -> tuple[float, ...]:
     n = 3 if need_alt else 2
     if not isinstance(v, list) or len(v) < n:
-        raise MissionFileError(name, v if not isinstance(v, (dict,)) else None,
-                               f"must be [lat, lon{', alt' if need_alt else ''}]")
+        raise MissionFileError(
+            name, v if not isinstance(v, (dict,)) else None, f"must be [lat, lon{', alt' if need_alt else ''}]"
+        )
     out = []
     for i, c in enumerate(v[:n]):
         if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
@@ -195,8 +204,17 @@ def plan_from_dict(root: Any, source: str = "<plan>") -> MissionFile:
     hover = _get(m, "hoverSpeed", "mission", "number", required=False)
     hlat, hlon, halt = _latlon(_get(m, "plannedHomePosition", "mission", list), "mission.plannedHomePosition", True)
     home_x, home_y = position_from_file(mavlink.MAV_FRAME_GLOBAL, hlat, hlon, "mission.plannedHomePosition")
-    items = [MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
-                         current=1, x=home_x, y=home_y, z=halt)]
+    items = [
+        MissionItem(
+            seq=0,
+            frame=mavlink.MAV_FRAME_GLOBAL,
+            command=mavlink.MAV_CMD_NAV_WAYPOINT,
+            current=1,
+            x=home_x,
+            y=home_y,
+            z=halt,
+        )
+    ]
     for i, obj in enumerate(_get(m, "items", "mission", list)):
         where = f"mission.items[{i}]"
         if not isinstance(obj, dict):
@@ -204,8 +222,11 @@ def plan_from_dict(root: Any, source: str = "<plan>") -> MissionFile:
         kind = _get(obj, "type", where, str)
         if kind == "ComplexItem":
             ctype = obj.get("complexItemType")
-            raise MissionFileError(f"{where}.complexItemType", ctype,
-                                   "complex items (survey, corridor scan, landing pattern) are not supported")
+            raise MissionFileError(
+                f"{where}.complexItemType",
+                ctype,
+                "complex items (survey, corridor scan, landing pattern) are not supported",
+            )
         if kind != "SimpleItem":
             raise MissionFileError(f"{where}.type", kind, "must be 'SimpleItem'")
         command = _int(_get(obj, "command", where, "number"), f"{where}.command")
@@ -219,9 +240,22 @@ def plan_from_dict(root: Any, source: str = "<plan>") -> MissionFile:
         p5 = 0.0 if params[4] is None else p[4]
         p6 = 0.0 if params[5] is None else p[5]
         x, y = position_from_file(frame, p5, p6, f"{where}.params")
-        items.append(MissionItem(seq=len(items), frame=frame, command=command, current=0,
-                                 autocontinue=autocontinue, param1=p[0], param2=p[1], param3=p[2],
-                                 param4=p[3], x=x, y=y, z=p[6]))
+        items.append(
+            MissionItem(
+                seq=len(items),
+                frame=frame,
+                command=command,
+                current=0,
+                autocontinue=autocontinue,
+                param1=p[0],
+                param2=p[1],
+                param3=p[2],
+                param4=p[3],
+                x=x,
+                y=y,
+                z=p[6],
+            )
+        )
 
     fence = _get(root, "geoFence", "", dict, required=False, default={})
     circles, polygons = [], []
@@ -239,11 +273,17 @@ def plan_from_dict(root: Any, source: str = "<plan>") -> MissionFile:
             if not math.isfinite(radius) or radius < 0:
                 raise MissionFileError(f"{where}.circle.radius", radius, "must be a finite number >= 0")
             extra = c.get("mavplan_threat") if isinstance(c.get("mavplan_threat"), dict) else {}
-            circles.append(FenceCircle(lat_deg=lat, lon_deg=lon, radius_m=radius,
-                                       inclusion=bool(_get(c, "inclusion", where, bool)),
-                                       sigma_km=_opt_float(extra.get("sigma_km")),
-                                       pk_max=_opt_float(extra.get("pk_max")),
-                                       threat_id=extra.get("id") if isinstance(extra.get("id"), int) else None))
+            circles.append(
+                FenceCircle(
+                    lat_deg=lat,
+                    lon_deg=lon,
+                    radius_m=radius,
+                    inclusion=bool(_get(c, "inclusion", where, bool)),
+                    sigma_km=_opt_float(extra.get("sigma_km")),
+                    pk_max=_opt_float(extra.get("pk_max")),
+                    threat_id=extra.get("id") if isinstance(extra.get("id"), int) else None,
+                )
+            )
         for i, poly in enumerate(_get(fence, "polygons", "geoFence", list, required=False, default=[])):
             where = f"geoFence.polygons[{i}]"
             if not isinstance(poly, dict):
@@ -264,7 +304,9 @@ def plan_from_dict(root: Any, source: str = "<plan>") -> MissionFile:
     return MissionFile(
         mission=Mission(tuple(items), MISSION),
         flavour=flavour_of_firmware(firmware),
-        circles=tuple(circles), polygons=tuple(polygons), rally=tuple(rally),
+        circles=tuple(circles),
+        polygons=tuple(polygons),
+        rally=tuple(rally),
         cruise_speed_m_s=None if cruise is None else float(cruise),
         hover_speed_m_s=None if hover is None else float(hover),
         vehicle_type=None if vehicle is None else int(vehicle),
@@ -279,7 +321,9 @@ def parse_plan(text: str, source: str = "<plan>") -> MissionFile:
     try:
         root = json.loads(text)
     except json.JSONDecodeError as e:
-        raise MissionFileError(f"{source}: line {e.lineno} column {e.colno}", None, f"malformed JSON: {e.msg}") from None
+        raise MissionFileError(
+            f"{source}: line {e.lineno} column {e.colno}", None, f"malformed JSON: {e.msg}"
+        ) from None
     try:
         return plan_from_dict(root, source)
     except MissionFileError as e:

@@ -50,10 +50,24 @@ def format_waypoints(mission: Mission) -> str:
             xs, ys = f"{x:.8f}", f"{y:.8f}"
         else:
             xs, ys = _num(x), _num(y)
-        lines.append("\t".join([
-            str(it.seq), str(it.current), str(it.frame), str(it.command),
-            _num(it.param1), _num(it.param2), _num(it.param3), _num(it.param4),
-            xs, ys, _num(it.z), str(it.autocontinue)]))
+        lines.append(
+            "\t".join(
+                [
+                    str(it.seq),
+                    str(it.current),
+                    str(it.frame),
+                    str(it.command),
+                    _num(it.param1),
+                    _num(it.param2),
+                    _num(it.param3),
+                    _num(it.param4),
+                    xs,
+                    ys,
+                    _num(it.z),
+                    str(it.autocontinue),
+                ]
+            )
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -72,8 +86,9 @@ def parse_waypoints(text: str, source: str = "<text>") -> MissionFile:
         lines[0] = lines[0][1:]
     if not lines or lines[0].strip() != HEADER:
         got = lines[0].strip() if lines else ""
-        raise MissionFileError(f"{source}: line 1", got[:40] or None,
-                               f"not a QGC WPL 110 file (the first line must be '{HEADER}')")
+        raise MissionFileError(
+            f"{source}: line 1", got[:40] or None, f"not a QGC WPL 110 file (the first line must be '{HEADER}')"
+        )
     items = []
     for lineno, raw in enumerate(lines[1:], start=2):
         line = raw.strip()
@@ -89,8 +104,9 @@ def parse_waypoints(text: str, source: str = "<text>") -> MissionFile:
             seq, current, frame, command = (int(c) for c in cols[0:4])
             autocontinue = int(cols[11])
         except ValueError:
-            raise MissionFileError(where, None, "columns 1-4 and 12 (seq, current, frame, command, "
-                                   "autocontinue) must be integers") from None
+            raise MissionFileError(
+                where, None, "columns 1-4 and 12 (seq, current, frame, command, autocontinue) must be integers"
+            ) from None
         try:
             p1, p2, p3, p4, p5, p6, p7 = (float(c) for c in cols[4:11])
         except ValueError:
@@ -103,9 +119,22 @@ def parse_waypoints(text: str, source: str = "<text>") -> MissionFile:
         if math.isinf(p7):
             raise MissionFileError(where, p7, "altitude must be finite")
         x, y = position_from_file(frame, p5, p6, where)
-        items.append(MissionItem(seq=seq, frame=frame, command=command, current=current,
-                                 autocontinue=autocontinue, param1=p1, param2=p2, param3=p3,
-                                 param4=p4, x=x, y=y, z=p7))
+        items.append(
+            MissionItem(
+                seq=seq,
+                frame=frame,
+                command=command,
+                current=current,
+                autocontinue=autocontinue,
+                param1=p1,
+                param2=p2,
+                param3=p3,
+                param4=p4,
+                x=x,
+                y=y,
+                z=p7,
+            )
+        )
     return MissionFile(mission=Mission(tuple(items), MISSION), flavour=None)
 
 

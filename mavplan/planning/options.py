@@ -43,5 +43,14 @@ class PlanOptions:
             raise PlanningError(f"search must be one of {SEARCHES}, got {self.search!r}")
         edge = self.edge_cost or ("length" if self.paper else "exposure")
         pr = (not self.paper) if self.prune is None else self.prune
-        return PlanOptions(self.method, self.paper, edge, pr, self.length_weight, self.rel_tol,
-                           self.prune_tol, self.slsqp_jac, self.search)
+        return PlanOptions(
+            self.method,
+            self.paper,
+            edge,
+            pr,
+            self.length_weight,
+            self.rel_tol,
+            self.prune_tol,
+            self.slsqp_jac,
+            self.search,
+        )

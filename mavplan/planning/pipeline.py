@@ -46,8 +46,11 @@ class RouteEval:
         return cls(P, float(np.exp(-J.sum())), np.exp(-J), path_cost(P, field, worst, length_weight))
 
     def to_dict(self) -> dict:
-        return {"waypoints_km": self.waypoints_km.tolist(), "survivability": self.survivability,
-                "segments": self.segments.tolist()}
+        return {
+            "waypoints_km": self.waypoints_km.tolist(),
+            "survivability": self.survivability,
+            "segments": self.segments.tolist(),
+        }
 
 
 @dataclass(frozen=True)
@@ -66,9 +69,16 @@ class PlanResult:
 
     def to_dict(self) -> dict:
         """The report object of ``mavplan plan --json``."""
-        return {"scenario": self.scenario, "method": self.method, "paper": self.paper,
-                "initial": self.initial.to_dict(), "optimized": self.optimized.to_dict(),
-                "sweeps": self.sweeps, "pruned": self.pruned, "timing_s": dict(self.timing_s)}
+        return {
+            "scenario": self.scenario,
+            "method": self.method,
+            "paper": self.paper,
+            "initial": self.initial.to_dict(),
+            "optimized": self.optimized.to_dict(),
+            "sweeps": self.sweeps,
+            "pruned": self.pruned,
+            "timing_s": dict(self.timing_s),
+        }
 
 
 def warm_up() -> None:
@@ -83,13 +93,29 @@ def plan(scenario: Scenario, options: PlanOptions | None = None, **kw) -> PlanRe
     """Plan the scenario's route: Voronoi + Dijkstra, then VVCO (or SLSQP), then pruning."""
     opts = (options or PlanOptions(**kw)).resolved()
     field = ThreatField.from_scenario(scenario)
-    return plan_route(field, scenario.area.lower_km, scenario.area.upper_km, scenario.route.start_km,
-                      scenario.route.goal_km, worst=scenario.aggregation == "worst", options=opts,
-                      name=scenario.name)
+    return plan_route(
+        field,
+        scenario.area.lower_km,
+        scenario.area.upper_km,
+        scenario.route.start_km,
+        scenario.route.goal_km,
+        worst=scenario.aggregation == "worst",
+        options=opts,
+        name=scenario.name,
+    )
 
 
-def plan_route(field: ThreatField, lower_km, upper_km, start_km, goal_km, *, worst: bool = False,
-               options: PlanOptions | None = None, name: str = "route") -> PlanResult:
+def plan_route(
+    field: ThreatField,
+    lower_km,
+    upper_km,
+    start_km,
+    goal_km,
+    *,
+    worst: bool = False,
+    options: PlanOptions | None = None,
+    name: str = "route",
+) -> PlanResult:
     """The array-level pipeline (used by :func:`plan` and by replanning from a new start)."""
     opts = (options or PlanOptions()).resolved()
     lo = np.asarray(lower_km, dtype=float)
@@ -104,28 +130,32 @@ def plan_route(field: ThreatField, lower_km, upper_km, start_km, goal_km, *, wor
         # instead of some twenty (on paper-400km, scanning this first stage too took the plan
         # from 11 to 22 ms for a J lower by 0.004)
         first = "nearest" if opts.prune else opts.search
-        res = vvco(initial_path, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol,
-                   search=first)
+        res = vvco(initial_path, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=first)
         path, sweeps, history = res.path_km, res.sweeps, res.history
     else:
         res = simultaneous(initial_path, field, lo, hi, worst=worst, length_weight=lam, jac=opts.slsqp_jac)
         path, sweeps, history = res.path_km, res.iterations, ()
     pruned = 0
     if opts.prune:
-        pr = prune(path, field, lo, hi, worst=worst, length_weight=lam, tol=opts.prune_tol,
-                   rel_tol=opts.rel_tol)
+        pr = prune(path, field, lo, hi, worst=worst, length_weight=lam, tol=opts.prune_tol, rel_tol=opts.rel_tol)
         if pr.removed or (opts.method == "vvco" and opts.search == "global"):
-            polished = vvco(pr.path_km, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol,
-                            search=opts.search)
+            polished = vvco(
+                pr.path_km, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=opts.search
+            )
             initial_cost = path_cost(initial_path, field, worst, lam)
             if polished.cost <= initial_cost:  # pruning never makes the plan worse than step 1
                 path, pruned = polished.path_km, pr.removed
     t2 = time.perf_counter()
     return PlanResult(
-        scenario=name, method=opts.method, paper=opts.paper,
+        scenario=name,
+        method=opts.method,
+        paper=opts.paper,
         initial=RouteEval.of(initial_path, field, worst, lam),
         optimized=RouteEval.of(path, field, worst, lam),
-        sweeps=int(sweeps), pruned=int(pruned),
+        sweeps=int(sweeps),
+        pruned=int(pruned),
         timing_s={"roadmap": t1 - t0, "optimize": t2 - t1, "total": t2 - t0},
-        roadmap=rm, history=tuple(history), search=opts.search,
+        roadmap=rm,
+        history=tuple(history),
+        search=opts.search,
     )

@@ -66,19 +66,28 @@ class _Path:
         # segments i of Q: unchanged before lo_pt - 1 and after hi_pt (shifted)
         s0, s1 = max(lo_pt - 1, 0), min(hi_pt, len(Q) - 2)
         seg[:s0] = self.seg[:s0]
-        seg[s1 + 1:] = self.seg[s1 + 1 - shift:]
-        seg[s0:s1 + 1] = self._seg_cost(Q[s0:s1 + 1], Q[s0 + 1:s1 + 2])
+        seg[s1 + 1 :] = self.seg[s1 + 1 - shift :]
+        seg[s0 : s1 + 1] = self._seg_cost(Q[s0 : s1 + 1], Q[s0 + 1 : s1 + 2])
         k0, k1 = max(lo_pt - 2, 0), min(hi_pt, len(Q) - 3)
         if len(skip):
             skip[:k0] = self.skip[:k0]
-            skip[k1 + 1:] = self.skip[k1 + 1 - shift:]
+            skip[k1 + 1 :] = self.skip[k1 + 1 - shift :]
             if k1 >= k0:
-                skip[k0:k1 + 1] = self._seg_cost(Q[k0:k1 + 1], Q[k0 + 2:k1 + 3])
+                skip[k0 : k1 + 1] = self._seg_cost(Q[k0 : k1 + 1], Q[k0 + 2 : k1 + 3])
         self.P, self.seg, self.skip = Q, seg, skip
 
 
-def prune(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False,
-          length_weight: float = 0.0, tol: float = DEFAULT_PRUNE_TOL, rel_tol: float = 1e-5) -> PruneResult:
+def prune(
+    path_km,
+    field: ThreatField,
+    lower_km,
+    upper_km,
+    *,
+    worst: bool = False,
+    length_weight: float = 0.0,
+    tol: float = DEFAULT_PRUNE_TOL,
+    rel_tol: float = 1e-5,
+) -> PruneResult:
     """Remove redundant waypoints of ``path_km`` ((n, 2) km; start and goal stay)."""
     n0 = len(path_km)
 
@@ -88,12 +97,21 @@ def prune(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = Fals
         if not ks:
             return Q, 0.0
         a, b = ks[0] - 1, ks[-1] + 1
-        W = Q[a:b + 1]
+        W = Q[a : b + 1]
         before = path_cost(W, field, worst, length_weight)
-        r = vvco(W, field, lower_km, upper_km, worst=worst, length_weight=length_weight,
-                 rel_tol=rel_tol, waypoints=[k - a for k in ks], max_sweeps=20)
+        r = vvco(
+            W,
+            field,
+            lower_km,
+            upper_km,
+            worst=worst,
+            length_weight=length_weight,
+            rel_tol=rel_tol,
+            waypoints=[k - a for k in ks],
+            max_sweeps=20,
+        )
         Q = Q.copy()
-        Q[a:b + 1] = r.path_km
+        Q[a : b + 1] = r.path_km
         return Q, r.cost - before
 
     path = _Path(path_km, field, worst, length_weight)
@@ -103,7 +121,7 @@ def prune(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = Fals
         if cut is None:
             break
         i, j, x = cut
-        Q = np.vstack([path.P[: i + 1], x[None, :], path.P[j + 1:]])
+        Q = np.vstack([path.P[: i + 1], x[None, :], path.P[j + 1 :]])
         Q, _ = reopt(Q, [i, i + 1, i + 2])
         JQ = path_cost(Q, field, worst, length_weight)
         if JQ > path.cost + tol:

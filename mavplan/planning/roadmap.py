@@ -106,7 +106,7 @@ def build_roadmap(sites_km, lower_km, upper_km, start_km, goal_km) -> Roadmap:
     nodes = np.empty((len(first), 2))
     nodes[node_of] = pts
     ne = len(all_a)
-    ia, ib = node_of[:ne], node_of[ne:2 * ne]
+    ia, ib = node_of[:ne], node_of[ne : 2 * ne]
     i_start, i_goal = int(node_of[2 * ne]), int(node_of[2 * ne + 1])
     cells_ab = np.vstack([seg_cells, np.c_[border_cell, border_cell]])
     # which node bounds which cell: (node, cell) pairs
@@ -116,10 +116,11 @@ def build_roadmap(sites_km, lower_km, upper_km, start_km, goal_km) -> Roadmap:
     cell_g = int(tree.query(goal)[1]) if tree is not None else 0
     join_s = np.unique(nc_node[nc_cell == cell_s])
     join_g = np.unique(nc_node[nc_cell == cell_g])
-    edges = [np.c_[ia, ib], np.c_[np.full(len(join_s), i_start), join_s],
-             np.c_[np.full(len(join_g), i_goal), join_g]]
-    sites_of = [np.where((seg_cells >= 0).all(axis=1)[:, None], seg_cells, -1),
-                np.full((len(border_a) + len(join_s) + len(join_g), 2), -1)]
+    edges = [np.c_[ia, ib], np.c_[np.full(len(join_s), i_start), join_s], np.c_[np.full(len(join_g), i_goal), join_g]]
+    sites_of = [
+        np.where((seg_cells >= 0).all(axis=1)[:, None], seg_cells, -1),
+        np.full((len(border_a) + len(join_s) + len(join_g), 2), -1),
+    ]
     if cell_s == cell_g:
         edges.append(np.array([[i_start, i_goal]]))
         sites_of.append(np.array([[-1, -1]]))
@@ -129,8 +130,13 @@ def build_roadmap(sites_km, lower_km, upper_km, start_km, goal_km) -> Roadmap:
     return Roadmap(nodes, E[ok], ES[ok], sites, i_start, i_goal)
 
 
-def edge_costs(roadmap: Roadmap, field: ThreatField, cost: str = "exposure", worst: bool = False,
-               length_weight: float = EXPOSURE_LENGTH_WEIGHT) -> np.ndarray:
+def edge_costs(
+    roadmap: Roadmap,
+    field: ThreatField,
+    cost: str = "exposure",
+    worst: bool = False,
+    length_weight: float = EXPOSURE_LENGTH_WEIGHT,
+) -> np.ndarray:
     """Cost of every roadmap edge: its length (km) or its J plus ``length_weight`` per km."""
     a = roadmap.nodes_km[roadmap.edges[:, 0]]
     b = roadmap.nodes_km[roadmap.edges[:, 1]]
@@ -150,8 +156,7 @@ def shortest_route(roadmap: Roadmap, weights: np.ndarray) -> np.ndarray:
     i, j = roadmap.edges[:, 0], roadmap.edges[:, 1]
     g = csr_matrix((np.r_[w, w], (np.r_[i, j], np.r_[j, i])), shape=(n, n))
     g.sum_duplicates()
-    dist, pred = dijkstra(g, directed=True, indices=roadmap.start, return_predecessors=True,
-                          min_only=False)
+    dist, pred = dijkstra(g, directed=True, indices=roadmap.start, return_predecessors=True, min_only=False)
     if not np.isfinite(dist[roadmap.goal]):
         raise RuntimeError("the roadmap does not connect start and goal")
     route = [roadmap.goal]
@@ -169,8 +174,12 @@ def _clip_segments(a, b, lo, hi):
     t0 = np.zeros(len(a))
     t1 = np.ones(len(a))
     inside = np.ones(len(a), dtype=bool)
-    for p, q in ((-d[:, 0], a[:, 0] - lo[0]), (d[:, 0], hi[0] - a[:, 0]),
-                 (-d[:, 1], a[:, 1] - lo[1]), (d[:, 1], hi[1] - a[:, 1])):
+    for p, q in (
+        (-d[:, 0], a[:, 0] - lo[0]),
+        (d[:, 0], hi[0] - a[:, 0]),
+        (-d[:, 1], a[:, 1] - lo[1]),
+        (d[:, 1], hi[1] - a[:, 1]),
+    ):
         par = p == 0.0
         inside &= ~(par & (q < 0.0))
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -191,8 +200,9 @@ def _perimeter_param(p, lo, hi, tol=1e-9):
     """Position along the border (km), counter-clockwise from the lower-left corner."""
     w, h = hi - lo
     x, y = (p - lo).T
-    return np.select([np.abs(y) <= tol, np.abs(x - w) <= tol, np.abs(y - h) <= tol],
-                     [x, w + y, 2 * w + h - x], 2 * w + 2 * h - y)
+    return np.select(
+        [np.abs(y) <= tol, np.abs(x - w) <= tol, np.abs(y - h) <= tol], [x, w + y, 2 * w + h - x], 2 * w + 2 * h - y
+    )
 
 
 def _point_at(s, lo, hi):

@@ -180,8 +180,7 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     """Validate a parsed scenario mapping and build a :class:`Scenario`."""
-    top = _table(data, "scenario", required=("origin", "area", "route"),
-                 optional=("name", "aggregation", "threats"))
+    top = _table(data, "scenario", required=("origin", "area", "route"), optional=("name", "aggregation", "threats"))
     sc_name = top.get("name", name)
     if not isinstance(sc_name, str) or not sc_name:
         raise ScenarioError("name", sc_name, "must be a non-empty string")
@@ -199,14 +198,19 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     a = _table(top["area"], "area", required=("x_km", "y_km"))
     area = Area(x_km=_interval(a, "x_km", "area"), y_km=_interval(a, "y_km", "area"))
 
-    r = _table(top["route"], "route", required=("start_km", "goal_km", "altitude_m"),
-               optional=("speed_m_s", "takeoff_alt_m", "acceptance_radius_m", "final_action"))
+    r = _table(
+        top["route"],
+        "route",
+        required=("start_km", "goal_km", "altitude_m"),
+        optional=("speed_m_s", "takeoff_alt_m", "acceptance_radius_m", "final_action"),
+    )
     start = _point(r, "start_km", "route")
     goal = _point(r, "goal_km", "route")
     for key, p in (("start_km", start), ("goal_km", goal)):
         if not area.contains(p):
-            raise ScenarioError(f"route.{key}", list(p), "lies outside the area "
-                                f"x_km={list(area.x_km)}, y_km={list(area.y_km)}")
+            raise ScenarioError(
+                f"route.{key}", list(p), f"lies outside the area x_km={list(area.x_km)}, y_km={list(area.y_km)}"
+            )
     final_action = r.get("final_action", "RTL")
     if not isinstance(final_action, str) or final_action.upper() not in FINAL_ACTIONS:
         raise ScenarioError("route.final_action", final_action, f"must be one of {', '.join(FINAL_ACTIONS)}")
@@ -230,15 +234,18 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
         tid = tt.get("id")
         if tid is not None and (isinstance(tid, bool) or not isinstance(tid, int)):
             raise ScenarioError(f"{where}.id", tid, "must be an integer")
-        threats.append(Threat(
-            x_km=_num(tt, "x_km", where),
-            y_km=_num(tt, "y_km", where),
-            sigma_km=_num(tt, "sigma_km", where, lo=0.0, lo_open=True),
-            pk_max=_num(tt, "pk_max", where, default=1.0, lo=0.0, lo_open=True, hi=1.0),
-            id=tid,
-        ))
-    return Scenario(name=sc_name, origin=origin, area=area, route=route,
-                    threats=tuple(threats), aggregation=aggregation)
+        threats.append(
+            Threat(
+                x_km=_num(tt, "x_km", where),
+                y_km=_num(tt, "y_km", where),
+                sigma_km=_num(tt, "sigma_km", where, lo=0.0, lo_open=True),
+                pk_max=_num(tt, "pk_max", where, default=1.0, lo=0.0, lo_open=True, hi=1.0),
+                id=tid,
+            )
+        )
+    return Scenario(
+        name=sc_name, origin=origin, area=area, route=route, threats=tuple(threats), aggregation=aggregation
+    )
 
 
 def _table(value: Any, where: str, required: tuple = (), optional: tuple = ()) -> Mapping:
@@ -246,8 +253,11 @@ def _table(value: Any, where: str, required: tuple = (), optional: tuple = ()) -
         raise ScenarioError(where, type(value).__name__, "must be a table of keys")
     unknown = sorted(set(value) - set(required) - set(optional))
     if unknown:
-        raise ScenarioError(f"{where}.{unknown[0]}" if where != "scenario" else unknown[0], None,
-                            f"unknown key (allowed: {', '.join(required + optional)})")
+        raise ScenarioError(
+            f"{where}.{unknown[0]}" if where != "scenario" else unknown[0],
+            None,
+            f"unknown key (allowed: {', '.join(required + optional)})",
+        )
     for k in required:
         if k not in value:
             raise ScenarioError(f"{where}.{k}" if where != "scenario" else k, None, "is required")
@@ -257,8 +267,15 @@ def _table(value: Any, where: str, required: tuple = (), optional: tuple = ()) -
 _MISSING = object()
 
 
-def _num(t: Mapping, key: str, where: str, default: Any = _MISSING, lo: float | None = None,
-         hi: float | None = None, lo_open: bool = False) -> Any:
+def _num(
+    t: Mapping,
+    key: str,
+    where: str,
+    default: Any = _MISSING,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+) -> Any:
     name = f"{where}.{key}"
     if key not in t:
         if default is _MISSING:
@@ -271,8 +288,9 @@ def _num(t: Mapping, key: str, where: str, default: Any = _MISSING, lo: float | 
     if not math.isfinite(v):
         raise ScenarioError(name, v, "must be finite")
     if lo is not None and (v < lo or (lo_open and v == lo)):
-        raise ScenarioError(name, v, f"must be {'>' if lo_open else '>='} {lo:g}"
-                            + (f" and <= {hi:g}" if hi is not None else ""))
+        raise ScenarioError(
+            name, v, f"must be {'>' if lo_open else '>='} {lo:g}" + (f" and <= {hi:g}" if hi is not None else "")
+        )
     if hi is not None and v > hi:
         raise ScenarioError(name, v, f"must be <= {hi:g}")
     return v

@@ -24,9 +24,18 @@ class SimultaneousResult:
     message: str
 
 
-def simultaneous(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False,
-                 length_weight: float = 0.0, jac: bool | str = True, ftol: float = 1e-9,
-                 max_iter: int = 1000) -> SimultaneousResult:
+def simultaneous(
+    path_km,
+    field: ThreatField,
+    lower_km,
+    upper_km,
+    *,
+    worst: bool = False,
+    length_weight: float = 0.0,
+    jac: bool | str = True,
+    ftol: float = 1e-9,
+    max_iter: int = 1000,
+) -> SimultaneousResult:
     """Optimise all interior waypoints of ``path_km`` ((n, 2) km) at once with SLSQP."""
     P0 = np.array(path_km, dtype=float).reshape(-1, 2)
     n = len(P0) - 2
@@ -53,11 +62,23 @@ def simultaneous(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool
 
     bounds = [(lo[k % 2], hi[k % 2]) for k in range(2 * n)]
     if jac is True:
-        res = minimize(fun_grad, P0[1:-1].ravel(), jac=True, method="SLSQP", bounds=bounds,
-                       options={"ftol": ftol, "maxiter": max_iter})
+        res = minimize(
+            fun_grad,
+            P0[1:-1].ravel(),
+            jac=True,
+            method="SLSQP",
+            bounds=bounds,
+            options={"ftol": ftol, "maxiter": max_iter},
+        )
     else:
-        res = minimize(lambda x: fun_grad(x)[0], P0[1:-1].ravel(), jac=jac, method="SLSQP",
-                       bounds=bounds, options={"ftol": ftol, "maxiter": max_iter})
+        res = minimize(
+            lambda x: fun_grad(x)[0],
+            P0[1:-1].ravel(),
+            jac=jac,
+            method="SLSQP",
+            bounds=bounds,
+            options={"ftol": ftol, "maxiter": max_iter},
+        )
     P = full(res.x)
     J, _ = path_cost_grad(P, field, worst, length_weight)
     J0, _ = path_cost_grad(P0, field, worst, length_weight)

@@ -44,8 +44,11 @@ class ThreatField:
     def from_arrays(cls, xy_km, sigma_km, pk_max=None) -> ThreatField:
         xy = np.ascontiguousarray(np.asarray(xy_km, dtype=float).reshape(-1, 2))
         sigma = np.ascontiguousarray(np.asarray(sigma_km, dtype=float).reshape(-1))
-        pk = np.ones_like(sigma) if pk_max is None else np.ascontiguousarray(
-            np.broadcast_to(np.asarray(pk_max, dtype=float), sigma.shape).copy())
+        pk = (
+            np.ones_like(sigma)
+            if pk_max is None
+            else np.ascontiguousarray(np.broadcast_to(np.asarray(pk_max, dtype=float), sigma.shape).copy())
+        )
         if xy.shape[0] != sigma.shape[0]:
             raise PlanningError("xy_km and sigma_km must describe the same number of threats")
         if np.any(~np.isfinite(xy)) or np.any(~(sigma > 0)) or np.any(~((pk > 0) & (pk <= 1))):
@@ -135,8 +138,9 @@ def _segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, ptr, idx, worst):
     J = np.zeros(n)
     G = np.zeros((n, 4))
     for k in range(n):
-        c, a1, a2, b1, b2 = _segment_cost(ax[k], ay[k], bx[k], by[k], tx, ty, kappa, pk, qcut,
-                                          idx, ptr[k], ptr[k + 1], worst)
+        c, a1, a2, b1, b2 = _segment_cost(
+            ax[k], ay[k], bx[k], by[k], tx, ty, kappa, pk, qcut, idx, ptr[k], ptr[k + 1], worst
+        )
         J[k] = c
         G[k, 0] = a1
         G[k, 1] = a2
@@ -191,14 +195,23 @@ def candidate_pairs(a_km: np.ndarray, b_km: np.ndarray, field: ThreatField, marg
     segs, thrs = [], []
     for g in np.unique(group):
         sel = np.flatnonzero(group == g)
-        near = cKDTree(mid[sel]).sparse_distance_matrix(field.tree, float(radius[sel].max()),
-                                                        output_type="ndarray")
+        near = cKDTree(mid[sel]).sparse_distance_matrix(field.tree, float(radius[sel].max()), output_type="ndarray")
         segs.append(sel[near["i"]])
         thrs.append(near["j"].astype(np.int64))
     cand_seg = np.concatenate(segs).astype(np.int64)
     cand_thr = np.concatenate(thrs)
-    keep = _near_pairs(a[:, 0], a[:, 1], b[:, 0], b[:, 1], cand_seg, cand_thr,
-                       field.xy_km[:, 0], field.xy_km[:, 1], field.rcut_km, float(margin_km))
+    keep = _near_pairs(
+        a[:, 0],
+        a[:, 1],
+        b[:, 0],
+        b[:, 1],
+        cand_seg,
+        cand_thr,
+        field.xy_km[:, 0],
+        field.xy_km[:, 1],
+        field.rcut_km,
+        float(margin_km),
+    )
     cand_seg, cand_thr = cand_seg[keep], cand_thr[keep]
     order = np.argsort(cand_seg * len(field) + cand_thr)
     ptr = np.zeros(n + 1, dtype=np.int64)
@@ -218,8 +231,20 @@ def segments_cost(a_km, b_km, field: ThreatField, worst: bool = False, pairs=Non
     ptr, idx = candidate_pairs(a, b, field) if pairs is None else pairs
     if len(field) == 0:
         return np.zeros(a.shape[0]), np.zeros((a.shape[0], 4))
-    return _segments_cost(a[:, 0], a[:, 1], b[:, 0], b[:, 1], field.xy_km[:, 0], field.xy_km[:, 1],
-                          field.kappa, field.pk_max, field.qcut, ptr, idx, bool(worst))
+    return _segments_cost(
+        a[:, 0],
+        a[:, 1],
+        b[:, 0],
+        b[:, 1],
+        field.xy_km[:, 0],
+        field.xy_km[:, 1],
+        field.kappa,
+        field.pk_max,
+        field.qcut,
+        ptr,
+        idx,
+        bool(worst),
+    )
 
 
 def path_segment_costs(path_km, field: ThreatField, worst: bool = False) -> np.ndarray:
@@ -237,8 +262,7 @@ def path_cost(path_km, field: ThreatField, worst: bool = False, length_weight: f
     return J
 
 
-def path_cost_grad(path_km, field: ThreatField, worst: bool = False, length_weight: float = 0.0,
-                   pairs=None):
+def path_cost_grad(path_km, field: ThreatField, worst: bool = False, length_weight: float = 0.0, pairs=None):
     """Total J of a path and its gradient with respect to every waypoint ((n, 2), 1/km)."""
     p = np.asarray(path_km, dtype=float).reshape(-1, 2)
     J, G = segments_cost(p[:-1], p[1:], field, worst, pairs)

@@ -106,14 +106,19 @@ def status_line(e: dict) -> str | None:
     k = e["event"]
     t = f"[{e['t_s']:7.2f} s]"
     if k == "mission_uploaded":
-        return (f"{t} mission uploaded ({e['reason']}): {e['items']} items, {e['waypoints']} waypoints, "
-                f"S = {e['survivability']:.4g}, {e['elapsed_s'] * 1000:.0f} ms")
+        return (
+            f"{t} mission uploaded ({e['reason']}): {e['items']} items, {e['waypoints']} waypoints, "
+            f"S = {e['survivability']:.4g}, {e['elapsed_s'] * 1000:.0f} ms"
+        )
     if k == "threat_accepted" and e.get("outcome") not in ("unchanged", "matched"):
         return f"{t} threat {e.get('key', e.get('threat_id'))} {e.get('outcome')} ({e.get('link')} link)"
     if k == "threat_rejected":
         what = "a THREAT" if e.get("threat_id") is None else f"threat {e['threat_id']}"
-        return (f"{t} {what} rejected: {e.get('reason')}"
-                + (f" ({e['detail']})" if e.get("detail") else "") + f" ({e.get('link')} link)")
+        return (
+            f"{t} {what} rejected: {e.get('reason')}"
+            + (f" ({e['detail']})" if e.get("detail") else "")
+            + f" ({e.get('link')} link)"
+        )
     if k == "threats_rate_limited":
         return f"{t} {e['count']} threat messages shed by the rate limit"
     if k == "replan":
@@ -131,9 +136,11 @@ def status_line(e: dict) -> str | None:
         return f"{t} goal reached" if e.get("goal_reached") else f"{t} flight ended: {e.get('reason')}"
     if k == "summary":
         lat = e.get("latency_s") or {}
-        s = (f"{t} summary: flown track S = {e['flown_survivability']:.4g} against the final threats "
-             f"({e['threats_final']} threats); first plan would give {e['initial_route_survivability']:.4g}; "
-             f"{e['replans_uploaded']} replans uploaded of {e['replans']}")
+        s = (
+            f"{t} summary: flown track S = {e['flown_survivability']:.4g} against the final threats "
+            f"({e['threats_final']} threats); first plan would give {e['initial_route_survivability']:.4g}; "
+            f"{e['replans_uploaded']} replans uploaded of {e['replans']}"
+        )
         if lat.get("median") is not None:
             s += f", latency median {lat['median'] * 1000:.0f} ms, p95 {lat['p95'] * 1000:.0f} ms"
         return s

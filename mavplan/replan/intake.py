@@ -23,7 +23,7 @@ def threat_rejections(guard, seen: int) -> tuple[list, int]:
     messages in all (those it still keeps in ``recent``), and its total now: the next ``seen``."""
     total = guard.counters.rejected
     new = total - seen
-    recent = list(guard.recent)[-min(new, len(guard.recent)):] if new > 0 else []
+    recent = list(guard.recent)[-min(new, len(guard.recent)) :] if new > 0 else []
     return [r for r in recent if r.msg_id == MSG_ID_THREAT], total
 
 
@@ -31,8 +31,9 @@ class ThreatIntake:
     """Moves threat reports from ``inbox`` (and ``threat_link``, optional) into ``feed``,
     logging to ``events``; ``link``: the vehicle link (for its signing guard)."""
 
-    def __init__(self, feed, events, inbox, link, threat_link=None, *, clock=time.monotonic,
-                 report_every_s: float = 1.0):
+    def __init__(
+        self, feed, events, inbox, link, threat_link=None, *, clock=time.monotonic, report_every_s: float = 1.0
+    ):
         self.feed, self.events, self.inbox, self.link = feed, events, inbox, link
         self.threat_link = threat_link
         self.clock = clock
@@ -51,9 +52,14 @@ class ThreatIntake:
             self.events.write(d)
 
     def _signing(self, r, link_name: str) -> None:
-        self.events.emit("threat_rejected", reason=r.reason, link=link_name, source=(
-            [r.src_system, r.src_component] if r.src_system is not None else None), threat_id=None,
-            detail="refused by the signing check")
+        self.events.emit(
+            "threat_rejected",
+            reason=r.reason,
+            link=link_name,
+            source=([r.src_system, r.src_component] if r.src_system is not None else None),
+            threat_id=None,
+            detail="refused by the signing check",
+        )
 
     def _vehicle_signing(self) -> None:
         g = guard_of(self.link.conn)

@@ -92,8 +92,16 @@ class Replanner:
     started :class:`~.threat_link.ThreatLink`; ``events``: an EventLog. :meth:`run` flies it all;
     :meth:`start`, :meth:`step` and :meth:`finish` are its parts, for a caller that acts between turns."""
 
-    def __init__(self, scenario, link, *, events: EventLog, threat_link=None,
-                 options: FlyOptions | None = None, clock=time.monotonic):
+    def __init__(
+        self,
+        scenario,
+        link,
+        *,
+        events: EventLog,
+        threat_link=None,
+        options: FlyOptions | None = None,
+        clock=time.monotonic,
+    ):
         self.scenario = scenario
         self.link = link
         self.events = events
@@ -156,17 +164,33 @@ class Replanner:
         """Plan, upload (verified), arm and start the mission."""
         warm_up()
         s = self.scenario
-        res = plan_route(field_of(self.feed.threats), s.area.lower_km, s.area.upper_km, s.route.start_km,
-                         s.route.goal_km, worst=self.worst, options=self.opt.plan, name=s.name)
+        res = plan_route(
+            field_of(self.feed.threats),
+            s.area.lower_km,
+            s.area.upper_km,
+            s.route.start_km,
+            s.route.goal_km,
+            worst=self.worst,
+            options=self.opt.plan,
+            name=s.name,
+        )
         route = res.optimized.waypoints_km
         plan = initial_plan(route, s, self.flavour)
         elapsed = self._upload(plan)
         self._initial_route = route
         self.routes.append(("initial", route))
         self.inbox.waypoint_deg = self._waypoint_deg
-        self.events.emit("mission_uploaded", reason="initial", items=len(plan.mission),
-                         waypoints=len(route), route_km=np.round(route, 4), survivability=res.optimized.survivability,
-                         plan_s=res.timing_s["total"], elapsed_s=elapsed, flavour=self.flavour)
+        self.events.emit(
+            "mission_uploaded",
+            reason="initial",
+            items=len(plan.mission),
+            waypoints=len(route),
+            route_km=np.round(route, 4),
+            survivability=res.optimized.survivability,
+            plan_s=res.timing_s["total"],
+            elapsed_s=elapsed,
+            flavour=self.flavour,
+        )
         self.inbox.current_seq = None  # only what the vehicle reports from now on counts
         self.inbox.reached.clear()
         commands.arm_and_start(self.link)
@@ -189,15 +213,31 @@ class Replanner:
         t0 = self.clock()
         remaining = self.plan.remaining_km(pos, cur)
         j_before = path_cost(remaining, fld, self.worst)
-        res = plan_route(fld, s.area.lower_km, s.area.upper_km, pos, s.route.goal_km, worst=self.worst,
-                         options=self.opt.plan, name=s.name)
+        res = plan_route(
+            fld,
+            s.area.lower_km,
+            s.area.upper_km,
+            pos,
+            s.route.goal_km,
+            worst=self.worst,
+            options=self.opt.plan,
+            name=s.name,
+        )
         new = res.optimized.waypoints_km
         j_after = path_cost(new, fld, self.worst)
         plan_s = self.clock() - t0
         self.replans += 1
-        ev = dict(n=self.replans, trigger=trigger, changes=changes or {}, threats=len(threats),
-                  position_km=np.round(pos, 4), current_seq=cur, survivability_before=math.exp(-j_before),
-                  survivability_after=math.exp(-j_after), plan_s=plan_s)
+        ev = dict(
+            n=self.replans,
+            trigger=trigger,
+            changes=changes or {},
+            threats=len(threats),
+            position_km=np.round(pos, 4),
+            current_seq=cur,
+            survivability_before=math.exp(-j_before),
+            survivability_after=math.exp(-j_after),
+            plan_s=plan_s,
+        )
         dist = route_distance_km(remaining, new, step_km=max(self.tol_km / 2, 1e-3))
         skipped = None
         if dist <= self.tol_km:
@@ -215,8 +255,14 @@ class Replanner:
             self.upload_failures += 1
             self._pending = first_s
             self._retry_at = self.clock() + self._backoff
-            self.events.emit("upload_failed", error=str(e), items=len(new_plan.mission), retry_in_s=self._backoff,
-                             n=self.replans, trigger=trigger)
+            self.events.emit(
+                "upload_failed",
+                error=str(e),
+                items=len(new_plan.mission),
+                retry_in_s=self._backoff,
+                n=self.replans,
+                trigger=trigger,
+            )
             log.warning("replan %d: upload failed (%s); retry in %.2f s", self.replans, e, self._backoff)
             self._backoff = min(self._backoff * 2, self.opt.retry_max_s)
             return
@@ -230,9 +276,20 @@ class Replanner:
         target = first if cur >= new_plan.first_wp_seq else cur  # before the route: keep the takeoff
         set_current_ok, restarted = self._go_on(target)
         log.info("replan %d: uploaded %d items, latency %.0f ms", self.replans, len(new_plan.mission), latency * 1e3)
-        self.events.emit("replan", uploaded=True, latency_s=latency, upload_s=up_s, items=len(new_plan.mission),
-                         first_seq=first, current_set=target, set_current=set_current_ok, restarted=restarted,
-                         route_km=np.round(new, 4), route_change_km=dist, **ev)
+        self.events.emit(
+            "replan",
+            uploaded=True,
+            latency_s=latency,
+            upload_s=up_s,
+            items=len(new_plan.mission),
+            first_seq=first,
+            current_set=target,
+            set_current=set_current_ok,
+            restarted=restarted,
+            route_km=np.round(new, 4),
+            route_change_km=dist,
+            **ev,
+        )
 
     def _go_on(self, seq: int) -> tuple[bool, bool]:
         """Make ``seq`` current; if the vehicle then reports its mission NOT_STARTED (a vehicle
@@ -314,23 +371,40 @@ class Replanner:
         track = self.inbox.track.km(s.origin)
         if self.goal_reached and len(track):
             track = np.vstack([track, np.asarray(s.route.goal_km, dtype=float)[None]])
-        self.events.emit("mission_complete", goal_reached=self.goal_reached, reason=reason,
-                         current_seq=self.inbox.current_seq)
+        self.events.emit(
+            "mission_complete", goal_reached=self.goal_reached, reason=reason, current_seq=self.inbox.current_seq
+        )
         legs = simplify_km(track, self.track_tol_km)
         flown = track_survivability(legs, fld, self.worst, self.track_tol_km)
-        init_s = (path_survivability(self._initial_route, fld, self.worst)[0]
-                  if self._initial_route is not None else None)
+        init_s = (
+            path_survivability(self._initial_route, fld, self.worst)[0] if self._initial_route is not None else None
+        )
         g = guard_of(self.link.conn)
         tc = self.threat_link.signing_counters if self.threat_link is not None else None
         summary = self.events.emit(
-            "summary", goal_reached=self.goal_reached, reason=reason, flown_survivability=flown,
-            initial_route_survivability=init_s, threats_final=len(threats), track_points=len(track), track_legs=len(legs) - 1,
-            replans=self.replans, replans_uploaded=len(self.latencies), uploads=self.uploads,
+            "summary",
+            goal_reached=self.goal_reached,
+            reason=reason,
+            flown_survivability=flown,
+            initial_route_survivability=init_s,
+            threats_final=len(threats),
+            track_points=len(track),
+            track_legs=len(legs) - 1,
+            replans=self.replans,
+            replans_uploaded=len(self.latencies),
+            uploads=self.uploads,
             upload_failures=self.upload_failures,
-            latency_s={"median": _percentile(self.latencies, 50), "p95": _percentile(self.latencies, 95),
-                       "max": max(self.latencies) if self.latencies else None, "n": len(self.latencies)},
+            latency_s={
+                "median": _percentile(self.latencies, 50),
+                "p95": _percentile(self.latencies, 95),
+                "max": max(self.latencies) if self.latencies else None,
+                "n": len(self.latencies),
+            },
             feed=self.feed.stats.as_dict(),
             signing={"vehicle": g.counters.as_dict() if g else None, "threats": tc.as_dict() if tc else None},
-            dropped={"vehicle": self.inbox.dropped,
-                     "threats": self.threat_link.dropped if self.threat_link is not None else 0})
+            dropped={
+                "vehicle": self.inbox.dropped,
+                "threats": self.threat_link.dropped if self.threat_link is not None else 0,
+            },
+        )
         return FlightResult(summary, track, list(self.routes), threats, self.goal_reached)

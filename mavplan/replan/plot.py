@@ -19,16 +19,30 @@ def plot_flight(path, scenario, result) -> str:
     for t in result.threats:
         new = (t.x_km, t.y_km, t.sigma_km) not in initial
         r = float(exclusion_radius_km(t.sigma_km, t.pk_max))
-        ax.add_patch(plt.Circle((t.x_km, t.y_km), r, fill=False, lw=1.5 if new else 0.5,
-                                color="tab:orange" if new else "0.4"))
+        ax.add_patch(
+            plt.Circle((t.x_km, t.y_km), r, fill=False, lw=1.5 if new else 0.5, color="tab:orange" if new else "0.4")
+        )
     colours = ("tab:blue", "tab:green", "tab:purple", "tab:cyan", "tab:brown", "tab:olive")
     for i, (label, route) in enumerate(result.routes):
         r = np.asarray(route)
-        style = dict(color="magenta", lw=2, ls="--") if i == 0 else dict(color=colours[(i - 1) % len(colours)], lw=1.5, ls=":")
+        style = (
+            dict(color="magenta", lw=2, ls="--")
+            if i == 0
+            else dict(color=colours[(i - 1) % len(colours)], lw=1.5, ls=":")
+        )
         ax.plot(r[:, 0], r[:, 1], marker="o", ms=3, label=label, zorder=3, **style)
     tr = result.track_km
     if len(tr):
-        ax.plot(tr[:, 0], tr[:, 1], "-", color="red", lw=3.5, alpha=0.55, zorder=2,
-                label=f"flown (S = {result.summary['flown_survivability']:.4g})")
-    return save_map(plt, fig, ax, scenario,
-                    f"{scenario.name}: flown track, routes and threats (new threats in orange)", path)
+        ax.plot(
+            tr[:, 0],
+            tr[:, 1],
+            "-",
+            color="red",
+            lw=3.5,
+            alpha=0.55,
+            zorder=2,
+            label=f"flown (S = {result.summary['flown_survivability']:.4g})",
+        )
+    return save_map(
+        plt, fig, ax, scenario, f"{scenario.name}: flown track, routes and threats (new threats in orange)", path
+    )

@@ -27,10 +27,21 @@ class FlySession:
     without a file is made when None). ``status``: a callable taking a line for the operator.
     """
 
-    def __init__(self, scenario, *, connect: str | None = None, threats: str | None = None,
-                 signing_key: bytes | None = None, events: EventLog | None = None,
-                 options: FlyOptions | None = None, speedup: float = 100.0, flavour: str = "ardupilot",
-                 sim_kw: dict | None = None, connect_timeout_s: float = 10.0, status=None):
+    def __init__(
+        self,
+        scenario,
+        *,
+        connect: str | None = None,
+        threats: str | None = None,
+        signing_key: bytes | None = None,
+        events: EventLog | None = None,
+        options: FlyOptions | None = None,
+        speedup: float = 100.0,
+        flavour: str = "ardupilot",
+        sim_kw: dict | None = None,
+        connect_timeout_s: float = 10.0,
+        status=None,
+    ):
         if connect is not None:
             parse_connection(connect, "--connect")
         if threats is not None:
@@ -58,25 +69,41 @@ class FlySession:
                 from ..geo import enu_km_to_geodetic
 
                 lat, lon = enu_km_to_geodetic(*self.scenario.route.start_km, self.scenario.origin)
-                kw = {"position_period_s": 0.05, "home": (float(lat), float(lon), self.scenario.origin.alt_m),
-                      **self.sim_kw}
-                self.sim = SimVehicle("udpin:127.0.0.1:0", flavour=self.flavour, speedup=self.speedup,
-                                      signing_key=self.signing_key, **kw).start()
+                kw = {
+                    "position_period_s": 0.05,
+                    "home": (float(lat), float(lon), self.scenario.origin.alt_m),
+                    **self.sim_kw,
+                }
+                self.sim = SimVehicle(
+                    "udpin:127.0.0.1:0", flavour=self.flavour, speedup=self.speedup, signing_key=self.signing_key, **kw
+                ).start()
                 connect = self.sim.connect_string
             # the mavplan dialect, so THREAT messages on the vehicle link are decoded too
-            self.link = open_link(connect, timeout_s=self.connect_timeout_s, dialect=dialect.load(),
-                                  signing_key=self.signing_key, field_name="--connect")
+            self.link = open_link(
+                connect,
+                timeout_s=self.connect_timeout_s,
+                dialect=dialect.load(),
+                signing_key=self.signing_key,
+                field_name="--connect",
+            )
             if self.threats is not None:
-                self.threat_link = ThreatLink(self.threats, signing_key=self.signing_key,
-                                              flavour=self.link.flavour).start()
+                self.threat_link = ThreatLink(
+                    self.threats, signing_key=self.signing_key, flavour=self.link.flavour
+                ).start()
             if self.status is not None:
                 self.events.listen(self._status)
-            self.replanner = Replanner(self.scenario, self.link, events=self.events,
-                                       threat_link=self.threat_link, options=self.options)
-            self.events.emit("connected", vehicle=connect, flavour=self.link.flavour,
-                             embedded=self.sim is not None, threats_link=self.threats,
-                             threats_address=(self.threat_link.connect_string if self.threat_link else None),
-                             signing=self.signing_key is not None)
+            self.replanner = Replanner(
+                self.scenario, self.link, events=self.events, threat_link=self.threat_link, options=self.options
+            )
+            self.events.emit(
+                "connected",
+                vehicle=connect,
+                flavour=self.link.flavour,
+                embedded=self.sim is not None,
+                threats_link=self.threats,
+                threats_address=(self.threat_link.connect_string if self.threat_link else None),
+                signing=self.signing_key is not None,
+            )
         except BaseException:
             self.close()
             raise

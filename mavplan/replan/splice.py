@@ -65,7 +65,7 @@ def splice(plan: FlyingPlan, new_route_km, current_seq: int, scenario, flavour: 
     new = np.asarray(new_route_km, dtype=float)
     k = max(int(current_seq), plan.first_wp_seq)
     built = build_mission(new, scenario.with_start(tuple(new[0])), flavour)
-    tail = built.items[_layout_prefix(built, len(new)):]  # w1 ... goal, final action
+    tail = built.items[_layout_prefix(built, len(new)) :]  # w1 ... goal, final action
     items = list(plan.mission.items[:k]) + list(tail)
     mission = Mission.renumbered(items, MISSION)
     kept = plan.wp_seq < k
@@ -83,11 +83,11 @@ def _point_to_polyline_km(points: np.ndarray, line: np.ndarray) -> np.ndarray:
         return np.hypot(*(points - line[0]).T)
     a, b = line[:-1], line[1:]
     ab = b - a
-    L2 = np.maximum((ab ** 2).sum(1), 1e-18)
+    L2 = np.maximum((ab**2).sum(1), 1e-18)
     ap = points[:, None, :] - a[None, :, :]
     t = np.clip((ap * ab[None]).sum(2) / L2[None], 0.0, 1.0)
     d = ap - t[..., None] * ab[None]
-    return np.sqrt((d ** 2).sum(2)).min(1)
+    return np.sqrt((d**2).sum(2)).min(1)
 
 
 def _densify(line: np.ndarray, step_km: float) -> np.ndarray:
@@ -102,8 +102,9 @@ def _densify(line: np.ndarray, step_km: float) -> np.ndarray:
 def route_distance_km(a_km, b_km, step_km: float = 0.25) -> float:
     """Symmetric Hausdorff distance (km) between two polylines, sampled every ``step_km``."""
     a, b = np.asarray(a_km, dtype=float), np.asarray(b_km, dtype=float)
-    return float(max(_point_to_polyline_km(_densify(a, step_km), b).max(),
-                     _point_to_polyline_km(_densify(b, step_km), a).max()))
+    return float(
+        max(_point_to_polyline_km(_densify(a, step_km), b).max(), _point_to_polyline_km(_densify(b, step_km), a).max())
+    )
 
 
 def same_route(a_km, b_km, tol_km: float) -> bool:

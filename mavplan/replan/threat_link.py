@@ -34,17 +34,30 @@ from ..mission.flavour import Flavour
 from ..mission.items import FENCE, Mission
 from .intake import threat_rejections
 
-_CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+_CAPABILITIES = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+)
 
 
 class ThreatLink(EndpointWorker):
     """See the module doc. ``connect``: a pymavlink connection string (``udpin:127.0.0.1:14551``,
     ``tcpin:...``, ``udpout:...``, serial). Use :meth:`start` / :meth:`stop` or ``with``."""
 
-    def __init__(self, connect: str, *, signing_key: bytes | None = None, system_id: int = 1,
-                 component_id: int = 1, flavour: Flavour | str = Flavour.ARDUPILOT, max_queue: int = 4096,
-                 heartbeat_period_s: float = 1.0, clock=time.monotonic):
+    def __init__(
+        self,
+        connect: str,
+        *,
+        signing_key: bytes | None = None,
+        system_id: int = 1,
+        component_id: int = 1,
+        flavour: Flavour | str = Flavour.ARDUPILOT,
+        max_queue: int = 4096,
+        heartbeat_period_s: float = 1.0,
+        clock=time.monotonic,
+    ):
         self.endpoint = parse_connection(connect, "threats")
         self.connect = connect
         self.signing_key = signing_key
@@ -64,15 +77,22 @@ class ThreatLink(EndpointWorker):
 
     # -- lifecycle -------------------------------------------------------------------------
     def start(self) -> ThreatLink:
-        conn = open_mavfile(self.endpoint, source_system=self.system_id, source_component=self.component_id,
-                            dialect=dialect.load())
+        conn = open_mavfile(
+            self.endpoint, source_system=self.system_id, source_component=self.component_id, dialect=dialect.load()
+        )
         if self.signing_key is not None:
             setup_signing(conn, self.signing_key)
         self._conn = conn
         self.address = bound_address(conn)
-        self.server = MissionServer(conn.mav, self.store, system_id=self.system_id,
-                                    component_id=self.component_id, flavour=self.flavour,
-                                    on_commit=self._on_commit, upload_types=(FENCE,))
+        self.server = MissionServer(
+            conn.mav,
+            self.store,
+            system_id=self.system_id,
+            component_id=self.component_id,
+            flavour=self.flavour,
+            on_commit=self._on_commit,
+            upload_types=(FENCE,),
+        )
         self._spawn(f"ThreatLink[{self.connect}]")
         return self
 
@@ -137,8 +157,7 @@ class ThreatLink(EndpointWorker):
         if t in ("COMMAND_LONG", "COMMAND_INT"):
             self._command(m)
         elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ"):
-            self._conn.mav.param_value_send(b"SYSID_THISMAV", float(self.system_id),
-                                            mavlink.MAV_PARAM_TYPE_INT32, 1, 0)
+            self._conn.mav.param_value_send(b"SYSID_THISMAV", float(self.system_id), mavlink.MAV_PARAM_TYPE_INT32, 1, 0)
 
     def _command(self, m) -> None:
         cmd = m.command
@@ -159,8 +178,9 @@ class ThreatLink(EndpointWorker):
             self._send_heartbeat()
 
     def _send_heartbeat(self) -> None:
-        self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, self.flavour.autopilot, 0, 0,
-                                      mavlink.MAV_STATE_ACTIVE)
+        self._conn.mav.heartbeat_send(
+            mavlink.MAV_TYPE_FIXED_WING, self.flavour.autopilot, 0, 0, mavlink.MAV_STATE_ACTIVE
+        )
 
     def _on_commit(self, mission: Mission, sender: tuple[int, int]) -> None:
         if mission.mission_type == FENCE:

@@ -61,7 +61,7 @@ def simplify_km(track_km: np.ndarray, tol_km: float) -> np.ndarray:
         a, b = P[i], P[j]
         ab = b - a
         L2 = float(ab @ ab)
-        q = P[i + 1:j] - a
+        q = P[i + 1 : j] - a
         if L2 == 0.0:
             d = np.hypot(q[:, 0], q[:, 1])
         else:
@@ -76,8 +76,7 @@ def simplify_km(track_km: np.ndarray, tol_km: float) -> np.ndarray:
     return P[keep]
 
 
-def track_survivability(track_km: np.ndarray, field: ThreatField, worst: bool = False,
-                        tol_km: float = 0.1) -> float:
+def track_survivability(track_km: np.ndarray, field: ThreatField, worst: bool = False, tol_km: float = 0.1) -> float:
     """S of a flown track (eq. 4) over its straight legs (:func:`simplify_km`): the model's
     survivability is per leg, each threat counted once at its closest approach to the leg, so
     a leg sampled into n pieces would count it n times. 1.0 for fewer than two points."""
@@ -88,5 +87,6 @@ def track_survivability(track_km: np.ndarray, field: ThreatField, worst: bool = 
 
 def field_of(threats) -> ThreatField:
     """A ThreatField from a tuple of :class:`mavplan.planning.scenario.Threat` (empty too)."""
-    return ThreatField.from_arrays([(t.x_km, t.y_km) for t in threats], [t.sigma_km for t in threats],
-                                   [t.pk_max for t in threats])
+    return ThreatField.from_arrays(
+        [(t.x_km, t.y_km) for t in threats], [t.sigma_km for t in threats], [t.pk_max for t in threats]
+    )

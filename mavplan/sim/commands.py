@@ -16,8 +16,10 @@ class VehicleCommands:
     """See the module doc."""
 
     def _targets_us(self, m) -> bool:
-        return (getattr(m, "target_system", 0) in (0, self.system_id)
-                and getattr(m, "target_component", 0) in (0, self.component_id))
+        return getattr(m, "target_system", 0) in (0, self.system_id) and getattr(m, "target_component", 0) in (
+            0,
+            self.component_id,
+        )
 
     def _ack_command(self, m, command: int, result: int) -> None:
         self._conn.mav.command_ack_send(command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent())
@@ -33,8 +35,11 @@ class VehicleCommands:
         self._command(m, m.command, (m.param1, m.param2, m.param3, m.param4, m.x / 1e7, m.y / 1e7, m.z))
 
     def _command(self, m, cmd: int, p) -> None:
-        ok, denied, unsupported = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED,
-                                   mavlink.MAV_RESULT_UNSUPPORTED)
+        ok, denied, unsupported = (
+            mavlink.MAV_RESULT_ACCEPTED,
+            mavlink.MAV_RESULT_DENIED,
+            mavlink.MAV_RESULT_UNSUPPORTED,
+        )
         f = self.flight
         result = ok
         after = None
@@ -70,11 +75,13 @@ class VehicleCommands:
             result = ok if f.home else denied
             after = self._send_home
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            after = {mavlink.MAVLINK_MSG_ID_HOME_POSITION: self._send_home,
-                     mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._send_version,
-                     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: self._send_mission_current,
-                     mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._send_position,
-                     mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._send_heartbeat}.get(int(p[0]))
+            after = {
+                mavlink.MAVLINK_MSG_ID_HOME_POSITION: self._send_home,
+                mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._send_version,
+                mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: self._send_mission_current,
+                mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._send_position,
+                mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._send_heartbeat,
+            }.get(int(p[0]))
             result = ok if after is not None else unsupported
         elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             after = self._send_version
@@ -106,8 +113,11 @@ class VehicleCommands:
     def _on_set_mode(self, m) -> None:
         if m.target_system not in (0, self.system_id):
             return
-        mode = self._decode_mode(m.base_mode, m.custom_mode, None) if self.flavour is not Flavour.PX4 else (
-            modes.mode_from_custom(Flavour.PX4, m.custom_mode))
+        mode = (
+            self._decode_mode(m.base_mode, m.custom_mode, None)
+            if self.flavour is not Flavour.PX4
+            else (modes.mode_from_custom(Flavour.PX4, m.custom_mode))
+        )
         if mode is not None:
             self._set_mode(mode)
 
@@ -119,8 +129,7 @@ class VehicleCommands:
 
     def _on_param_request_list(self, m) -> None:
         if self._targets_us(m):
-            self._conn.mav.param_value_send(b"SYSID_THISMAV", float(self.system_id),
-                                            mavlink.MAV_PARAM_TYPE_INT32, 1, 0)
+            self._conn.mav.param_value_send(b"SYSID_THISMAV", float(self.system_id), mavlink.MAV_PARAM_TYPE_INT32, 1, 0)
 
     def _on_param_request_read(self, m) -> None:
         pid = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")

@@ -89,11 +89,21 @@ class FaultMode(enum.Enum):
         return self in UPLOAD_FAULTS
 
 
-UPLOAD_FAULTS = frozenset({
-    FaultMode.COUNT_NO_RESPONSE, FaultMode.COUNT_FIRST_IGNORED, FaultMode.NO_REQUEST_0,
-    FaultMode.NO_REQUEST_1, FaultMode.WRONG_SEQ_0, FaultMode.WRONG_SEQ_1, FaultMode.ERROR_ACK_0,
-    FaultMode.ERROR_ACK_1, FaultMode.NO_FINAL_ACK, FaultMode.ERROR_FINAL_ACK, FaultMode.EARLY_ACCEPT,
-})
+UPLOAD_FAULTS = frozenset(
+    {
+        FaultMode.COUNT_NO_RESPONSE,
+        FaultMode.COUNT_FIRST_IGNORED,
+        FaultMode.NO_REQUEST_0,
+        FaultMode.NO_REQUEST_1,
+        FaultMode.WRONG_SEQ_0,
+        FaultMode.WRONG_SEQ_1,
+        FaultMode.ERROR_ACK_0,
+        FaultMode.ERROR_ACK_1,
+        FaultMode.NO_FINAL_ACK,
+        FaultMode.ERROR_FINAL_ACK,
+        FaultMode.EARLY_ACCEPT,
+    }
+)
 DOWNLOAD_FAULTS = frozenset(set(FaultMode) - UPLOAD_FAULTS - {FaultMode.NONE})
 
 #: Items the vehicle takes before an early ACCEPTED (MockLink: 3).
@@ -112,7 +122,7 @@ DESCRIPTIONS = {
     FaultMode.NO_FINAL_ACK: "commits the mission but never sends the final MISSION_ACK",
     FaultMode.ERROR_FINAL_ACK: "keeps its old mission and sends an error as the final MISSION_ACK",
     FaultMode.EARLY_ACCEPT: f"sends ACCEPTED after {EARLY_ACCEPT_AFTER} items, before all were sent; "
-                            "keeps its old mission",
+    "keeps its old mission",
     FaultMode.LIST_NO_RESPONSE: "never answers MISSION_REQUEST_LIST",
     FaultMode.LIST_FIRST_IGNORED: "ignores the first MISSION_REQUEST_LIST of each download",
     FaultMode.READ_NO_ITEM_1: "never answers the request for item 1 on download",

@@ -47,8 +47,10 @@ ACTIVE = "ACTIVE"
 PAUSED = "PAUSED"
 COMPLETE = "COMPLETE"
 MISSION_STATE_VALUES = {
-    NO_MISSION: mavlink.MISSION_STATE_NO_MISSION, NOT_STARTED: mavlink.MISSION_STATE_NOT_STARTED,
-    ACTIVE: mavlink.MISSION_STATE_ACTIVE, PAUSED: mavlink.MISSION_STATE_PAUSED,
+    NO_MISSION: mavlink.MISSION_STATE_NO_MISSION,
+    NOT_STARTED: mavlink.MISSION_STATE_NOT_STARTED,
+    ACTIVE: mavlink.MISSION_STATE_ACTIVE,
+    PAUSED: mavlink.MISSION_STATE_PAUSED,
     COMPLETE: mavlink.MISSION_STATE_COMPLETE,
 }
 
@@ -65,8 +67,14 @@ class Home:
 class Flight:
     """The vehicle's kinematic state. ``flavour`` decides whether seq 0 is a home item."""
 
-    def __init__(self, *, flavour: Flavour | str = Flavour.ARDUPILOT, home: Home | None = None,
-                 default_speed_m_s: float = 22.0, climb_rate_m_s: float = 5.0):
+    def __init__(
+        self,
+        *,
+        flavour: Flavour | str = Flavour.ARDUPILOT,
+        home: Home | None = None,
+        default_speed_m_s: float = 22.0,
+        climb_rate_m_s: float = 5.0,
+    ):
         if default_speed_m_s <= 0 or climb_rate_m_s <= 0:
             raise ValueError("speeds must be > 0")
         self.flavour = Flavour.parse(flavour)

@@ -61,7 +61,7 @@ class DirectionStats:
 
 @dataclass
 class RelayStats:
-    up: DirectionStats = field(default_factory=DirectionStats)    # ground station -> vehicle
+    up: DirectionStats = field(default_factory=DirectionStats)  # ground station -> vehicle
     down: DirectionStats = field(default_factory=DirectionStats)  # vehicle -> ground station
 
 
@@ -82,8 +82,15 @@ class LossyRelay(ThreadWorker):
     the vehicle; ``down``: from the vehicle to the ground station; ``seed``: the RNG seed.
     """
 
-    def __init__(self, upstream: tuple[str, int], *, listen: tuple[str, int] = ("127.0.0.1", 0),
-                 up: Impairment = Impairment(), down: Impairment = Impairment(), seed: int = 0):
+    def __init__(
+        self,
+        upstream: tuple[str, int],
+        *,
+        listen: tuple[str, int] = ("127.0.0.1", 0),
+        up: Impairment = Impairment(),
+        down: Impairment = Impairment(),
+        seed: int = 0,
+    ):
         self.upstream = (_loopback(upstream[0], "upstream"), int(upstream[1]))
         self.listen = (_loopback(listen[0], "listen"), int(listen[1]))
         self.up, self.down = up, down
@@ -124,8 +131,11 @@ class LossyRelay(ThreadWorker):
         self._front = self._back = None
 
     def _schedule(self, data: bytes, direction: str, now: float) -> None:
-        imp, rng, st = ((self.up, self._rng_up, self.stats.up) if direction == "up"
-                        else (self.down, self._rng_down, self.stats.down))
+        imp, rng, st = (
+            (self.up, self._rng_up, self.stats.up)
+            if direction == "up"
+            else (self.down, self._rng_down, self.stats.down)
+        )
         st.received += 1
         if rng.random() < imp.loss:
             st.dropped += 1

@@ -17,8 +17,7 @@ BASE_LAT_E7 = 473_977_420
 BASE_LON_E7 = 85_455_940
 
 
-def sample_mission(n: int, mission_type: int = MISSION, *, offset: int = 0,
-                   home: bool = True) -> Mission:
+def sample_mission(n: int, mission_type: int = MISSION, *, offset: int = 0, home: bool = True) -> Mission:
     """An ``n``-item mission of ``mission_type``. MISSION: a home item (frame GLOBAL, when
     ``home``) then NAV_WAYPOINTs in GLOBAL_RELATIVE_ALT_INT with varied params; FENCE:
     exclusion circles; RALLY: rally points. ``offset`` shifts every position (degE7) so two
@@ -29,20 +28,53 @@ def sample_mission(n: int, mission_type: int = MISSION, *, offset: int = 0,
         y = BASE_LON_E7 + offset + i * 1_500
         if mission_type == MISSION:
             if i == 0 and home:
-                items.append(MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, current=1,
-                                         command=mavlink.MAV_CMD_NAV_WAYPOINT, x=x, y=y, z=488.0))
+                items.append(
+                    MissionItem(
+                        seq=0,
+                        frame=mavlink.MAV_FRAME_GLOBAL,
+                        current=1,
+                        command=mavlink.MAV_CMD_NAV_WAYPOINT,
+                        x=x,
+                        y=y,
+                        z=488.0,
+                    )
+                )
                 continue
-            items.append(MissionItem(seq=i, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                     command=mavlink.MAV_CMD_NAV_WAYPOINT, param2=10.0 + i % 7,
-                                     x=x, y=y, z=100.0 + (i % 13) * 0.5))
+            items.append(
+                MissionItem(
+                    seq=i,
+                    frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                    command=mavlink.MAV_CMD_NAV_WAYPOINT,
+                    param2=10.0 + i % 7,
+                    x=x,
+                    y=y,
+                    z=100.0 + (i % 13) * 0.5,
+                )
+            )
         elif mission_type == FENCE:
-            items.append(MissionItem(seq=i, frame=mavlink.MAV_FRAME_GLOBAL,
-                                     command=mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
-                                     param1=150.0 + i, x=x, y=y, mission_type=FENCE))
+            items.append(
+                MissionItem(
+                    seq=i,
+                    frame=mavlink.MAV_FRAME_GLOBAL,
+                    command=mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+                    param1=150.0 + i,
+                    x=x,
+                    y=y,
+                    mission_type=FENCE,
+                )
+            )
         elif mission_type == RALLY:
-            items.append(MissionItem(seq=i, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                                     command=mavlink.MAV_CMD_NAV_RALLY_POINT, x=x, y=y,
-                                     z=60.0 + i, mission_type=RALLY))
+            items.append(
+                MissionItem(
+                    seq=i,
+                    frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                    command=mavlink.MAV_CMD_NAV_RALLY_POINT,
+                    x=x,
+                    y=y,
+                    z=60.0 + i,
+                    mission_type=RALLY,
+                )
+            )
         else:
             raise ValueError(f"unknown mission type {mission_type}")
     return Mission(tuple(items), mission_type)
@@ -56,8 +88,7 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
 
 
 @contextlib.contextmanager
-def vehicle_link(*, flavour: str = "ardupilot", relay=None, client_kw=None, link_timeout_s: float = 5.0,
-                 **vehicle_kw):
+def vehicle_link(*, flavour: str = "ardupilot", relay=None, client_kw=None, link_timeout_s: float = 5.0, **vehicle_kw):
     """``(vehicle, link, client)``: a SimVehicle on ``udpin:127.0.0.1:0``, optionally behind a
     LossyRelay (``relay``: dict of LossyRelay keyword arguments), a Link and a MissionClient
     (``client_kw``). All are stopped and closed on exit, whatever happens."""

@@ -86,20 +86,37 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
     committed missions and the position from any thread.
     """
 
-    def __init__(self, listen: str = "udpin:127.0.0.1:14550", *, flavour: Flavour | str = Flavour.ARDUPILOT,
-                 fault: FaultMode | str | None = None, speedup: float = 1.0,
-                 home: Home | tuple | None = None, system_id: int = 1, component_id: int = 1,
-                 upload_timeout_s: float = 5.0, request_retry_s: float = 0.25,
-                 heartbeat_period_s: float = 1.0, position_period_s: float = 0.2,
-                 step_period_s: float = 0.02, default_speed_m_s: float = 22.0,
-                 max_items: int = DEFAULT_MAX_ITEMS, fail_result: int = mavlink.MAV_MISSION_ERROR,
-                 legacy_requests: bool | None = None, signing_key: bytes | None = None):
+    def __init__(
+        self,
+        listen: str = "udpin:127.0.0.1:14550",
+        *,
+        flavour: Flavour | str = Flavour.ARDUPILOT,
+        fault: FaultMode | str | None = None,
+        speedup: float = 1.0,
+        home: Home | tuple | None = None,
+        system_id: int = 1,
+        component_id: int = 1,
+        upload_timeout_s: float = 5.0,
+        request_retry_s: float = 0.25,
+        heartbeat_period_s: float = 1.0,
+        position_period_s: float = 0.2,
+        step_period_s: float = 0.02,
+        default_speed_m_s: float = 22.0,
+        max_items: int = DEFAULT_MAX_ITEMS,
+        fail_result: int = mavlink.MAV_MISSION_ERROR,
+        legacy_requests: bool | None = None,
+        signing_key: bytes | None = None,
+    ):
         flavour = Flavour.parse(flavour, allowed=LAYOUTS)
         if not (speedup > 0 and math.isfinite(speedup)):
             raise InputError("speedup", speedup, "must be a finite number > 0")
-        for name, v in (("upload_timeout_s", upload_timeout_s), ("request_retry_s", request_retry_s),
-                        ("heartbeat_period_s", heartbeat_period_s),
-                        ("position_period_s", position_period_s), ("step_period_s", step_period_s)):
+        for name, v in (
+            ("upload_timeout_s", upload_timeout_s),
+            ("request_retry_s", request_retry_s),
+            ("heartbeat_period_s", heartbeat_period_s),
+            ("position_period_s", position_period_s),
+            ("step_period_s", step_period_s),
+        ):
             if not v > 0:
                 raise InputError(name, v, "must be > 0")
         self.endpoint = parse_connection(listen, "listen")
@@ -122,9 +139,13 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
         self.flight = Flight(flavour=flavour, home=home, default_speed_m_s=default_speed_m_s)
         self._fault = parse_fault(fault)
         self.fail_result = int(fail_result)
-        self._server_args = dict(flavour=flavour, upload_timeout_s=upload_timeout_s,
-                                 request_retry_s=request_retry_s, max_items=max_items,
-                                 legacy_requests=legacy_requests)
+        self._server_args = dict(
+            flavour=flavour,
+            upload_timeout_s=upload_timeout_s,
+            request_retry_s=request_retry_s,
+            max_items=max_items,
+            legacy_requests=legacy_requests,
+        )
         self.server: MissionServer | None = None
         self._stop = threading.Event()
         self._started = threading.Event()
@@ -138,18 +159,23 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
         """Open the connection and run the vehicle thread; returns self."""
         if self._thread is not None:
             raise RuntimeError("vehicle already started")
-        conn = open_mavfile(self.endpoint, source_system=self.system_id,
-                            source_component=self.component_id)
+        conn = open_mavfile(self.endpoint, source_system=self.system_id, source_component=self.component_id)
         if self.signing_key is not None:
             self.signing_guard = setup_signing(conn, self.signing_key)
         self._conn = conn
-        self.address = bound_address(conn) if self.endpoint.kind != "udpout" else (
-            self.endpoint.host, self.endpoint.port)
-        self.server = MissionServer(conn.mav, self.store, system_id=self.system_id,
-                                    component_id=self.component_id, home_item=self._home_item,
-                                    on_commit=self._on_commit,
-                                    deviations=FaultDeviations(self._fault, self.fail_result),
-                                    **self._server_args)
+        self.address = (
+            bound_address(conn) if self.endpoint.kind != "udpout" else (self.endpoint.host, self.endpoint.port)
+        )
+        self.server = MissionServer(
+            conn.mav,
+            self.store,
+            system_id=self.system_id,
+            component_id=self.component_id,
+            home_item=self._home_item,
+            on_commit=self._on_commit,
+            deviations=FaultDeviations(self._fault, self.fail_result),
+            **self._server_args,
+        )
         self._spawn(f"SimVehicle[{self.listen}]")
         self._started.wait(5.0)
         return self
@@ -193,10 +219,22 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
         with self._lock:
             f = self.flight
             home_alt = f.home.alt_m if f.home else 0.0
-            return VehicleState(f.lat_deg, f.lon_deg, f.alt_rel_m, home_alt + f.alt_rel_m,
-                                f.heading_deg, f.groundspeed_m_s, f.armed, f.mode, f.current,
-                                f.mission_state, f.home, tuple(f.reached), f.sim_time_s,
-                                tuple(self.store.version(t) for t in MISSION_TYPES))
+            return VehicleState(
+                f.lat_deg,
+                f.lon_deg,
+                f.alt_rel_m,
+                home_alt + f.alt_rel_m,
+                f.heading_deg,
+                f.groundspeed_m_s,
+                f.armed,
+                f.mode,
+                f.current,
+                f.mission_state,
+                f.home,
+                tuple(f.reached),
+                f.sim_time_s,
+                tuple(self.store.version(t) for t in MISSION_TYPES),
+            )
 
     def arm(self) -> bool:
         with self._lock:

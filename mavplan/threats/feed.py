@@ -67,8 +67,15 @@ class RateLimiter:
     sender ids cannot grow memory; the shared bucket bounds the total rate whatever the ids.
     """
 
-    def __init__(self, rate_hz: float = 50.0, burst: float = 200.0, total_rate_hz: float = 200.0,
-                 total_burst: float = 400.0, max_sources: int = 64, now_s: float = 0.0):
+    def __init__(
+        self,
+        rate_hz: float = 50.0,
+        burst: float = 200.0,
+        total_rate_hz: float = 200.0,
+        total_burst: float = 400.0,
+        max_sources: int = 64,
+        now_s: float = 0.0,
+    ):
         self.rate_hz, self.burst = rate_hz, burst
         self.max_sources = int(max_sources)
         self._total = TokenBucket(total_rate_hz, total_burst, now_s)
@@ -152,9 +159,11 @@ class Verdict:
 
     def as_event(self) -> dict:
         """A JSON-ready dict for the event log (``event``: ``threat_accepted``/``threat_rejected``)."""
-        d: dict = {"event": "threat_accepted" if self.accepted else "threat_rejected",
-                   "source": list(self.source) if self.source else None,
-                   "threat_id": self.threat_id}
+        d: dict = {
+            "event": "threat_accepted" if self.accepted else "threat_rejected",
+            "source": list(self.source) if self.source else None,
+            "threat_id": self.threat_id,
+        }
         if self.action:
             d["action"] = self.action
         if self.outcome is not None:
@@ -192,8 +201,13 @@ REFUSING = (Kind.STALE, Kind.FULL)
 
 
 def _threat_dict(t: Threat) -> dict:
-    return {"x_km": round(t.x_km, 6), "y_km": round(t.y_km, 6), "sigma_km": round(t.sigma_km, 6),
-            "pk_max": round(t.pk_max, 6), "id": t.id}
+    return {
+        "x_km": round(t.x_km, 6),
+        "y_km": round(t.y_km, 6),
+        "sigma_km": round(t.sigma_km, 6),
+        "pk_max": round(t.pk_max, 6),
+        "id": t.id,
+    }
 
 
 @dataclass(frozen=True)
@@ -215,8 +229,13 @@ class Batch:
 
     def as_event(self) -> dict:
         kinds = Counter(c.kind for c in self.changes)
-        return {"event": "threats_changed", "threats": len(self.threats), "changes": dict(kinds),
-                "omitted": self.omitted, "revision": self.revision}
+        return {
+            "event": "threats_changed",
+            "threats": len(self.threats),
+            "changes": dict(kinds),
+            "omitted": self.omitted,
+            "revision": self.revision,
+        }
 
 
 @dataclass
@@ -232,9 +251,15 @@ class FeedStats:
     batches_suppressed: int = 0
 
     def as_dict(self) -> dict:
-        return {"offered": self.offered, "rate_limited": self.rate_limited, "rejected": dict(self.rejected),
-                "outcomes": dict(self.outcomes), "fence_uploads": self.fence_uploads,
-                "batches": self.batches, "batches_suppressed": self.batches_suppressed}
+        return {
+            "offered": self.offered,
+            "rate_limited": self.rate_limited,
+            "rejected": dict(self.rejected),
+            "outcomes": dict(self.outcomes),
+            "fence_uploads": self.fence_uploads,
+            "batches": self.batches,
+            "batches_suppressed": self.batches_suppressed,
+        }
 
 
 class ThreatFeed:
@@ -248,16 +273,31 @@ class ThreatFeed:
     Coalescing: ``quiet_s``, ``max_delay_s``, ``min_interval_s``.
     """
 
-    def __init__(self, scenario, to_enu_km: ToEnu | None = None, *, max_link_threats: int = 1000,
-                 rate_hz: float = 50.0, burst: float = 200.0, total_rate_hz: float = 200.0,
-                 total_burst: float = 400.0, max_sources: int = 64, quiet_s: float = 0.05,
-                 max_delay_s: float = 0.25, min_interval_s: float = 0.25, clock=time.monotonic,
-                 **validator_kw):
+    def __init__(
+        self,
+        scenario,
+        to_enu_km: ToEnu | None = None,
+        *,
+        max_link_threats: int = 1000,
+        rate_hz: float = 50.0,
+        burst: float = 200.0,
+        total_rate_hz: float = 200.0,
+        total_burst: float = 400.0,
+        max_sources: int = 64,
+        quiet_s: float = 0.05,
+        max_delay_s: float = 0.25,
+        min_interval_s: float = 0.25,
+        clock=time.monotonic,
+        **validator_kw,
+    ):
         self.clock = clock
         now = clock()
         self.validator = ThreatValidator.for_scenario(scenario, to_enu_km, **validator_kw)
-        self.store = ThreatSet(scenario.threats, max_threats=len(scenario.threats) + int(max_link_threats),
-                               fence_level=self.validator.fence_level)
+        self.store = ThreatSet(
+            scenario.threats,
+            max_threats=len(scenario.threats) + int(max_link_threats),
+            fence_level=self.validator.fence_level,
+        )
         self.limiter = RateLimiter(rate_hz, burst, total_rate_hz, total_burst, max_sources, now)
         self.coalescer = Coalescer(quiet_s, max_delay_s, min_interval_s)
         self.stats = FeedStats()
@@ -305,8 +345,9 @@ class ThreatFeed:
         self._record(outcome, now)
         return _verdict(now, source, checked.threat_id, checked.action, outcome)
 
-    def offer_fence(self, items: Iterable, source: tuple[int, int] | None = None,
-                    now_s: float | None = None) -> list[Verdict]:
+    def offer_fence(
+        self, items: Iterable, source: tuple[int, int] | None = None, now_s: float | None = None
+    ) -> list[Verdict]:
         """Take the items of a completed FENCE upload (the whole new fence): one Verdict per
         fence threat the new fence no longer has (``removed``), one per exclusion circle
         (``added``, ``replaced``, ``unchanged``, ``matched``; refused if ``full``), one per

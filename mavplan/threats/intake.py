@@ -47,7 +47,6 @@ CMD_FENCE_CIRCLE_EXCLUSION = 5004
 FENCE_PK_MAX = 1.0
 
 
-
 class Reason(TextEnum):
     """Why a threat report was refused. The validator's (:class:`Rejected`): NOT_FINITE ...
     BAD_FRAME; the feed's: RATE_LIMITED (shed before any check), and the store's, STALE (older
@@ -67,8 +66,15 @@ class Reason(TextEnum):
 
 
 #: Every reason code a :class:`Rejected` may carry.
-REASONS = (Reason.NOT_FINITE, Reason.OUT_OF_RANGE, Reason.OUTSIDE_AREA, Reason.UNKNOWN_ACTION,
-           Reason.NOT_FOR_US, Reason.NOT_EXCLUSION_CIRCLE, Reason.BAD_FRAME)
+REASONS = (
+    Reason.NOT_FINITE,
+    Reason.OUT_OF_RANGE,
+    Reason.OUTSIDE_AREA,
+    Reason.UNKNOWN_ACTION,
+    Reason.NOT_FOR_US,
+    Reason.NOT_EXCLUSION_CIRCLE,
+    Reason.BAD_FRAME,
+)
 
 ToEnu = Callable[[Any, Any], tuple[Any, Any]]
 
@@ -146,10 +152,18 @@ class ThreatValidator:
     refused. None accepts any target.
     """
 
-    def __init__(self, area: Area, to_enu_km: ToEnu, margin_km: float | None = None,
-                 max_sigma_km: float | None = None, max_radius_km: float | None = None,
-                 own_system: int | None = None, own_component: int | None = None,
-                 fence_level: float = DEFAULT_FENCE_PK, fence_pk_max: float = FENCE_PK_MAX):
+    def __init__(
+        self,
+        area: Area,
+        to_enu_km: ToEnu,
+        margin_km: float | None = None,
+        max_sigma_km: float | None = None,
+        max_radius_km: float | None = None,
+        own_system: int | None = None,
+        own_component: int | None = None,
+        fence_level: float = DEFAULT_FENCE_PK,
+        fence_pk_max: float = FENCE_PK_MAX,
+    ):
         side = max(area.x_km[1] - area.x_km[0], area.y_km[1] - area.y_km[0])
         self.area = area
         self.to_enu_km = to_enu_km
@@ -159,8 +173,11 @@ class ThreatValidator:
             raise ValueError("fence_pk_max must exceed fence_level")
         self.fence_level = float(fence_level)
         self.fence_pk_max = float(fence_pk_max)
-        self.max_radius_km = float(self.max_sigma_km * math.sqrt(2.0 * math.log(fence_pk_max / fence_level))
-                                   if max_radius_km is None else max_radius_km)
+        self.max_radius_km = float(
+            self.max_sigma_km * math.sqrt(2.0 * math.log(fence_pk_max / fence_level))
+            if max_radius_km is None
+            else max_radius_km
+        )
         self.own_system = own_system
         self.own_component = own_component
 
@@ -184,25 +201,37 @@ class ThreatValidator:
             if not _is_finite(v):
                 return Rejected(Reason.NOT_FINITE, f"{where}.{name}", v, "must be a finite number", **who)
             if abs(float(v)) > lim * 1e7:
-                return Rejected(Reason.OUT_OF_RANGE, f"{where}.{name}", v,
-                                f"must be within [-{lim}e7, {lim}e7] degE7", **who)
+                return Rejected(
+                    Reason.OUT_OF_RANGE, f"{where}.{name}", v, f"must be within [-{lim}e7, {lim}e7] degE7", **who
+                )
         try:
             x, y = self.to_enu_km(float(lat_e7) / 1e7, float(lon_e7) / 1e7)
             x, y = float(x), float(y)
         except Exception as e:
-            return Rejected(Reason.OUTSIDE_AREA, f"{where}.lat/lon", (lat_e7, lon_e7),
-                            f"cannot be placed in the scenario's frame ({e})", **who)
+            return Rejected(
+                Reason.OUTSIDE_AREA,
+                f"{where}.lat/lon",
+                (lat_e7, lon_e7),
+                f"cannot be placed in the scenario's frame ({e})",
+                **who,
+            )
         return self._inside(x, y, (lat_e7, lon_e7), where, **who)
 
     def _inside(self, x, y, value, where, **who):
         if not (math.isfinite(x) and math.isfinite(y)):
-            return Rejected(Reason.OUTSIDE_AREA, f"{where}.lat/lon", value,
-                            "cannot be placed in the scenario's frame", **who)
+            return Rejected(
+                Reason.OUTSIDE_AREA, f"{where}.lat/lon", value, "cannot be placed in the scenario's frame", **who
+            )
         out = self.distance_outside_km(x, y)
         if out > self.margin_km:
-            return Rejected(Reason.OUTSIDE_AREA, f"{where}.lat/lon", value,
-                            f"lies {out:.1f} km outside the scenario area (at most {self.margin_km:g} km "
-                            f"allowed), at x={x:.1f} km, y={y:.1f} km", **who)
+            return Rejected(
+                Reason.OUTSIDE_AREA,
+                f"{where}.lat/lon",
+                value,
+                f"lies {out:.1f} km outside the scenario area (at most {self.margin_km:g} km "
+                f"allowed), at x={x:.1f} km, y={y:.1f} km",
+                **who,
+            )
         return x, y
 
     # ------------------------------------------------------------------ THREAT
@@ -218,12 +247,22 @@ class ThreatValidator:
         for name, mine in zip(("target_system", "target_component"), ids):
             target = int(getattr(msg, name, 0) or 0)
             if mine is not None and target not in (0, mine):
-                return Rejected(Reason.NOT_FOR_US, f"THREAT.{name}", target,
-                                f"names another planner (this one is {mine} on that link)", **who)
+                return Rejected(
+                    Reason.NOT_FOR_US,
+                    f"THREAT.{name}",
+                    target,
+                    f"names another planner (this one is {mine} on that link)",
+                    **who,
+                )
         action = ACTIONS.get(int(msg.action))
         if action is None:
-            return Rejected(Reason.UNKNOWN_ACTION, "THREAT.action", int(msg.action),
-                            f"must be one of {', '.join(f'{k} ({v})' for k, v in ACTIONS.items())}", **who)
+            return Rejected(
+                Reason.UNKNOWN_ACTION,
+                "THREAT.action",
+                int(msg.action),
+                f"must be one of {', '.join(f'{k} ({v})' for k, v in ACTIONS.items())}",
+                **who,
+            )
         time_usec = int(msg.time_usec)
         if action == "clear":
             return ThreatUpdate("clear", None, None, source, time_usec)
@@ -235,8 +274,13 @@ class ThreatValidator:
                 return Rejected(Reason.NOT_FINITE, f"THREAT.{name}", v, "must be a finite number", **who)
         sigma_km = float(sigma_m) / 1000.0
         if not 0.0 < sigma_km <= self.max_sigma_km:
-            return Rejected(Reason.OUT_OF_RANGE, "THREAT.sigma", float(sigma_m),
-                            f"must be > 0 and <= {self.max_sigma_km * 1000.0:g} m", **who)
+            return Rejected(
+                Reason.OUT_OF_RANGE,
+                "THREAT.sigma",
+                float(sigma_m),
+                f"must be > 0 and <= {self.max_sigma_km * 1000.0:g} m",
+                **who,
+            )
         pk = float(pk)
         if not 0.0 < pk <= 1.0:
             return Rejected(Reason.OUT_OF_RANGE, "THREAT.pk_max", pk, "must be > 0 and <= 1", **who)
@@ -248,8 +292,9 @@ class ThreatValidator:
 
     # ------------------------------------------------------------------ FENCE
 
-    def fence_items(self, items: Iterable, source: tuple[int, int] | None = None
-                    ) -> tuple[list[FenceThreat], list[Rejected]]:
+    def fence_items(
+        self, items: Iterable, source: tuple[int, int] | None = None
+    ) -> tuple[list[FenceThreat], list[Rejected]]:
         """The exclusion circles of a fence upload as threats, and a Rejected for every other item.
 
         ``items``: :class:`mavplan.mission.items.MissionItem` s (or MISSION_ITEM_INT messages) of the
@@ -264,30 +309,53 @@ class ThreatValidator:
             where = f"fence[{seq}]"
             who = {"source": source, "seq": seq}
             if int(it.command) != CMD_FENCE_CIRCLE_EXCLUSION:
-                rejected.append(Rejected(Reason.NOT_EXCLUSION_CIRCLE, f"{where}.command", int(it.command),
-                                         "is not MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION (5004); only exclusion "
-                                         "circles become threats", **who))
+                rejected.append(
+                    Rejected(
+                        Reason.NOT_EXCLUSION_CIRCLE,
+                        f"{where}.command",
+                        int(it.command),
+                        "is not MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION (5004); only exclusion circles become threats",
+                        **who,
+                    )
+                )
                 continue
             if int(it.frame) not in GLOBAL_FRAMES:
-                rejected.append(Rejected(Reason.BAD_FRAME, f"{where}.frame", int(it.frame),
-                                         "must be a global frame (latitude/longitude in degE7)", **who))
+                rejected.append(
+                    Rejected(
+                        Reason.BAD_FRAME,
+                        f"{where}.frame",
+                        int(it.frame),
+                        "must be a global frame (latitude/longitude in degE7)",
+                        **who,
+                    )
+                )
                 continue
             radius_m = it.param1
             if not _is_finite(radius_m):
-                rejected.append(Rejected(Reason.NOT_FINITE, f"{where}.param1", radius_m, "radius must be finite", **who))
+                rejected.append(
+                    Rejected(Reason.NOT_FINITE, f"{where}.param1", radius_m, "radius must be finite", **who)
+                )
                 continue
             radius_km = float(radius_m) / 1000.0
             if not 0.0 < radius_km <= self.max_radius_km:
-                rejected.append(Rejected(Reason.OUT_OF_RANGE, f"{where}.param1", float(radius_m),
-                                         f"radius must be > 0 and <= {self.max_radius_km * 1000.0:g} m", **who))
+                rejected.append(
+                    Rejected(
+                        Reason.OUT_OF_RANGE,
+                        f"{where}.param1",
+                        float(radius_m),
+                        f"radius must be > 0 and <= {self.max_radius_km * 1000.0:g} m",
+                        **who,
+                    )
+                )
                 continue
             bad = None
             for name, v, lim in (("x", it.x, 90), ("y", it.y, 180)):
                 if not _is_finite(v):
                     bad = Rejected(Reason.NOT_FINITE, f"{where}.{name}", v, "must be a finite number", **who)
                 elif abs(float(v)) > lim * 1e7:
-                    bad = Rejected(Reason.OUT_OF_RANGE, f"{where}.{name}", v,
-                                   f"must be within [-{lim}e7, {lim}e7] degE7", **who)
+                    bad = Rejected(
+                        Reason.OUT_OF_RANGE, f"{where}.{name}", v, f"must be within [-{lim}e7, {lim}e7] degE7", **who
+                    )
                 if bad:
                     break
             if bad:
@@ -304,8 +372,7 @@ class ThreatValidator:
             ys = np.broadcast_to(np.asarray(ys, dtype=float), lat.shape)
         except Exception:
             xs = ys = None
-        sigmas = sigma_from_exclusion_radius_km(np.array([c[1] for c in circles]), self.fence_pk_max,
-                                                self.fence_level)
+        sigmas = sigma_from_exclusion_radius_km(np.array([c[1] for c in circles]), self.fence_pk_max, self.fence_level)
         out: list[FenceThreat] = []
         for k, (seq, radius_km, xe7, ye7) in enumerate(circles):
             who = {"source": source, "seq": seq}
@@ -317,5 +384,5 @@ class ThreatValidator:
                 rejected.append(pos)
                 continue
             out.append(FenceThreat(seq, radius_km, Threat(pos[0], pos[1], float(sigmas[k]), self.fence_pk_max, None)))
-        rejected.sort(key=lambda r: (r.seq if r.seq is not None else -1))
+        rejected.sort(key=lambda r: r.seq if r.seq is not None else -1)
         return out, rejected

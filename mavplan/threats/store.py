@@ -92,9 +92,14 @@ class FenceOutcome:
 class ThreatSet:
     """The threats the planner plans against, keyed, bounded, ordered (module docstring)."""
 
-    def __init__(self, threats: Iterable[Threat] = (), max_threats: int | None = None,
-                 max_tombstones: int = 4096, max_sources: int = 256,
-                 fence_level: float = DEFAULT_FENCE_PK):
+    def __init__(
+        self,
+        threats: Iterable[Threat] = (),
+        max_threats: int | None = None,
+        max_tombstones: int = 4096,
+        max_sources: int = 256,
+        fence_level: float = DEFAULT_FENCE_PK,
+    ):
         self._threats: dict[Hashable, Threat] = {}
         for i, t in enumerate(threats):
             key = t.id if t.id is not None and t.id not in self._threats else ("scenario", i)
@@ -162,8 +167,7 @@ class ThreatSet:
 
     # ------------------------------------------------------------------ changes
 
-    def set_threat(self, key, threat: Threat, source: tuple[int, int] | None = None,
-                   time_usec: int = 0) -> Outcome:
+    def set_threat(self, key, threat: Threat, source: tuple[int, int] | None = None, time_usec: int = 0) -> Outcome:
         """Add or replace the threat under ``key`` (``add`` and ``update``)."""
         if self._is_stale(key, source, time_usec):
             return Outcome(Kind.STALE, key, self._threats.get(key), None)
@@ -227,8 +231,9 @@ class ThreatSet:
         others = [(k, t) for k, t in self._threats.items() if not (isinstance(k, tuple) and k[0] == "fence")]
         if others:
             oxy = np.array([(t.x_km, t.y_km) for _, t in others], dtype=float)
-            orad = exclusion_radius_km(np.array([t.sigma_km for _, t in others]),
-                                       np.array([t.pk_max for _, t in others]), self.fence_level)
+            orad = exclusion_radius_km(
+                np.array([t.sigma_km for _, t in others]), np.array([t.pk_max for _, t in others]), self.fence_level
+            )
         removed = []
         for k in old_keys:
             if k not in new_keys:
@@ -240,8 +245,10 @@ class ThreatSet:
             key = ("fence", c.seq)
             if others:
                 tol = 0.001 + 1e-3 * c.radius_km
-                hit = np.nonzero((np.hypot(oxy[:, 0] - c.threat.x_km, oxy[:, 1] - c.threat.y_km) <= tol)
-                                 & (np.abs(orad - c.radius_km) <= tol))[0]
+                hit = np.nonzero(
+                    (np.hypot(oxy[:, 0] - c.threat.x_km, oxy[:, 1] - c.threat.y_km) <= tol)
+                    & (np.abs(orad - c.radius_km) <= tol)
+                )[0]
                 if len(hit):
                     if key in self._threats:
                         removed.append(Outcome(Kind.REMOVED, key, self._threats.pop(key), None))

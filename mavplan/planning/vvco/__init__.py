@@ -68,11 +68,25 @@ def default_scan_km(field: ThreatField, lower_km, upper_km) -> tuple[float, floa
     return float(min(span, 5.0 * field.sigma_km.max())), float(min(span, 2.0 * field.sigma_km.min()))
 
 
-def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False,
-         length_weight: float = 0.0, rel_tol: float = 1e-5, max_sweeps: int = 200,
-         trust_km: float | None = None, xtol_km: float = 1e-6, max_newton: int = 3,
-         waypoints=None, search: str = "nearest", scan_margin_km: float | None = None,
-         scan_step_km: float | None = None, scan_max_n: int = 64) -> VVCOResult:
+def vvco(
+    path_km,
+    field: ThreatField,
+    lower_km,
+    upper_km,
+    *,
+    worst: bool = False,
+    length_weight: float = 0.0,
+    rel_tol: float = 1e-5,
+    max_sweeps: int = 200,
+    trust_km: float | None = None,
+    xtol_km: float = 1e-6,
+    max_newton: int = 3,
+    waypoints=None,
+    search: str = "nearest",
+    scan_margin_km: float | None = None,
+    scan_step_km: float | None = None,
+    scan_max_n: int = 64,
+) -> VVCOResult:
     """Optimise the interior waypoints of ``path_km`` ((n, 2), km; the first and last points,
     start and goal, never move) one at a time inside the box ``lower_km``..``upper_km``.
 
@@ -104,10 +118,15 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
     margin = margin if scan_margin_km is None else float(scan_margin_km)
     step = step if scan_step_km is None else float(scan_step_km)
     if not (step > 0.0 and 0.0 <= margin < np.inf and scan_max_n >= 2):
-        raise PlanningError(f"the scan needs scan_step_km > 0, a finite scan_margin_km >= 0 and scan_max_n >= 2, "
-                         f"got {step!r}, {margin!r}, {scan_max_n!r}")
-    order = (np.arange(1, len(P) - 1, dtype=np.int64) if waypoints is None
-             else np.asarray(waypoints, dtype=np.int64).reshape(-1))
+        raise PlanningError(
+            f"the scan needs scan_step_km > 0, a finite scan_margin_km >= 0 and scan_max_n >= 2, "
+            f"got {step!r}, {margin!r}, {scan_max_n!r}"
+        )
+    order = (
+        np.arange(1, len(P) - 1, dtype=np.int64)
+        if waypoints is None
+        else np.asarray(waypoints, dtype=np.int64).reshape(-1)
+    )
     if np.any((order < 1) | (order > len(P) - 2)):
         raise PlanningError(f"waypoints must be interior indices 1 .. {len(P) - 2}, got {order.tolist()}")
     lam = float(length_weight)
@@ -133,9 +152,26 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
         before = anchor = P.copy()  # (anchor is replaced, never written, when the lists are rebuilt)
         dirty = interior.copy()
         while len(history) <= max_sweeps:
-            moved = _sweep(P, seg_J, dirty, anchor, *args, ptr, idx, bool(worst), lam, lo[0], hi[0], lo[1],
-                           hi[1], trust, xtol_km, max_newton, order,
-                           0.1 * rel_tol * max(1.0, history[-1]) / len(order))
+            moved = _sweep(
+                P,
+                seg_J,
+                dirty,
+                anchor,
+                *args,
+                ptr,
+                idx,
+                bool(worst),
+                lam,
+                lo[0],
+                hi[0],
+                lo[1],
+                hi[1],
+                trust,
+                xtol_km,
+                max_newton,
+                order,
+                0.1 * rel_tol * max(1.0, history[-1]) / len(order),
+            )
             dirty &= interior
             J = total(seg_J)
             gain = history[-1] - J
@@ -162,9 +198,26 @@ def vvco(path_km, field: ThreatField, lower_km, upper_km, *, worst: bool = False
             if not to_scan[half].any():
                 continue
             sptr, sidx = candidate_pairs(P[:-2], P[2:], field, margin_km=margin + step)
-            moved += _scan_sweep(P, seg_J, to_scan, *args, sptr, sidx, bool(worst), lam, lo[0], hi[0], lo[1],
-                                 hi[1], margin, step, int(scan_max_n), xtol_km, half,
-                                 rel_tol * max(1.0, history[-1]))
+            moved += _scan_sweep(
+                P,
+                seg_J,
+                to_scan,
+                *args,
+                sptr,
+                sidx,
+                bool(worst),
+                lam,
+                lo[0],
+                hi[0],
+                lo[1],
+                hi[1],
+                margin,
+                step,
+                int(scan_max_n),
+                xtol_km,
+                half,
+                rel_tol * max(1.0, history[-1]),
+            )
         history.append(total(seg_J))
         if moved == 0:
             break

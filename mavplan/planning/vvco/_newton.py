@@ -122,8 +122,36 @@ def _local_terms(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1,
 
 
 @numba.njit(cache=True)
-def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1, lo2, hi2,
-                    worst, lam, xlo, xhi, ylo, yhi, ox0, oy0, trust, xtol, max_iter, ftol):
+def _solve_waypoint(
+    ax,
+    ay,
+    wx0,
+    wy0,
+    bx,
+    by,
+    tx,
+    ty,
+    kappa,
+    pk,
+    qcut,
+    idx,
+    lo1,
+    hi1,
+    lo2,
+    hi2,
+    worst,
+    lam,
+    xlo,
+    xhi,
+    ylo,
+    yhi,
+    ox0,
+    oy0,
+    trust,
+    xtol,
+    max_iter,
+    ftol,
+):
     """Move w (a and b fixed) towards the nearest local minimum of its two segments' cost,
     inside the box and the disc of radius ``trust`` about (ox0, oy0). Stops when a step is
     shorter than ``xtol`` or the Newton model predicts a decrease below ``ftol`` (converged), or
@@ -131,8 +159,9 @@ def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1,
     is evaluated once, with its derivatives, so an accepted step costs one evaluation."""
     wx = wx0
     wy = wy0
-    f, c1, c2, rgx, rgy, rhxx, rhxy, rhyy = _local_terms(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut,
-                                                          idx, lo1, hi1, lo2, hi2, worst, lam)
+    f, c1, c2, rgx, rgy, rhxx, rhxy, rhyy = _local_terms(
+        ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1, lo2, hi2, worst, lam
+    )
     step_cap = trust
     converged = False
     for _ in range(max_iter):
@@ -197,8 +226,9 @@ def _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx, lo1,
             if on > trust:
                 nx = ox0 + ox * trust / on
                 ny = oy0 + oy * trust / on
-            fn, n1, n2, ngx, ngy, nhxx, nhxy, nhyy = _local_terms(ax, ay, nx, ny, bx, by, tx, ty, kappa, pk,
-                                                                  qcut, idx, lo1, hi1, lo2, hi2, worst, lam)
+            fn, n1, n2, ngx, ngy, nhxx, nhxy, nhyy = _local_terms(
+                ax, ay, nx, ny, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1, lo2, hi2, worst, lam
+            )
             dec = gx * (nx - wx) + gy * (ny - wy)
             if fn < f and fn <= f + 1e-4 * dec:
                 moved = True
@@ -227,14 +257,38 @@ def _waypoint_cost(P, seg_J, k, lam):
     """Cost of waypoint k's two segments as they stand: their J (seg_J) plus the length term."""
     f = seg_J[k - 1] + seg_J[k]
     if lam > 0.0:
-        f += lam * (np.hypot(P[k, 0] - P[k - 1, 0], P[k, 1] - P[k - 1, 1])
-                    + np.hypot(P[k + 1, 0] - P[k, 0], P[k + 1, 1] - P[k, 1]))
+        f += lam * (
+            np.hypot(P[k, 0] - P[k - 1, 0], P[k, 1] - P[k - 1, 1])
+            + np.hypot(P[k + 1, 0] - P[k, 0], P[k + 1, 1] - P[k, 1])
+        )
     return f
 
 
 @numba.njit(cache=True)
-def _sweep(P, seg_J, dirty, anchor, tx, ty, kappa, pk, qcut, ptr, idx, worst, lam, xlo, xhi, ylo, yhi,
-           trust, xtol, max_iter, order, gain_tol):
+def _sweep(
+    P,
+    seg_J,
+    dirty,
+    anchor,
+    tx,
+    ty,
+    kappa,
+    pk,
+    qcut,
+    ptr,
+    idx,
+    worst,
+    lam,
+    xlo,
+    xhi,
+    ylo,
+    yhi,
+    trust,
+    xtol,
+    max_iter,
+    order,
+    gain_tol,
+):
     """One VVCO sweep over the interior waypoints in ``order``; P, seg_J and dirty updated in place.
 
     A waypoint is solved only when it is ``dirty``: a neighbour's move since its last solve
@@ -255,10 +309,36 @@ def _sweep(P, seg_J, dirty, anchor, tx, ty, kappa, pk, qcut, ptr, idx, worst, la
         wx0 = P[k, 0]
         wy0 = P[k, 1]
         f_old = _waypoint_cost(P, seg_J, k, lam)
-        wx, wy, f, c1, c2, converged = _solve_waypoint(ax, ay, wx0, wy0, bx, by, tx, ty, kappa, pk, qcut, idx,
-                                            ptr[k - 1], ptr[k], ptr[k], ptr[k + 1], worst, lam,
-                                            xlo, xhi, ylo, yhi, anchor[k, 0], anchor[k, 1], trust,
-                                            xtol, max_iter, 0.01 * gain_tol)
+        wx, wy, f, c1, c2, converged = _solve_waypoint(
+            ax,
+            ay,
+            wx0,
+            wy0,
+            bx,
+            by,
+            tx,
+            ty,
+            kappa,
+            pk,
+            qcut,
+            idx,
+            ptr[k - 1],
+            ptr[k],
+            ptr[k],
+            ptr[k + 1],
+            worst,
+            lam,
+            xlo,
+            xhi,
+            ylo,
+            yhi,
+            anchor[k, 0],
+            anchor[k, 1],
+            trust,
+            xtol,
+            max_iter,
+            0.01 * gain_tol,
+        )
         if f < f_old:  # accept only improving moves: S never decreases
             P[k, 0] = wx
             P[k, 1] = wy

@@ -46,8 +46,9 @@ def _two_segment_cost(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, 
 
 
 @numba.njit(cache=True)
-def _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam,
-                   xlo, xhi, ylo, yhi, margin, step, max_n, cap):
+def _scan_waypoint(
+    ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam, xlo, xhi, ylo, yhi, margin, step, max_n, cap
+):
     """The best point below ``cap`` of a grid (spacing about ``step``, at most ``max_n`` per
     axis) over the points within ``margin`` of the segment a -> b and inside the box:
     (x, y, cost); cost inf when no point is below ``cap``."""
@@ -74,8 +75,7 @@ def _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, 
                 t = min(1.0, max(0.0, ((gx - ax) * ex + (gy - ay) * ey) / L2))
             if np.hypot(gx - ax - t * ex, gy - ay - t * ey) > margin:
                 continue
-            f = _two_segment_cost(ax, ay, gx, gy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst,
-                                  lam, best)
+            f = _two_segment_cost(ax, ay, gx, gy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam, best)
             if f < best:
                 best = f
                 best_x = gx
@@ -87,8 +87,30 @@ def _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, 
 
 
 @numba.njit(cache=True)
-def _scan_sweep(P, seg_J, todo, tx, ty, kappa, pk, qcut, ptr, idx, worst, lam, xlo, xhi, ylo, yhi,
-                margin, step, max_n, xtol, order, gain_tol):
+def _scan_sweep(
+    P,
+    seg_J,
+    todo,
+    tx,
+    ty,
+    kappa,
+    pk,
+    qcut,
+    ptr,
+    idx,
+    worst,
+    lam,
+    xlo,
+    xhi,
+    ylo,
+    yhi,
+    margin,
+    step,
+    max_n,
+    xtol,
+    order,
+    gain_tol,
+):
     """One global sweep: each waypoint k in ``order`` moves to the best point of its scan grid,
     polished to the local minimum nearest it, when that lowers the cost of its two segments by
     more than ``gain_tol``. Only waypoints marked in ``todo`` are scanned (the scan depends on the
@@ -112,13 +134,62 @@ def _scan_sweep(P, seg_J, todo, tx, ty, kappa, pk, qcut, ptr, idx, worst, lam, x
         f_old = _waypoint_cost(P, seg_J, k, lam)
         if f_old - lam * np.hypot(bx - ax, by - ay) <= gain_tol:
             continue  # no position can lower the cost by more than gain_tol
-        gx, gy, f_grid = _scan_waypoint(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam,
-                                        xlo, xhi, ylo, yhi, margin, step, max_n, f_old - gain_tol)
+        gx, gy, f_grid = _scan_waypoint(
+            ax,
+            ay,
+            bx,
+            by,
+            tx,
+            ty,
+            kappa,
+            pk,
+            qcut,
+            idx,
+            lo,
+            hi,
+            worst,
+            lam,
+            xlo,
+            xhi,
+            ylo,
+            yhi,
+            margin,
+            step,
+            max_n,
+            f_old - gain_tol,
+        )
         if not f_grid < f_old - gain_tol:
             continue
-        wx, wy, f, c1, c2, _ = _solve_waypoint(ax, ay, gx, gy, bx, by, tx, ty, kappa, pk, qcut, idx,
-                                               lo, hi, lo, hi, worst, lam, xlo, xhi, ylo, yhi, gx, gy,
-                                               step, xtol, 50, 0.0)
+        wx, wy, f, c1, c2, _ = _solve_waypoint(
+            ax,
+            ay,
+            gx,
+            gy,
+            bx,
+            by,
+            tx,
+            ty,
+            kappa,
+            pk,
+            qcut,
+            idx,
+            lo,
+            hi,
+            lo,
+            hi,
+            worst,
+            lam,
+            xlo,
+            xhi,
+            ylo,
+            yhi,
+            gx,
+            gy,
+            step,
+            xtol,
+            50,
+            0.0,
+        )
         if f < f_old - gain_tol:
             P[k, 0] = wx
             P[k, 1] = wy
