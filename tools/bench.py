@@ -99,7 +99,8 @@ def fig14(quick):
     ]
     for n, J0, tv, Jv, ts, Js, tf, Jf, tg, Jg, dense in rows:
         out.append(
-            f"| {n}{' (densified)' if dense else ''} | {J0:.3f} | {tv * 1e3:.2f} | {Jv:.3f} | {tg * 1e3:.1f} | {Jg:.3f} | {ts * 1e3:.1f} "
+            f"| {n}{' (densified)' if dense else ''} | {J0:.3f} | {tv * 1e3:.2f} | {Jv:.3f} "
+            f"| {tg * 1e3:.1f} | {Jg:.3f} | {ts * 1e3:.1f} "
             f"| {Js:.3f} | {tf * 1e3:.0f} | {Jf:.3f} | {ts / tv:.0f}x | {tf / tv:.0f}x | {ts / tg:.1f}x |"
         )
     return "\n".join(out), rows

@@ -199,7 +199,8 @@ def main(argv=None) -> int:
         f"Scenario `{scenario.name}` ({len(scenario.threats)} threats), embedded vehicle at x{args.speedup:g}, "
         f"{args.threats_per_run} threats sent per run on the route {args.ahead_km:g} km ahead (seed {args.seed}).",
         "",
-        "| run | threats sent | replans uploaded / made | S flown, replanning | S flown, no replanning | ratio | goal reached |",
+        "| run | threats sent | replans uploaded / made | S flown, replanning | S flown, no replanning "
+        "| ratio | goal reached |",
         "|---:|---:|---:|---:|---:|---:|:---:|",
     ]
     for r in rows:

@@ -16,8 +16,9 @@ MAVLink 2 and the mission messages carry their ``mission_type`` extension.
 :func:`open_link` waits for the HEARTBEAT of an autopilot (component 1, MAV_COMP_ID_AUTOPILOT1,
 not a GCS), takes the target system and component from it, and reads the flavour from its
 ``autopilot`` field (:class:`mavplan.mission.flavour.Flavour`: MAV_AUTOPILOT_ARDUPILOTMEGA ->
-ARDUPILOT, MAV_AUTOPILOT_PX4 -> PX4, anything else -> GENERIC). While it waits, and every second afterwards whenever the link is
-read, it sends a GCS HEARTBEAT, which also tells a ``udpin`` vehicle where to answer.
+ARDUPILOT, MAV_AUTOPILOT_PX4 -> PX4, anything else -> GENERIC). While it waits, and every
+second afterwards whenever the link is read, it sends a GCS HEARTBEAT, which also tells a
+``udpin`` vehicle where to answer.
 
 A :class:`Link` is used from one thread at a time (pymavlink's encoder is not thread-safe).
 Messages the caller does not ask for still pass through pymavlink's ``message_hooks`` and its

@@ -8,8 +8,9 @@ MISSION_REQUEST as ArduPilot does), asks again every ``request_retry_s`` while t
 item has not come (a repeat of the previous item, which says the sender missed our request,
 is answered by asking again at once, at most every ``request_retry_s / 4``; other duplicates
 and wrong items are dropped, so a duplicating link cannot multiply the traffic), and
-commits atomically: the new mission replaces the old one only when its last item has arrived, then MISSION_ACK ACCEPTED. A repeat of the last item after
-that repeats the final ACK (the ground station lost it). A new MISSION_COUNT restarts the upload;
+commits atomically: the new mission replaces the old one only when its last item has
+arrived, then MISSION_ACK ACCEPTED. A repeat of the last item after that repeats the final ACK
+(the ground station lost it). A new MISSION_COUNT restarts the upload;
 the ground station's MISSION_ACK with an error (OPERATION_CANCELLED) abandons it, not its
 ACCEPTED (which ends one of its downloads and may arrive late). After ``upload_timeout_s``
 (5 s, PX4's limit) without a message from the sender it gives up, keeps its old mission and sends
@@ -136,7 +137,8 @@ class MissionServer:
     MISSION with its home) or ``"px4"`` (MISSION_REQUEST_INT); ``upload_timeout_s``: give-up
     time without a message from the sender (s); ``request_retry_s``: re-request period (s);
     ``deviations``: a :class:`Deviations` (default: none); ``home_item``: returns
-    the home as a MissionItem (or None); ``on_commit(mission, sender)`` runs after each commit (``sender``: the (system, component) whose upload or clear it was);
+    the home as a MissionItem (or None); ``on_commit(mission, sender)`` runs after each commit
+    (``sender``: the (system, component) whose upload or clear it was);
     ``upload_types``: the MAV_MISSION_TYPEs it takes uploads and clears of (others are answered
     MAV_MISSION_UNSUPPORTED; a clear of MAV_MISSION_TYPE_ALL clears these); downloads of every
     type are answered (an empty list for a type it does not take), as ground stations ask for

@@ -166,8 +166,9 @@ class SigningVerdict(TextEnum):
 
 @dataclass(frozen=True)
 class Rejection:
-    """One message the guard refused: ``reason``, a :class:`SigningVerdict`; ``src_system``/``src_component`` are None for unsigned messages (pymavlink
-    does not pass them to the unsigned check)."""
+    """One message the guard refused: ``reason``, a :class:`SigningVerdict`;
+    ``src_system``/``src_component`` are None for unsigned messages (pymavlink does not pass
+    them to the unsigned check)."""
 
     reason: SigningVerdict
     msg_id: int

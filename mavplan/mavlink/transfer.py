@@ -27,8 +27,9 @@ outside 0..count-1 is a PROTOCOL_ERROR; an ACCEPTED before every item was sent i
 PROTOCOL_ERROR (the vehicle cannot have the whole mission); an error ACK fails with its
 MAV_MISSION_RESULT, except INVALID_SEQUENCE, which ArduPilot sends for an item it did not
 expect (a duplicate) while the transfer goes on, so it is noted and the transfer continues
-(a vehicle that really stopped then times out); a stale duplicate (an old request, a repeated MISSION_COUNT) is answered or
-dropped as the protocol implies. Requests may come in any order (a client that answers what
+(a vehicle that really stopped then times out); a stale duplicate (an old request, a repeated
+MISSION_COUNT) is answered or dropped as the protocol implies. Requests may come in any order (a
+client that answers what
 is asked survives a vehicle's wrong-sequence request); an item answered with the wrong
 sequence on download is a PROTOCOL_ERROR.
 

@@ -13,7 +13,8 @@ told apart by ``properties.kind``:
 * ``"threat"``: a Polygon approximating the threat's exclusion circle (72 vertices,
   counter-clockwise, drawn in the scenario's ENU frame when the origin is known, as
   ``mavplan.origin``, else in the tangent plane at the circle's centre), properties
-  ``radius_m``, ``center_lat_deg``, ``center_lon_deg``, ``sigma_km``, ``pk_max``, ``id`` (null when unknown) and ``pk_level``
+  ``radius_m``, ``center_lat_deg``, ``center_lon_deg``, ``sigma_km``, ``pk_max``, ``id`` (null when
+  unknown) and ``pk_level``
   (the kill probability at the circle's edge, 0.05 unless the file says otherwise);
 * ``"fence_polygon"``: a Polygon fence zone read from a .plan, property ``inclusion``.
 
