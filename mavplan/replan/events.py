@@ -122,8 +122,10 @@ def status_line(e: dict) -> str | None:
     if k == "threats_rate_limited":
         return f"{t} {e['count']} threat messages shed by the rate limit"
     if k == "replan":
-        s = (f"{t} replan #{e['n']} ({e['trigger']}): "
-             f"S {e['survivability_before']:.4g} -> {e['survivability_after']:.4g}")
+        s = (
+            f"{t} replan #{e['n']} ({e['trigger']}): "
+            f"S {e['survivability_before']:.4g} -> {e['survivability_after']:.4g}"
+        )
         if e["uploaded"]:
             return s + f", uploaded {e['items']} items, latency {e['latency_s'] * 1000:.0f} ms"
         return s + f", no upload ({e['skipped']})"
