@@ -1,5 +1,7 @@
-"""Shared test fixtures: every test, whatever it starts, must leave no mavplan worker thread
-(simulated vehicle, lossy relay, threats link, scripted peer) running behind it."""
+"""Shared test fixtures: the planner's kernels are compiled (or loaded from numba's cache) once
+for the whole run, before the first test and outside its timeout; every test, whatever it
+starts, must leave no mavplan worker thread (simulated vehicle, lossy relay, threats link,
+scripted peer) running behind it."""
 
 from __future__ import annotations
 
@@ -9,6 +11,12 @@ import time
 import pytest
 
 WORKER_PREFIXES = ("SimVehicle", "LossyRelay", "ThreatLink", "Scripted")
+
+
+def pytest_sessionstart(session):
+    from mavplan.planning.pipeline import warm_up
+
+    warm_up()
 
 
 @pytest.fixture(autouse=True)

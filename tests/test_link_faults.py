@@ -7,6 +7,7 @@ from __future__ import annotations
 import time
 
 import pytest
+from support import wait_until
 
 from mavplan.errors import InputError
 from mavplan.mavlink.connection import mavlink, open_mavfile
@@ -76,8 +77,7 @@ def test_upload_under_fault(fault, flavour):
             assert e.value.result in expected, str(e.value)
             assert e.value.result.name in str(e.value)
         assert time.monotonic() - t < BOUND_S
-        time.sleep(0.05)  # let a last message land before looking at the vehicle
-        assert _held(v, old, new) == held
+        wait_until(lambda: _held(v, old, new) == held, 1.0, what=f"the vehicle holding the {held} mission")
         # the vehicle is fine afterwards: with the fault gone, an upload goes through
         v.fault = FaultMode.NONE
         assert c.upload(new, verify=True).verified
@@ -101,8 +101,7 @@ def test_fence_upload_faults_keep_the_old_fence(fault):
         except MissionTransferError as e:
             outcome = e.result
         assert (outcome is None) == (expected is None)
-        time.sleep(0.05)
-        assert _held(v, old, new, FENCE) == held
+        wait_until(lambda: _held(v, old, new, FENCE) == held, 1.0, what=f"the vehicle holding the {held} fence")
 
 
 @pytest.mark.timeout(10)

@@ -10,7 +10,7 @@ import time
 import pytest
 
 from mavplan.mavlink.results import MissionTransferError
-from mavplan.mission.items import MISSION
+from mavplan.mission.items import MISSION, Mission
 from mavplan.sim.relay import Impairment, LossyRelay
 from mavplan.sim.testkit import sample_mission, vehicle_link
 
@@ -52,7 +52,9 @@ def test_50_percent_loss_verified_or_clean_failure_never_a_mix():
                 held = v.mission(MISSION)
                 # a clean failure: the old mission, or the whole new one if only the ACK was lost
                 assert held == before or held == new, f"a mix after {e}"
-    assert len(outcomes) == 2
+        # loss can only make the client give up: no refusal, no protocol error, no false verify
+        assert set(outcomes) <= {"verified", "TIMEOUT"}, outcomes
+        assert v.mission(MISSION) in [*missions, Mission((), MISSION)]  # never a part of one
 
 
 @pytest.mark.timeout(30)

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 import pytest
+from support import wait_until
 
 from mavplan.geo import enu_km_to_geodetic
 from mavplan.mavlink import dialect
@@ -71,9 +72,11 @@ def session():
     yield make
     for fs in opened:
         fs.close()
-    time.sleep(0.05)
-    left = [t for t in threading.enumerate() if t not in before and t.is_alive()]
-    assert not left, left
+    wait_until(
+        lambda: not [t for t in threading.enumerate() if t not in before and t.is_alive()],
+        2.0,
+        what="every thread the sessions started ending",
+    )
 
 
 def check_vehicle_mission(fs):
@@ -518,7 +521,8 @@ def test_the_threats_link_on_tcp_greets_each_sender_and_takes_a_second_after_the
                 assert (m.threat_id, m.get_srcSystem()) == (i, 40 + i)
             finally:
                 c.close()
-            time.sleep(0.1)
+            # the link notices that the sender went away before the next one connects
+            wait_until(lambda: link._known_clients == 0, 2.0, what="the threats link dropping its TCP sender")
 
 
 @pytest.mark.timeout(40)

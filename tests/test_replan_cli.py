@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 import socket
 import threading
-import time
 
 import pytest
+from support import wait_until
 
 from mavplan.cli import main
 
@@ -56,7 +56,9 @@ def test_fly_signed_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits
     codes = []
 
     def operator():  # a second terminal: `mavplan threat ... add` once the flight is under way
-        time.sleep(1.0)
+        wait_until(
+            lambda: events.exists() and '"mission_started"' in events.read_text(), 30.0, what="the flight starting"
+        )
         codes.append(
             main(
                 [

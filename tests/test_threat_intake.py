@@ -508,8 +508,7 @@ def test_threats_over_udp_burst_of_100_is_one_batch(udp_link):
     assert f.stats.offered == 100 and f.stats.outcomes["added"] == 100
     wait = f.time_until_due()
     assert wait is not None and wait <= 0.25
-    time.sleep(wait + 0.01)
-    b = f.poll()
+    b = f.poll(now_s=time.monotonic() + wait + 0.01)  # the feed's clock, moved on past the window
     assert b is not None and len(b.threats) == 102 and f.poll() is None
     assert sorted(t.id for t in b.threats if t.id and t.id >= 1000) == list(range(1000, 1100))
 

@@ -1,20 +1,20 @@
-"""The MAVLink link layer: connections, the mission transfer client, vehicle commands, the
-simulated vehicle (the SITL link), its failure modes, and a lossy UDP relay for tests.
+"""The ground-station side of the wire: MAVLink connections, the mission protocol, commands.
 
 One module, one job:
 
-- :mod:`.connection` opens a pymavlink connection (MAVLink 2) and finds the autopilot;
-- :mod:`.results` names every outcome of a transfer (:class:`TransferResult`) and its error;
-- :mod:`.transfer` is the ground-station side of the mission protocol (upload, download, clear,
-  set-current for MISSION, FENCE and RALLY);
-- :mod:`.compare` compares two missions as the wire carries them (read-back verification);
-- :mod:`.layout` adapts a mission file's items to the vehicle's flavour (PX4 has no home item);
-- :mod:`.commands` sends COMMAND_LONG (arm, AUTO, MISSION_START) with COMMAND_ACK retries;
-- :mod:`.vehicle` is the simulated fixed-wing vehicle; :mod:`.flight` its kinematics;
-  :mod:`.modes` the flight-mode numbers; :mod:`.faults` its failure modes;
-- :mod:`.relay` is a seeded lossy UDP relay on 127.0.0.1;
-- :mod:`.testkit` has sample missions and a vehicle + link started and stopped together, for
-  tests and benchmarks.
+- :mod:`.connection` opens a pymavlink connection (MAVLink 2) and finds the autopilot on it;
+- :mod:`.dialect` generates and loads the mavplan dialect (common.xml plus THREAT);
+- :mod:`.signing` sets up MAVLink 2 signing and checks what is received;
+- :mod:`.results` names every outcome of a transfer (:class:`~.results.TransferResult`);
+- :mod:`.retry` and :mod:`.exchange`: the resend timing and the exchanges of a transfer;
+- :mod:`.transfer` is the mission protocol's client (:class:`~.transfer.MissionClient`:
+  upload, download, clear, set-current for MISSION, FENCE and RALLY);
+- :mod:`.compare` compares missions as the wire carries them (read-back verification);
+- :mod:`.commands` sends COMMAND_LONG (arm, mode, mission start) with COMMAND_ACK retries;
+  :mod:`.modes` numbers the flight modes;
+- :mod:`.mission_server`, :mod:`.mission_store`, :mod:`.server_rules`: the vehicle side of the
+  mission protocol, shared by the simulated vehicle and the replanner's threats link;
+- :mod:`.worker` runs a loop with its socket in a thread of its own.
 
-The link layer knows missions and messages, not planning: nothing here imports the planner.
+The wire knows missions and messages, not plans: nothing here imports the planner.
 """

@@ -35,7 +35,6 @@ failure modes, after QGroundControl's MockLink); the default bends none.
 from __future__ import annotations
 
 import logging
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -43,50 +42,16 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..mission.flavour import Flavour
-from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, Mission, MissionItem
+from ..mission.items import MISSION, Mission, MissionItem
 from ..mission.wire import MISSION_TYPES, item_float_fields, item_from_message, item_int_fields
-from .server_rules import NO_DEVIATIONS, Deviations
+from .mission_store import MissionStore, ServerStats
+from .server_rules import NO_DEVIATIONS, Deviations, check_item
 
-FENCE_COMMANDS = frozenset(
-    {
-        mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT,
-        mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-        mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
-        mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
-        mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
-    }
-)
-RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
 DEFAULT_MAX_ITEMS = 10000
 log = logging.getLogger(__name__)
 #: A repeat of the previous item re-requests at once, but not sooner after the last request
 #: than this fraction of ``request_retry_s``.
 DUPLICATE_REREQUEST_FRACTION = 0.25
-
-
-class MissionStore:
-    """The committed missions of a vehicle, one per mission type; thread-safe. ``version(t)``
-    counts the commits of type ``t``."""
-
-    def __init__(self):
-        self._lock = threading.Lock()
-        self._missions = {t: Mission((), t) for t in MISSION_TYPES}
-        self._versions = dict.fromkeys(MISSION_TYPES, 0)
-
-    def get(self, mission_type: int) -> Mission:
-        with self._lock:
-            return self._missions[mission_type]
-
-    def version(self, mission_type: int) -> int:
-        with self._lock:
-            return self._versions[mission_type]
-
-    def set(self, mission: Mission) -> int:
-        """Replace the mission of ``mission.mission_type`` as a whole; returns the new version."""
-        with self._lock:
-            self._missions[mission.mission_type] = mission
-            self._versions[mission.mission_type] += 1
-            return self._versions[mission.mission_type]
 
 
 @dataclass
@@ -113,19 +78,6 @@ class _Download:
     mission: Mission
     last_rx: float
     flags: set = field(default_factory=set)
-
-
-@dataclass
-class ServerStats:
-    """Counters for tests and benchmarks."""
-
-    uploads_started: int = 0
-    commits: int = 0
-    rejected: int = 0
-    cancelled_by_sender: int = 0
-    timed_out: int = 0
-    requests_sent: int = 0
-    downloads: int = 0
 
 
 class MissionServer:
@@ -277,23 +229,6 @@ class MissionServer:
         self.stats.uploads_started += 1
         self._request(up, 0, first=True, now=now)
 
-    def _check_item(self, it: MissionItem) -> int:
-        """MAV_MISSION_ACCEPTED, or the result that rejects the item."""
-        if it.mission_type == FENCE and it.command not in FENCE_COMMANDS:
-            return mavlink.MAV_MISSION_UNSUPPORTED
-        if it.mission_type == RALLY and it.command not in RALLY_COMMANDS:
-            return mavlink.MAV_MISSION_UNSUPPORTED
-        if it.command not in mavlink.enums["MAV_CMD"]:
-            return mavlink.MAV_MISSION_UNSUPPORTED
-        if it.frame not in mavlink.enums["MAV_FRAME"] or it.frame == mavlink.MAV_FRAME_ENUM_END:
-            return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
-        if it.frame in GLOBAL_FRAMES:
-            if abs(it.x) > 900_000_000:
-                return mavlink.MAV_MISSION_INVALID_PARAM5_X
-            if abs(it.y) > 1_800_000_000:
-                return mavlink.MAV_MISSION_INVALID_PARAM6_Y
-        return mavlink.MAV_MISSION_ACCEPTED
-
     def _on_item(self, m, sender, now) -> None:
         mt = getattr(m, "mission_type", MISSION)
         up = self._uploads.get(mt)
@@ -322,7 +257,7 @@ class MissionServer:
                 self._request(up, up.expected, first=False, now=now)
             return  # other wrong items: the retry timer asks again for the expected one
         item = item_from_message(m)
-        result = self._check_item(item)
+        result = check_item(item)
         if result != mavlink.MAV_MISSION_ACCEPTED:
             self._reject(mt, sender, result)
             return

@@ -8,6 +8,19 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from ..mission.items import FENCE, GLOBAL_FRAMES, RALLY, MissionItem
+
+FENCE_COMMANDS = frozenset(
+    {
+        mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT,
+        mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+        mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+        mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+        mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+    }
+)
+RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
+
 
 class Deviations:
     """Where a vehicle departs from the protocol: the server asks at each named point, and this
@@ -51,3 +64,21 @@ class Deviations:
 
 
 NO_DEVIATIONS = Deviations()
+
+
+def check_item(it: MissionItem) -> int:
+    """MAV_MISSION_ACCEPTED, or the result that rejects the item."""
+    if it.mission_type == FENCE and it.command not in FENCE_COMMANDS:
+        return mavlink.MAV_MISSION_UNSUPPORTED
+    if it.mission_type == RALLY and it.command not in RALLY_COMMANDS:
+        return mavlink.MAV_MISSION_UNSUPPORTED
+    if it.command not in mavlink.enums["MAV_CMD"]:
+        return mavlink.MAV_MISSION_UNSUPPORTED
+    if it.frame not in mavlink.enums["MAV_FRAME"] or it.frame == mavlink.MAV_FRAME_ENUM_END:
+        return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    if it.frame in GLOBAL_FRAMES:
+        if abs(it.x) > 900_000_000:
+            return mavlink.MAV_MISSION_INVALID_PARAM5_X
+        if abs(it.y) > 1_800_000_000:
+            return mavlink.MAV_MISSION_INVALID_PARAM6_Y
+    return mavlink.MAV_MISSION_ACCEPTED

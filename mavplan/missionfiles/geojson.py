@@ -41,6 +41,7 @@ from ..mission.flavour import LAYOUT_NAMES, Flavour
 from ..mission.items import MISSION, Mission, MissionItem, command_name, frame_name
 from ..planning.threat_model import DEFAULT_FENCE_PK
 from .model import FenceCircle, FencePolygon, MissionFile, check_item_numbers, position_from_file
+from .textio import parse_json, read_text
 
 CIRCLE_VERTICES = 72
 FORMAT_VERSION = 1
@@ -297,24 +298,8 @@ def geojson_from_dict(root: Any, source: str = "<geojson>") -> MissionFile:
 
 
 def parse_geojson(text: str, source: str = "<geojson>") -> MissionFile:
-    try:
-        root = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise MissionFileError(
-            f"{source}: line {e.lineno} column {e.colno}", None, f"malformed JSON: {e.msg}"
-        ) from None
-    try:
-        return geojson_from_dict(root, source)
-    except MissionFileError as e:
-        raise MissionFileError(f"{source}: {e.field}", e.value, e.problem) from None
+    return parse_json(text, source, geojson_from_dict)
 
 
 def read_geojson(path: str | Path) -> MissionFile:
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise MissionFileError(str(p), None, "not UTF-8 text") from None
-    except OSError as e:
-        raise MissionFileError(str(p), None, f"cannot read file: {e.strerror or e}") from None
-    return parse_geojson(text, str(p))
+    return parse_geojson(read_text(path), str(path))

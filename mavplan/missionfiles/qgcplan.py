@@ -49,6 +49,7 @@ from .model import (
     position_from_file,
     position_to_file,
 )
+from .textio import parse_json, read_text
 
 GROUND_STATION = "mavplan"
 DEFAULT_CRUISE_SPEED_M_S = 15.0
@@ -318,27 +319,9 @@ def _opt_float(v) -> float | None:
 
 
 def parse_plan(text: str, source: str = "<plan>") -> MissionFile:
-    try:
-        root = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise MissionFileError(
-            f"{source}: line {e.lineno} column {e.colno}", None, f"malformed JSON: {e.msg}"
-        ) from None
-    try:
-        return plan_from_dict(root, source)
-    except MissionFileError as e:
-        if e.field.startswith(source):
-            raise
-        raise MissionFileError(f"{source}: {e.field}", e.value, e.problem) from None
+    return parse_json(text, source, plan_from_dict)
 
 
 def read_plan(path: str | Path) -> MissionFile:
     """Read a QGroundControl ``.plan`` file."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise MissionFileError(str(p), None, "not UTF-8 text") from None
-    except OSError as e:
-        raise MissionFileError(str(p), None, f"cannot read file: {e.strerror or e}") from None
-    return parse_plan(text, str(p))
+    return parse_plan(read_text(path), str(path))

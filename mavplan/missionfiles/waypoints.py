@@ -29,6 +29,7 @@ from ..atomic import write_atomic
 from ..errors import MissionFileError
 from ..mission.items import MISSION, Mission, MissionItem
 from .model import MissionFile, check_item_numbers, position_from_file, position_to_file
+from .textio import read_text
 
 HEADER = "QGC WPL 110"
 
@@ -140,11 +141,4 @@ def parse_waypoints(text: str, source: str = "<text>") -> MissionFile:
 
 def read_waypoints(path: str | Path) -> MissionFile:
     """Read a ``.waypoints`` file (see :func:`parse_waypoints`)."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8", errors="strict")
-    except UnicodeDecodeError:
-        raise MissionFileError(str(p), None, "not UTF-8 text") from None
-    except OSError as e:
-        raise MissionFileError(str(p), None, f"cannot read file: {e.strerror or e}") from None
-    return parse_waypoints(text, str(p))
+    return parse_waypoints(read_text(path), str(path))

@@ -17,7 +17,8 @@ Documented in ``docs/fly.md``.
 """
 
 from .events import EventLog
-from .loop import FlightResult, FlyOptions, Replanner
+from .loop import Replanner
+from .options import FlightResult, FlyOptions
 from .session import FlySession
 
 __all__ = ["EventLog", "FlightResult", "FlyOptions", "FlySession", "Replanner"]

@@ -28,7 +28,6 @@ import logging
 import math
 import time
 from collections import deque
-from dataclasses import dataclass, field
 
 import numpy as np
 from pymavlink.dialects.v20.common import MISSION_STATE_NOT_STARTED as NOT_STARTED
@@ -38,49 +37,17 @@ from ..geo import geodetic_to_enu_km
 from ..mavlink import commands
 from ..mavlink.signing import guard_of
 from ..mavlink.transfer import MissionClient
-from ..planning.pipeline import PlanOptions, plan_route, warm_up
+from ..planning.pipeline import plan_route, warm_up
 from ..planning.survivability import path_cost, path_survivability
 from ..threats.feed import ThreatFeed
 from .events import EventLog
 from .intake import ThreatIntake
+from .options import FlightResult, FlyOptions
 from .splice import FlyingPlan, initial_plan, route_distance_km, splice
 from .track import field_of, simplify_km, track_survivability
 from .vehicle_link import Inbox
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class FlyOptions:
-    """How to fly. ``replan``: replan on threat changes (False: threats are taken and logged
-    but the first mission is flown as it is, for comparison). ``timeout_s``: wall-clock bound
-    on the flight. ``link_lost_s``: silence of the autopilot that is logged as ``link_lost``.
-    ``tolerance_km``: routes closer than this are the same (None: 0.2 % of the
-    area's longer side, at least 0.1 km). ``retry_s``/``retry_max_s``: upload retry backoff.
-    ``feed``: keyword arguments for ThreatFeed (rate limits, coalescing)."""
-
-    replan: bool = True
-    timeout_s: float = 600.0
-    tolerance_km: float | None = None
-    retry_s: float = 0.25
-    retry_max_s: float = 4.0
-    poll_s: float = 0.01
-    link_lost_s: float = 3.0
-    plan: PlanOptions = field(default_factory=PlanOptions)
-    feed: dict = field(default_factory=dict)
-    transfer: dict = field(default_factory=lambda: {"timeout_s": 0.5, "retries": 4})
-
-
-@dataclass
-class FlightResult:
-    """The outcome: ``summary`` is the summary event; ``track_km`` the flown track; ``routes``
-    (label, route_km) of every mission uploaded; ``threats`` the final threat set."""
-
-    summary: dict
-    track_km: np.ndarray
-    routes: list
-    threats: tuple
-    goal_reached: bool
 
 
 def _percentile(xs, q):

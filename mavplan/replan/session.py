@@ -14,7 +14,8 @@ from ..mavlink import dialect
 from ..mavlink.connection import open_link, parse_connection
 from ..sim.vehicle import SimVehicle
 from .events import EventLog, status_line
-from .loop import FlightResult, FlyOptions, Replanner
+from .loop import Replanner
+from .options import FlightResult, FlyOptions
 from .threat_link import ThreatLink
 
 

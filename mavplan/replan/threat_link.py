@@ -27,7 +27,8 @@ from collections import deque
 
 from ..mavlink import dialect
 from ..mavlink.connection import bound_address, mavlink, open_mavfile, parse_connection
-from ..mavlink.mission_server import MissionServer, MissionStore
+from ..mavlink.mission_server import MissionServer
+from ..mavlink.mission_store import MissionStore
 from ..mavlink.signing import guard_of, setup_signing
 from ..mavlink.worker import EndpointWorker, peer_connect_string
 from ..mission.flavour import Flavour

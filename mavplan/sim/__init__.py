@@ -1,1 +1,9 @@
-"""sim"""
+"""mavplan's simulated vehicle and its test tooling, over real sockets on 127.0.0.1.
+
+- :mod:`.vehicle` is the vehicle (:class:`~.vehicle.SimVehicle`, ``mavplan sitl``), with its
+  :mod:`.commands`, :mod:`.telemetry` and :mod:`.flight` (kinematics);
+- :mod:`.faults` holds its failure modes of the mission protocol (after QGroundControl's MockLink);
+- :mod:`.relay` is a seeded lossy UDP relay; :mod:`.testkit` starts a vehicle and a link together.
+
+It imports :mod:`mavplan.mavlink` and :mod:`mavplan.mission`, never the planner.
+"""

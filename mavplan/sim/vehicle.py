@@ -38,11 +38,13 @@ from dataclasses import dataclass
 
 from ..errors import InputError
 from ..mavlink.connection import bound_address, mavlink, open_mavfile, parse_connection
-from ..mavlink.mission_server import DEFAULT_MAX_ITEMS, MISSION_TYPES, MissionServer, MissionStore
+from ..mavlink.mission_server import DEFAULT_MAX_ITEMS, MissionServer
+from ..mavlink.mission_store import MissionStore
 from ..mavlink.signing import setup_signing
 from ..mavlink.worker import EndpointWorker, peer_connect_string
 from ..mission.flavour import LAYOUTS, Flavour
 from ..mission.items import MISSION, Mission, MissionItem, home_item
+from ..mission.wire import MISSION_TYPES
 from .commands import VehicleCommands
 from .faults import FaultDeviations, FaultMode, parse_fault
 from .flight import Flight, Home
