@@ -39,7 +39,7 @@ from ..mission.items import GLOBAL_FRAMES
 from ..planning.scenario import Area, Threat
 from ..planning.threat_model import DEFAULT_FENCE_PK, sigma_from_exclusion_radius_km
 
-#: MAVPLAN_THREAT_ACTION values (as in ``mavplan/dialects/mavplan.xml``) and their names here.
+#: MAVPLAN_THREAT_ACTION values (as in ``mavplan/mavlink/dialects/mavplan.xml``) and their names here.
 ACTIONS = {1: "add", 2: "update", 3: "remove", 4: "clear"}
 #: MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION.
 CMD_FENCE_CIRCLE_EXCLUSION = 5004
