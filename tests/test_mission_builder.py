@@ -69,11 +69,38 @@ def test_ardupilot_layout_with_every_option():
     assert m[-1].frame == mav.MAV_FRAME_MISSION and (m[-1].x, m[-1].y) == (0, 0)
 
 
-def test_minimal_layout_no_takeoff_no_speed():
+def test_minimal_layout_takes_off_at_the_default_altitude_without_speed():
+    """A route on the ground gets a NAV_TAKEOFF even when the scenario names no altitude:
+    ArduCopter refuses AUTO on the ground without one ("Auto: Missing Takeoff Cmd",
+    ArduCopter/mode_auto.cpp ModeAuto::init) and ArduPlane does not leave the runway."""
     s = scenario()
     m = build_mission(ROUTE, s)
+    assert commands(m) == [mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_TAKEOFF] + [mav.MAV_CMD_NAV_WAYPOINT] * 4 + [
+        mav.MAV_CMD_NAV_RETURN_TO_LAUNCH
+    ]
+    assert m[1].z == 30.0 and (m[1].x, m[1].y) == (m[0].x, m[0].y)
+    assert [it.param2 for it in m.items[2:6]] == [50.0] * 4  # the default acceptance radius
+    assert build_mission(ROUTE, scenario(altitude_m=20.0))[1].z == 20.0  # never above the cruise altitude
+
+
+def test_an_airborne_route_has_no_takeoff():
+    m = build_mission(ROUTE, scenario(airborne=True))
     assert commands(m) == [mav.MAV_CMD_NAV_WAYPOINT] * 5 + [mav.MAV_CMD_NAV_RETURN_TO_LAUNCH]
-    assert [it.param2 for it in m.items[1:5]] == [50.0] * 4  # the default acceptance radius
+
+
+@pytest.mark.parametrize(
+    "route, field",
+    [
+        ({"airborne": True, "takeoff_alt_m": 50.0}, "route.takeoff_alt_m"),
+        ({"airborne": "yes"}, "route.airborne"),
+        ({"altitude_m": 0.0}, "route.altitude_m"),
+        ({"altitude_m": -800.0}, "route.altitude_m"),
+    ],
+)
+def test_contradictory_or_impossible_routes_are_refused(route, field):
+    with pytest.raises(InputError) as e:
+        scenario(**route)
+    assert e.value.field == field
 
 
 @pytest.mark.parametrize(
@@ -100,7 +127,7 @@ def test_px4_is_ardupilot_without_home():
 
 def test_positions_are_rounded_not_truncated():
     # southern and western hemisphere: truncation toward zero and rounding differ in sign too
-    s = scenario(lat=-33.87, lon=-70.65)
+    s = scenario(lat=-33.87, lon=-70.65, airborne=True)  # one item per route point: home, waypoints
     rng = np.random.default_rng(5)
     route = np.vstack([[20, 20], rng.uniform(0, 400, (60, 2)), [380, 380]])
     m = build_mission(route, s)

@@ -7,10 +7,12 @@ seq   command                 frame                         content
 ====  ======================  ============================  ==================================
 0     NAV_WAYPOINT (home)     GLOBAL                        route start; z = origin ``alt_m``
                                                             (AMSL, m); ``current`` = 1
-...   NAV_TAKEOFF             GLOBAL_RELATIVE_ALT_INT       only when ``route.takeoff_alt_m``:
-                                                            at the start, z = takeoff_alt_m,
-                                                            param1 (min pitch) 0 = vehicle
-                                                            default
+...   NAV_TAKEOFF             GLOBAL_RELATIVE_ALT_INT       unless ``route.airborne``: at the
+                                                            start, z = the route's
+                                                            ``takeoff_altitude_m`` (default
+                                                            30 m or the cruise altitude if
+                                                            lower), param1 (min pitch) 0 =
+                                                            vehicle default
 ...   DO_CHANGE_SPEED         MISSION                       only when ``route.speed_m_s``:
                                                             param1 0 (airspeed), param2 speed
                                                             m/s, param3 -1 (throttle unchanged)
@@ -102,8 +104,8 @@ def build_mission(
             y=start_y,
             z=float(scenario.origin.alt_m),
         )
-    if route.takeoff_alt_m is not None:
-        add(frame=frame, command=mavlink.MAV_CMD_NAV_TAKEOFF, x=start_x, y=start_y, z=float(route.takeoff_alt_m))
+    if route.takeoff_altitude_m is not None:
+        add(frame=frame, command=mavlink.MAV_CMD_NAV_TAKEOFF, x=start_x, y=start_y, z=float(route.takeoff_altitude_m))
     if route.speed_m_s is not None:
         add(
             frame=mavlink.MAV_FRAME_MISSION,

@@ -66,11 +66,17 @@ class Area:
         return self.x_km[0] <= x <= self.x_km[1] and self.y_km[0] <= y <= self.y_km[1]
 
 
+#: The NAV_TAKEOFF altitude above home (m) when the scenario gives none (at most the cruise altitude).
+DEFAULT_TAKEOFF_ALT_M = 30.0
+
+
 @dataclass(frozen=True)
 class Route:
     """What to fly: start and goal in km (ENU), cruise altitude above home in m, and options.
 
-    ``takeoff_alt_m``: add a NAV_TAKEOFF to this altitude (m above home) when set.
+    ``takeoff_alt_m``: the NAV_TAKEOFF's altitude (m above home); None gives
+    :attr:`takeoff_altitude_m`'s default. ``airborne``: the route starts in the air (no
+    NAV_TAKEOFF); a vehicle that starts on the ground needs one (``docs/conventions.md``).
     ``acceptance_radius_m``: NAV_WAYPOINT acceptance radius (param2), m.
     ``final_action``: what the mission ends with after the goal: RTL, LAND or LOITER.
     """
@@ -82,6 +88,17 @@ class Route:
     takeoff_alt_m: float | None = None
     acceptance_radius_m: float = 50.0
     final_action: str = "RTL"
+    airborne: bool = False
+
+    @property
+    def takeoff_altitude_m(self) -> float | None:
+        """The NAV_TAKEOFF altitude above home (m): ``takeoff_alt_m``, by default the lower of
+        :data:`DEFAULT_TAKEOFF_ALT_M` and the cruise altitude; None for an airborne start."""
+        if self.airborne:
+            return None
+        if self.takeoff_alt_m is not None:
+            return self.takeoff_alt_m
+        return min(DEFAULT_TAKEOFF_ALT_M, self.altitude_m)
 
 
 @dataclass(frozen=True)
@@ -138,6 +155,8 @@ class Scenario:
             route["speed_m_s"] = self.route.speed_m_s
         if self.route.takeoff_alt_m is not None:
             route["takeoff_alt_m"] = self.route.takeoff_alt_m
+        if self.route.airborne:
+            route["airborne"] = True
         threats = []
         for t in self.threats:
             d = {"x_km": t.x_km, "y_km": t.y_km, "sigma_km": t.sigma_km, "pk_max": t.pk_max}
@@ -202,7 +221,7 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
         top["route"],
         "route",
         required=("start_km", "goal_km", "altitude_m"),
-        optional=("speed_m_s", "takeoff_alt_m", "acceptance_radius_m", "final_action"),
+        optional=("speed_m_s", "takeoff_alt_m", "acceptance_radius_m", "final_action", "airborne"),
     )
     start = _point(r, "start_km", "route")
     goal = _point(r, "goal_km", "route")
@@ -214,14 +233,22 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     final_action = r.get("final_action", "RTL")
     if not isinstance(final_action, str) or final_action.upper() not in FINAL_ACTIONS:
         raise ScenarioError("route.final_action", final_action, f"must be one of {', '.join(FINAL_ACTIONS)}")
+    airborne = r.get("airborne", False)
+    if not isinstance(airborne, bool):
+        raise ScenarioError("route.airborne", airborne, "must be true or false")
+    if airborne and "takeoff_alt_m" in r:
+        raise ScenarioError(
+            "route.takeoff_alt_m", r["takeoff_alt_m"], "an airborne route (route.airborne = true) has no takeoff"
+        )
     route = Route(
         start_km=start,
         goal_km=goal,
-        altitude_m=_num(r, "altitude_m", "route", lo=-1000.0, hi=100_000.0),
+        altitude_m=_num(r, "altitude_m", "route", lo=0.0, lo_open=True, hi=100_000.0),
         speed_m_s=_num(r, "speed_m_s", "route", default=None, lo=0.0, lo_open=True, hi=1000.0),
         takeoff_alt_m=_num(r, "takeoff_alt_m", "route", default=None, lo=0.0, lo_open=True, hi=100_000.0),
         acceptance_radius_m=_num(r, "acceptance_radius_m", "route", default=50.0, lo=0.0, hi=100_000.0),
         final_action=final_action.upper(),
+        airborne=airborne,
     )
 
     raw_threats = top.get("threats", [])
