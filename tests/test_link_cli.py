@@ -14,7 +14,6 @@ from pathlib import Path
 import pytest
 
 from mavplan.cli import main
-from mavplan.mavlink.compare import missions_equal
 from mavplan.mavlink.connection import open_link
 from mavplan.mavlink.transfer import MissionClient
 from mavplan.mission.items import FENCE, MISSION, RALLY
@@ -54,11 +53,11 @@ def test_upload_download_clear_waypoints(vehicle, tmp_path, capsys):
     out, err = capsys.readouterr()
     assert "verified" in out and "upload" in err and "verify" in err  # progress bar on stderr
     sent = read_mission_file(WAYPOINTS).mission
-    assert vehicle.mission(MISSION) == sent
+    assert vehicle.holds(sent)
     dl = tmp_path / "back.waypoints"
     assert run("download", "--connect", vehicle.connect_string, "-o", dl, "-q") == 0
-    assert read_mission_file(dl).mission == sent
-    assert dl.read_text() == WAYPOINTS.read_text()
+    # the file holds what ArduPilot stores of what was sent (e.g. frame GLOBAL for DO_CHANGE_SPEED)
+    assert read_mission_file(dl).mission.items[1:] == vehicle.profile.stored_mission(sent).items[1:]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp file left
     assert run("clear", "--connect", vehicle.connect_string) == 0
     assert len(vehicle.mission(MISSION)) == 0
@@ -72,12 +71,12 @@ def test_px4_gets_no_home_item_and_download_restores_it(vehicle, tmp_path):
     held = vehicle.mission(MISSION)
     assert len(held) == len(mf.mission) - 1
     assert held[0].command == mf.mission[1].command and held[0].x == mf.mission[1].x
-    assert missions_equal(vehicle.mission(FENCE), mf.fence_mission())  # on the wire: float32 params
+    assert vehicle.holds(mf.fence_mission())  # on the wire: float32 params
     dl = tmp_path / "back.plan"
     assert run("download", "--connect", vehicle.connect_string, "-o", dl, "-q") == 0
     back = read_mission_file(dl)
     assert back.flavour == "px4"
-    assert back.mission.items[1:] == mf.mission.items[1:]
+    assert back.mission.items[1:] == vehicle.profile.stored_mission(mf.mission).items[1:]
     assert back.mission[0].x == round(36.0180226e7)  # from the vehicle's HOME_POSITION
     fence = tmp_path / "fence.plan"
     assert run("download", "--connect", vehicle.connect_string, "-o", fence, "--type", "fence", "-q") == 0
@@ -121,8 +120,8 @@ def test_rally_and_fence_round_trip_through_files(vehicle, tmp_path):
     assert run("upload", rally, "--connect", vehicle.connect_string, "-q") == 2
     assert run("upload", rally, "--connect", vehicle.connect_string, "--rally", "-q") == 0
     assert run("upload", fence, "--connect", vehicle.connect_string, "--fence", "-q") == 0
-    assert missions_equal(vehicle.mission(RALLY), sample_mission(3, RALLY))
-    assert missions_equal(vehicle.mission(FENCE), sample_mission(4, FENCE))
+    assert vehicle.holds(sample_mission(3, RALLY))
+    assert vehicle.holds(sample_mission(4, FENCE))
     assert len(vehicle.mission(MISSION)) == 0
 
 

@@ -51,8 +51,7 @@ def test_every_fault_mode_has_an_expectation():
 
 
 def _held(v, old, new, mission_type=MISSION) -> str:
-    got = v.mission(mission_type)
-    return "new" if got == new else "old" if got == old else "MIX"
+    return "new" if v.holds(new) else "old" if v.holds(old) else "MIX"
 
 
 @pytest.mark.timeout(10)
@@ -81,7 +80,7 @@ def test_upload_under_fault(fault, flavour):
         # the vehicle is fine afterwards: with the fault gone, an upload goes through
         v.fault = FaultMode.NONE
         assert c.upload(new, verify=True).verified
-        assert v.mission(MISSION) == new
+        assert v.holds(new)
 
 
 @pytest.mark.timeout(10)
@@ -111,7 +110,7 @@ def test_no_final_ack_without_verify_is_a_timeout_but_the_vehicle_has_it():
         with pytest.raises(MissionTransferError) as e:
             c.upload(new, verify=False)
         assert e.value.result is TransferResult.TIMEOUT
-        assert v.mission(MISSION) == new
+        assert v.holds(new)
 
 
 @pytest.mark.timeout(10)
@@ -124,13 +123,13 @@ def test_download_under_fault(fault):
         v.fault = fault
         t = time.monotonic()
         if expected is None:
-            assert c.download(MISSION) == m
+            assert c.download(MISSION) == v.profile.stored_mission(m)
         else:
             with pytest.raises(MissionTransferError) as e:
                 c.download(MISSION)
             assert e.value.result in expected
         assert time.monotonic() - t < BOUND_S
-        assert v.mission(MISSION) == m
+        assert v.holds(m)
 
 
 @pytest.mark.timeout(10)
@@ -199,5 +198,5 @@ def test_abandoned_upload_times_out_at_the_vehicle_and_keeps_the_old_mission():
             gcs.close()
         assert sent == 2
         assert ack is not None and ack.type == mavlink.MAV_MISSION_OPERATION_CANCELLED
-        assert v.mission(MISSION) == old
+        assert v.holds(old)
         assert v.stats.timed_out == 1

@@ -28,7 +28,7 @@ def test_20_percent_loss_every_upload_verified(flavour):
         for i in range(2):
             m = sample_mission(10, offset=i * 10_000, home=flavour == "ardupilot")
             assert c.upload(m, verify=True).verified
-            assert v.mission(MISSION) == m
+            assert v.holds(m)
         assert c.rtt.srtt is not None and c.rtt.srtt < 0.1  # loopback round trips were measured
 
 
@@ -45,16 +45,15 @@ def test_50_percent_loss_verified_or_clean_failure_never_a_mix():
             try:
                 c.upload(new, verify=True)
                 outcomes.append("verified")
-                assert v.mission(MISSION) == new
+                assert v.holds(new)
             except MissionTransferError as e:
                 outcomes.append(e.result.name)
                 time.sleep(0.1)
-                held = v.mission(MISSION)
                 # a clean failure: the old mission, or the whole new one if only the ACK was lost
-                assert held == before or held == new, f"a mix after {e}"
+                assert v.mission(MISSION) == before or v.holds(new), f"a mix after {e}"
         # loss can only make the client give up: no refusal, no protocol error, no false verify
         assert set(outcomes) <= {"verified", "TIMEOUT"}, outcomes
-        assert v.mission(MISSION) in [*missions, Mission((), MISSION)]  # never a part of one
+        assert any(v.holds(m) for m in [*missions, Mission((), MISSION)])  # never a part of one
 
 
 @pytest.mark.timeout(30)
@@ -64,7 +63,7 @@ def test_duplication_and_reordering():
         for i in range(4):
             m = sample_mission(15, offset=i * 10_000)
             assert c.upload(m, verify=True).verified
-            assert v.mission(MISSION) == m
+            assert v.holds(m)
 
 
 @pytest.mark.timeout(10)

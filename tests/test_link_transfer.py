@@ -34,9 +34,9 @@ def test_upload_download_equal(flavour, mission_type):
         m = sample_mission(12, mission_type, home=flavour == "ardupilot")
         rep = c.upload(m, verify=True)
         assert rep.verified and rep.count == 12
-        assert v.mission(mission_type) == m
+        assert v.holds(m)
         got = c.download(mission_type)
-        assert got == m
+        assert got == v.profile.stored_mission(m)  # what the autopilot keeps of what was sent
         # the other types are untouched
         for other in {MISSION, FENCE, RALLY} - {mission_type}:
             assert len(v.mission(other)) == 0
@@ -56,7 +56,7 @@ def test_500_items_verified():
     with vehicle_link(client_kw=FAST_CLIENT, **FAST_VEHICLE) as (v, link, c):
         m = sample_mission(500)
         assert c.upload(m, verify=True).verified
-        assert v.mission(MISSION) == m
+        assert v.holds(m)
 
 
 @pytest.mark.timeout(10)
@@ -65,7 +65,7 @@ def test_replacing_a_mission_and_uploading_an_empty_one():
         c.upload(sample_mission(10, home=False), verify=True)
         b = sample_mission(4, offset=5000, home=False)
         c.upload(b, verify=True)
-        assert v.mission(MISSION) == b
+        assert v.holds(b)
         c.upload(Mission((), MISSION), verify=True)
         assert len(v.mission(MISSION)) == 0
 
@@ -125,12 +125,12 @@ def test_invalid_item_rejected_with_its_result_and_old_mission_kept():
         with pytest.raises(MissionTransferError) as e:
             c.upload(wrong)
         assert e.value.result is TransferResult.UNSUPPORTED
-        assert v.mission(MISSION) == old and len(v.mission(RALLY)) == 0
+        assert v.holds(old) and len(v.mission(RALLY)) == 0
         far = Mission.renumbered([old[0], replace(old[1], x=950_000_000)], MISSION)
         with pytest.raises(MissionTransferError) as e:
             c.upload(far)
         assert e.value.result is TransferResult.INVALID_PARAM5_X
-        assert v.mission(MISSION) == old
+        assert v.holds(old)
 
 
 @pytest.mark.timeout(10)
@@ -153,7 +153,7 @@ def test_tcp_link():
             assert c.upload(m, verify=True).verified
         # a second ground station after the first went away
         with open_link(v.connect_string, timeout_s=5) as link:
-            assert MissionClient(link, **FAST_CLIENT).download(MISSION) == m
+            assert MissionClient(link, **FAST_CLIENT).download(MISSION) == v.profile.stored_mission(m)
     finally:
         v.stop()
 
@@ -238,7 +238,9 @@ def test_mission_file_to_px4_and_back():
         held = v.mission(MISSION)
         assert len(held) == 8 and held[0].x == m[1].x
         home = layout.home_item(m[0].lat_deg, m[0].lon_deg, m[0].z)
-        assert layout.to_file(c.download(MISSION), link.flavour, home) == m
+        assert (
+            layout.to_file(c.download(MISSION), link.flavour, home).items[1:] == v.profile.stored_mission(m).items[1:]
+        )
 
 
 # -- a scripted peer for what the simulated vehicle never does -------------------------------

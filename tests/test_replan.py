@@ -289,7 +289,7 @@ def test_exclusion_circles_uploaded_as_a_fence_like_a_ground_station_replan_arou
         t.start()
         fly_until(fs, lambda: done.is_set() and len(uploaded_replans(fs)) == 1)
         t.join(5)
-        assert fs.threat_link.store.get(FENCE) == fence
+        assert fs.threat_link.store.get(FENCE) == fs.threat_link.server.profile.stored_mission(fence)
         [rep] = uploaded_replans(fs)
         assert fs.events.of("fence_received")[0]["items"] == 1
         assert [e["outcome"] for e in fs.events.of("threat_accepted")] == ["added"]
@@ -319,7 +319,7 @@ def test_a_failed_upload_is_retried_while_the_vehicle_keeps_its_mission(session)
         fs.sim.fault = "error-final-ack"
         tx.mav.threat_send(0, 0, 0, 77, ADD, *e7(*SITE_KM), 1500.0, 0.9)
         fly_until(fs, lambda: fs.events.counts["upload_failed"] >= 2)
-        assert fs.sim.mission(MISSION) == first and fs.sim.state().mission_state == "ACTIVE"
+        assert fs.sim.holds(first) and fs.sim.state().mission_state == "ACTIVE"
         fs.sim.fault = None
         fly_until(fs, lambda: len(uploaded_replans(fs)) == 1)
     finally:
@@ -346,7 +346,7 @@ def test_a_change_far_from_the_route_replans_but_uploads_nothing(session):
         tx.close()
     [rep] = fs.events.of("replan")
     assert not rep["uploaded"] and rep["skipped"] == "same route" and rep["route_change_km"] <= 0.1
-    assert fs.sim.mission(MISSION) == first and rp.uploads == 1
+    assert fs.sim.holds(first) and rp.uploads == 1
 
 
 @pytest.mark.timeout(40)
@@ -446,7 +446,7 @@ def test_without_replanning_threats_are_taken_and_the_first_mission_is_flown(ses
     while not rp._done():
         rp.step()
     res = rp.finish("test")
-    assert res.goal_reached and not fs.events.of("replan") and fs.sim.mission(MISSION) == first
+    assert res.goal_reached and not fs.events.of("replan") and fs.sim.holds(first)
     assert res.summary["flown_survivability"] < 0.2  # flown straight over the new threat
 
 
@@ -487,7 +487,7 @@ def test_the_threats_link_keeps_only_a_fence(session):
             (MissionItem(seq=0, frame=0, command=5004, param1=2500.0, x=x, y=y, mission_type=FENCE),), FENCE
         )
         client.upload(fence, verify=True)
-        assert client.download(FENCE) == fence
+        assert client.download(FENCE) == fs.threat_link.server.profile.stored_mission(fence)
         all_types = 255  # MAV_MISSION_TYPE_ALL, which MissionClient does not send
         gcs.mav.mission_clear_all_send(gcs.target_system, gcs.target_component, all_types)
         ack = gcs.recv(5.0, ["MISSION_ACK"])

@@ -80,7 +80,8 @@ def arm(link: Link, **kw) -> None:
 def set_mode(link: Link, mode: str, **kw) -> None:
     """Set a flight mode by name (``"AUTO"``, ``"RTL"``, ``"LOITER"``, ...) with
     MAV_CMD_DO_SET_MODE, numbered for the link's flavour (:mod:`.modes`)."""
-    send_command(link, mavlink.MAV_CMD_DO_SET_MODE, modes.do_set_mode_params(link.flavour, mode), **kw)
+    table = modes.mode_table(link.flavour, link.mav_type)
+    send_command(link, mavlink.MAV_CMD_DO_SET_MODE, table.do_set_mode_params(mode), **kw)
 
 
 def mission_start(link: Link, first_seq: int = 0, **kw) -> None:

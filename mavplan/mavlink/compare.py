@@ -5,16 +5,24 @@ frame, command, autocontinue and mission type are equal, x and y are equal, and 
 equal once rounded to float32 (NaN equals NaN: PX4 uses NaN for "unchanged"). ``current`` is
 vehicle state, not mission content, and is not compared. A frame and its ``_INT`` twin compare
 equal (:func:`frames_equivalent`): in MISSION_ITEM_INT both mean integer degE7 positions.
+
+A read-back is compared with what the autopilot stores of the mission sent, not with the
+mission itself (:func:`mission_differences` with a ``profile``,
+:meth:`mavplan.mavlink.autopilots.AutopilotProfile.stored`): ArduPilot keeps only some params of
+each command, as whole numbers, and the altitude in cm; it answers item 0 with its home. A
+difference the autopilot always makes is then no difference; any other is.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..mission.items import Mission, MissionItem, command_name
+from .autopilots import AutopilotProfile, f32
+
+__all__ = ["f32", "frames_equivalent", "item_differences", "mission_differences", "missions_equal"]
 
 #: Frames that mean the same in MISSION_ITEM_INT (MAVLink deprecates the *_INT ones there;
 #: ArduPilot answers with the plain ones whichever was sent).
@@ -31,19 +39,15 @@ def frames_equivalent(a: int, b: int) -> bool:
     return _FRAME_CLASS.get(a, a) == _FRAME_CLASS.get(b, b)
 
 
-def f32(v: float) -> float:
-    """``v`` rounded to float32, as a MAVLink float field carries it."""
-    return struct.unpack("<f", struct.pack("<f", float(v)))[0]
-
-
-def _f32_equal(a: float, b: float) -> bool:
+def _f32_equal(a: float, b: float, tol: float = 0.0) -> bool:
     fa, fb = f32(a), f32(b)
-    return fa == fb or (math.isnan(fa) and math.isnan(fb))
+    return fa == fb or (math.isnan(fa) and math.isnan(fb)) or abs(fa - fb) <= tol
 
 
-def item_differences(a: MissionItem, b: MissionItem, *, home: bool = False) -> list[str]:
+def item_differences(a: MissionItem, b: MissionItem, *, home: bool = False, z_tol_m: float = 0.0) -> list[str]:
     """What differs between two items on the wire (empty when equal). With ``home=True`` only
-    the command and mission type are compared: ArduPilot answers item 0 with its own home."""
+    the command and mission type are compared: ArduPilot answers item 0 with its own home.
+    ``z_tol_m``: how far the altitudes may differ (m)."""
     out = []
     for name in ("command", "mission_type") if home else ("command", "autocontinue", "mission_type"):
         if getattr(a, name) != getattr(b, name):
@@ -58,21 +62,28 @@ def item_differences(a: MissionItem, b: MissionItem, *, home: bool = False) -> l
     for name in ("x", "y"):
         if int(getattr(a, name)) != int(getattr(b, name)):
             out.append(f"{name} {getattr(a, name)} != {getattr(b, name)}")
-    if not _f32_equal(a.z, b.z):
+    if not _f32_equal(a.z, b.z, z_tol_m):
         out.append(f"z {a.z!r} != {b.z!r}")
     return out
 
 
-def mission_differences(sent: Mission, got: Mission, *, ignore_home: bool = False, limit: int = 5) -> list[str]:
+def mission_differences(
+    sent: Mission, got: Mission, *, ignore_home: bool = False, profile: AutopilotProfile | None = None, limit: int = 5
+) -> list[str]:
     """The first ``limit`` differences between two missions (empty when they are equal on the
-    wire). ``ignore_home`` compares only the command of item 0 (ArduPilot's home item)."""
+    wire). With ``profile``, ``got`` is compared with what that autopilot stores of ``sent``
+    (and item 0 of an ArduPilot MISSION by its command only); ``ignore_home`` compares only the
+    command of item 0 in any case."""
     out: list[str] = []
+    expect = sent if profile is None else profile.stored_mission(sent)
+    home = ignore_home or (profile is not None and profile.home_at_seq0 and sent.mission_type == 0)
     if sent.mission_type != got.mission_type:
         out.append(f"mission_type {sent.mission_type} != {got.mission_type}")
     if len(sent) != len(got):
         out.append(f"{len(sent)} items sent, {len(got)} read back")
-    for a, b in zip(sent.items, got.items):
-        d = item_differences(a, b, home=ignore_home and a.seq == 0)
+    for a, b in zip(expect.items, got.items):
+        tol = profile.z_tolerance_m(a) if profile is not None else 0.0
+        d = item_differences(a, b, home=home and a.seq == 0, z_tol_m=tol)
         if d:
             out.append(f"item {a.seq} ({command_name(a.command)}): " + ", ".join(d))
         if len(out) >= limit:
@@ -80,6 +91,7 @@ def mission_differences(sent: Mission, got: Mission, *, ignore_home: bool = Fals
     return out[:limit]
 
 
-def missions_equal(a: Mission, b: Mission) -> bool:
-    """True when the two missions are equal on the wire, item by item."""
-    return not mission_differences(a, b, limit=1)
+def missions_equal(a: Mission, b: Mission, profile: AutopilotProfile | None = None) -> bool:
+    """True when the two missions are equal on the wire, item by item (``b`` read back from an
+    autopilot of ``profile``, if given)."""
+    return not mission_differences(a, b, profile=profile, limit=1)

@@ -183,6 +183,13 @@ class Link:
         return Flavour.of_autopilot(self.autopilot)
 
     @property
+    def profile(self):
+        """What this autopilot does with a mission (:class:`~.autopilots.AutopilotProfile`)."""
+        from .autopilots import profile_of
+
+        return profile_of(self.flavour, self.mav_type)
+
+    @property
     def mav(self):
         """pymavlink's encoder (``link.mav.mission_count_send(...)``)."""
         return self.conn.mav

@@ -114,6 +114,7 @@ class MissionServer:
         on_commit: Callable[[Mission, tuple[int, int]], None] | None = None,
         clock: Callable[[], float] = time.monotonic,
         upload_types: tuple[int, ...] = MISSION_TYPES,
+        profile=None,
     ):
         if not set(upload_types) <= set(MISSION_TYPES):
             raise ValueError(f"upload_types must be among {MISSION_TYPES}, got {upload_types!r}")
@@ -131,6 +132,8 @@ class MissionServer:
         self.on_commit = on_commit
         self.clock = clock
         self.upload_types = tuple(upload_types)
+        #: what the vehicle stores of an item (an AutopilotProfile; None: the item as received)
+        self.profile = profile
         self.stats = ServerStats()
         self._uploads: dict[int, _Upload] = {}
         self._finished: dict[int, _Finished] = {}
@@ -261,7 +264,7 @@ class MissionServer:
         if result != mavlink.MAV_MISSION_ACCEPTED:
             self._reject(mt, sender, result)
             return
-        up.items.append(item)
+        up.items.append(item if self.profile is None else self.profile.stored(item))
         up.expected += 1
         if up.expected < up.count:
             if self.deviations.accept_early(up.expected):

@@ -47,7 +47,6 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..errors import InputError
-from ..mission.flavour import Flavour
 from ..mission.items import MISSION, Mission, MissionItem
 from ..mission.wire import check_mission_type, item_from_message
 from .compare import mission_differences
@@ -102,9 +101,7 @@ class MissionClient(MissionExchange):
             except MissionTransferError as e:
                 done = "all items sent, no final MISSION_ACK" if ack_missing else "the vehicle accepted the upload"
                 raise MissionTransferError(e.result, mt, f"{done}, but the read-back failed: {e.detail}") from None
-            diffs = mission_differences(
-                mission, got, ignore_home=(mt == MISSION and self.link.flavour is Flavour.ARDUPILOT)
-            )
+            diffs = mission_differences(mission, got, profile=self.link.profile)
             rep.verify_s = time.monotonic() - tv
             if diffs:
                 extra = " (and no final MISSION_ACK)" if ack_missing else ""

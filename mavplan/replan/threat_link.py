@@ -26,6 +26,7 @@ import time
 from collections import deque
 
 from ..mavlink import dialect
+from ..mavlink.autopilots import profile_of
 from ..mavlink.connection import bound_address, mavlink, open_mavfile, parse_connection
 from ..mavlink.mission_server import MissionServer
 from ..mavlink.mission_store import MissionStore
@@ -90,6 +91,7 @@ class ThreatLink(EndpointWorker):
             self.store,
             system_id=self.system_id,
             component_id=self.component_id,
+            profile=profile_of(self.flavour, mavlink.MAV_TYPE_FIXED_WING),
             flavour=self.flavour,
             on_commit=self._on_commit,
             upload_types=(FENCE,),

@@ -97,8 +97,8 @@ class VehicleCommands:
         if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return modes.AUTO if base_mode & mavlink.MAV_MODE_FLAG_AUTO_ENABLED else None
         if self.flavour is Flavour.PX4:
-            return modes.mode_from_custom(Flavour.PX4, int(custom), int(sub))
-        return modes.mode_from_custom(Flavour.ARDUPILOT, int(custom))
+            return self.modes.name(int(custom), int(sub))
+        return self.modes.name(int(custom))
 
     def _set_mode(self, mode: str) -> bool:
         f = self.flight
@@ -116,7 +116,7 @@ class VehicleCommands:
         mode = (
             self._decode_mode(m.base_mode, m.custom_mode, None)
             if self.flavour is not Flavour.PX4
-            else (modes.mode_from_custom(Flavour.PX4, m.custom_mode))
+            else self.modes.name(m.custom_mode)
         )
         if mode is not None:
             self._set_mode(mode)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import time
 
+from ..errors import InputError
 from ..mavlink import modes
 from ..mavlink.connection import mavlink
 from .flight import MISSION_STATE_VALUES
@@ -42,8 +43,8 @@ class VehicleTelemetry:
                 | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
             )
         try:
-            custom = modes.custom_mode_of(self.flavour, f.mode)
-        except KeyError:  # pragma: no cover
+            custom = self.modes.number(f.mode)
+        except InputError:  # pragma: no cover
             custom = 0
         status = mavlink.MAV_STATE_ACTIVE if f.armed else mavlink.MAV_STATE_STANDBY
         self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, self.flavour.autopilot, base, custom, status)

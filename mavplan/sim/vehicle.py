@@ -37,6 +37,9 @@ import time
 from dataclasses import dataclass
 
 from ..errors import InputError
+from ..mavlink import modes
+from ..mavlink.autopilots import profile_of
+from ..mavlink.compare import missions_equal
 from ..mavlink.connection import bound_address, mavlink, open_mavfile, parse_connection
 from ..mavlink.mission_server import DEFAULT_MAX_ITEMS, MissionServer
 from ..mavlink.mission_store import MissionStore
@@ -128,6 +131,8 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
         self.signing_key = signing_key
         self.signing_guard = None  # the SigningGuard (counters) once started with a key
         self.flavour = flavour
+        self.modes = modes.mode_table(flavour, mavlink.MAV_TYPE_FIXED_WING)
+        self.profile = profile_of(flavour, mavlink.MAV_TYPE_FIXED_WING)
         self.speedup = float(speedup)
         self.system_id = system_id
         self.component_id = component_id
@@ -176,6 +181,7 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
             home_item=self._home_item,
             on_commit=self._on_commit,
             deviations=FaultDeviations(self._fault, self.fail_result),
+            profile=self.profile,
             **self._server_args,
         )
         self._spawn(f"SimVehicle[{self.listen}]")
@@ -207,11 +213,18 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
         """The committed mission of ``mission_type`` (MISSION, FENCE or RALLY)."""
         return self.store.get(mission_type)
 
+    def holds(self, mission: Mission) -> bool:
+        """Whether the committed mission of ``mission``'s type is what this vehicle stores of
+        ``mission`` (its autopilot's stored form, :meth:`AutopilotProfile.stored`)."""
+        return missions_equal(mission, self.mission(mission.mission_type), self.profile)
+
     def missions(self) -> dict[int, Mission]:
         return {t: self.store.get(t) for t in MISSION_TYPES}
 
     def set_mission(self, mission: Mission) -> None:
-        """Commit ``mission`` directly (as if uploaded), e.g. the old mission of a test."""
+        """Commit ``mission`` directly (as if uploaded; what the vehicle stores of it), e.g. the
+        old mission of a test."""
+        mission = self.profile.stored_mission(mission)
         with self._lock:
             self.store.set(mission)
             if mission.mission_type == MISSION:
