@@ -107,11 +107,13 @@ def test_set_current():
 
 @pytest.mark.timeout(10)
 def test_set_current_out_of_range_fails_cleanly():
+    """MAV_CMD_DO_SET_MISSION_CURRENT to an index the vehicle lacks is DENIED, as ArduPilot
+    answers it (GCS_Common.cpp handle_command_do_set_mission_current: is_valid_index)."""
     with vehicle_link(client_kw=dict(timeout_s=0.2, retries=1), **FAST_VEHICLE) as (v, link, c):
         c.upload(sample_mission(4), verify=True)
         with pytest.raises(MissionTransferError) as e:
             c.set_current(40)
-        assert e.value.result is TransferResult.TIMEOUT
+        assert e.value.result is TransferResult.DENIED
         with pytest.raises(InputError):
             c.set_current(-1)
 

@@ -347,28 +347,34 @@ def test_token_bucket_and_rate_limiter():
 
 
 def test_coalescer_timing():
-    c = Coalescer(quiet_s=0.05, max_delay_s=0.25, min_interval_s=0.5)
+    """The first change of a quiet period is due a settle time after the last change of its
+    burst (the replan starts at once); what comes while a replan runs waits for the quiet time."""
+    c = Coalescer(quiet_s=0.05, max_delay_s=0.25, min_interval_s=0.5, settle_s=0.005)
     assert c.take(0.0) is None and c.due_at() is None
-    c.note(1.00)
-    c.note(1.03)
-    assert c.due_at() == pytest.approx(1.08)
-    assert c.take(1.07) is None
-    assert c.take(1.08) == (1.00, 1.03)
-    c.note(1.10)
-    assert c.due_at() == pytest.approx(1.58)  # not sooner than min_interval after the last batch
-    assert c.take(1.58) == (1.10, 1.10)
-    for t in np.arange(2.0, 2.5, 0.01):  # a steady trickle: due max_delay after its first
+    c.note(1.000)
+    c.note(1.003)  # a burst: each message within the settle time of the one before
+    assert c.due_at() == pytest.approx(1.008)
+    assert c.take(1.007) is None
+    assert c.take(1.008) == (1.000, 1.003)
+    c.note(1.10)  # during the replan of that batch: coalesced
+    assert c.due_at() == pytest.approx(1.508)  # not sooner than min_interval after the last batch
+    assert c.take(1.508) == (1.10, 1.10)
+    for t in np.arange(2.0, 2.5, 0.01):  # a steady trickle after a quiet period: due max_delay after its first
         c.note(float(t))
     assert c.due_at() == pytest.approx(2.25)
+    c2 = Coalescer(quiet_s=0.05, max_delay_s=0.25, min_interval_s=0.5, settle_s=0.005)
+    for t in np.arange(3.0, 3.5, 0.004):  # a trickle faster than the settle time: max_delay bounds it
+        c2.note(float(t))
+    assert c2.due_at() == pytest.approx(3.25)
 
 
-def test_one_message_gives_one_batch_after_the_quiet_time():
+def test_one_message_gives_one_batch_after_the_settle_time():
     f = feed()
     v = f.offer(threat_msg(7, ADD, 15, 14), now_s=10.0)
     assert v.accepted and v.changed and v.outcome.kind == "added"
-    assert f.time_until_due(10.0) == pytest.approx(0.05)
-    assert f.poll(10.04) is None
-    b = f.poll(10.05)
+    assert f.time_until_due(10.0) == pytest.approx(0.005)
+    assert f.poll(10.004) is None
+    b = f.poll(10.005)
     assert b is not None and b.first_s == 10.0 and len(b.threats) == 3 and b.threats[-1].id == 7
     assert [c.kind for c in b.changes] == ["added"] and f.poll(10.1) is None
     ev = json.loads(json.dumps(v.as_event()))

@@ -166,7 +166,8 @@ class Link:
     """A connection to one autopilot: the pymavlink connection and the target found on it.
 
     ``target_system`` / ``target_component`` come from the autopilot's HEARTBEAT; ``autopilot``
-    and ``mav_type`` are its MAV_AUTOPILOT and MAV_TYPE values.
+    and ``mav_type`` are its MAV_AUTOPILOT and MAV_TYPE values. ``watch`` (a
+    :class:`~.watch.VehicleWatch`, set by :func:`open_link`) follows what the autopilot reports.
     """
 
     conn: mavutil.mavfile
@@ -177,6 +178,7 @@ class Link:
     description: str = ""
     heartbeat_period_s: float = HEARTBEAT_PERIOD_S
     _next_heartbeat: float = field(default=0.0, repr=False)
+    watch: object = field(default=None, repr=False)
 
     @property
     def flavour(self) -> Flavour:
@@ -244,6 +246,10 @@ class Link:
                 continue
             return m
 
+    def idle(self, seconds: float) -> None:
+        """Read the link for ``seconds`` (the hooks and tables see every message; HEARTBEATs go out)."""
+        self.recv(seconds, ())
+
     def drain(self) -> int:
         """Read and drop every message already waiting; returns how many."""
         n = 0
@@ -257,6 +263,8 @@ class Link:
             n += 1
 
     def close(self) -> None:
+        if self.watch is not None:
+            self.watch.detach()
         try:
             self.conn.close()
         except OSError:  # pragma: no cover
@@ -333,4 +341,8 @@ def open_link(
         raise LinkError(f"no autopilot HEARTBEAT (component 1) on {connect} within {timeout_s:g} s{signed}")
     link = Link(conn, hb.get_srcSystem(), hb.get_srcComponent(), hb.autopilot, hb.type, description=connect)
     link._next_heartbeat = time.monotonic() + link.heartbeat_period_s
+    from .watch import VehicleWatch
+
+    link.watch = VehicleWatch(link)
+    link.conn.message_hooks[-1](link.conn, hb)  # the HEARTBEAT that found it
     return link

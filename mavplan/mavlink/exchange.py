@@ -89,6 +89,7 @@ class MissionExchange:
         self.retries = int(retries)
         self.deadline_s = deadline_s
         self._abandoned: set[int] = set()  # mission types whose last upload failed here
+        self._command_set_current = True  # MAV_CMD_DO_SET_MISSION_CURRENT, until UNSUPPORTED
         self.rtt = RttEstimator(min_timeout_s, timeout_s)
         self.last_report: TransferReport | None = None
 

@@ -49,157 +49,18 @@ from pymavlink.dialects.v20 import common as mavlink
 from ..errors import InputError
 from ..mission.items import MISSION, Mission, MissionItem
 from ..mission.wire import check_mission_type, item_from_message
-from .compare import mission_differences
-from .exchange import _ITEMS, _REQUESTS, MAX_ITEMS, Exchange, MissionExchange, ProgressFn, TransferReport
+from .commands import CommandError, send_command
+from .exchange import _ITEMS, MAX_ITEMS, Exchange, ProgressFn, TransferReport
 from .results import MissionTransferError, TransferResult
+from .upload import Uploader
 
 log = logging.getLogger(__name__)
 
 
-class MissionClient(MissionExchange):
-    """Mission transfers with the autopilot of ``link``: upload, download, clear, set-current.
-    The timing arguments are :class:`~.exchange.MissionExchange`'s."""
-
-    # -- upload ----------------------------------------------------------------------------
-    def upload(self, mission: Mission, *, verify: bool = False, progress: ProgressFn | None = None) -> TransferReport:
-        """Send ``mission`` (its items as they are, of its mission type). With ``verify``,
-        download it again and compare. Returns the report; raises MissionTransferError."""
-        mt = check_mission_type(mission.mission_type)
-        n = len(mission)
-        if n > MAX_ITEMS:
-            raise InputError("mission", n, f"at most {MAX_ITEMS} items fit the protocol")
-        t0 = time.monotonic()
-        deadline = self._deadline(n)
-        rep = TransferReport("upload", mt, n)
-        self.link.drain()
-        ex = Exchange(t0)
-        if mt in self._abandoned:
-            # Our last upload of this type failed: the vehicle may still hold it open (if every
-            # MISSION_ACK OPERATION_CANCELLED was lost); end it, it must not take our new items.
-            self._cancel(mt)
-            self._abandoned.discard(mt)
-        try:
-            ack_missing = self._upload_items(mission, mt, n, rep, ex, deadline, progress)
-        except MissionTransferError:
-            self._abandoned.add(mt)
-            raise
-        rep.elapsed_s = time.monotonic() - t0
-        if ack_missing:
-            if not verify:
-                self._fail(
-                    TransferResult.TIMEOUT,
-                    mt,
-                    f"all {n} items sent but no final MISSION_ACK {self._waited('patience')}",
-                    cancel=False,
-                )
-            rep.warnings.append("no final MISSION_ACK; the read-back decides")
-            log.warning("upload: all %d items sent but no final MISSION_ACK; reading back", n)
-        if verify:
-            tv = time.monotonic()
-            try:
-                got = self.download(mt, progress=progress, _phase="verify")
-            except MissionTransferError as e:
-                done = "all items sent, no final MISSION_ACK" if ack_missing else "the vehicle accepted the upload"
-                raise MissionTransferError(e.result, mt, f"{done}, but the read-back failed: {e.detail}") from None
-            diffs = mission_differences(mission, got, profile=self.link.profile)
-            rep.verify_s = time.monotonic() - tv
-            if diffs:
-                extra = " (and no final MISSION_ACK)" if ack_missing else ""
-                raise MissionTransferError(
-                    TransferResult.VERIFY_FAILED, mt, "read-back differs" + extra + ": " + "; ".join(diffs)
-                )
-            rep.verified = True
-            if ack_missing:
-                rep.warnings[-1] = "no final MISSION_ACK, but the read-back equals the mission sent"
-        self.last_report = rep
-        return rep
-
-    def _upload_items(
-        self, mission: Mission, mt: int, n: int, rep: TransferReport, ex: Exchange, deadline: float, progress
-    ) -> bool:
-        """The protocol of an upload up to the final ACK; True when that ACK never came."""
-        sent: set[int] = set()
-        last_sent: int | None = None
-        noted = ""
-        ack_missing = False
-        self.link.mav.mission_count_send(*self._ts(), n, mt)
-        rep.sent += 1
-        while True:
-            m = self._recv(ex, deadline, _REQUESTS + ("MISSION_ACK",), mt)
-            if m is None:
-                why = self._out_of_time(ex, deadline)
-                if why is not None:
-                    if last_sent is None:
-                        self._fail(
-                            TransferResult.TIMEOUT,
-                            mt,
-                            f"no MISSION_REQUEST for item 0 {self._waited(why)} after MISSION_COUNT{noted}",
-                        )
-                    if len(sent) < n:
-                        self._fail(
-                            TransferResult.TIMEOUT,
-                            mt,
-                            f"the vehicle stopped requesting items: {len(sent)} of {n} sent, "
-                            f"no request for a new one {self._waited(why)}{noted}",
-                        )
-                    ack_missing = True
-                    break
-                if last_sent is None:
-                    log.debug("upload: no request for item 0, resending MISSION_COUNT %d", n)
-                    self.link.mav.mission_count_send(*self._ts(), n, mt)
-                else:
-                    log.debug("upload: no request after item %d, resending it", last_sent)
-                    self._send_item(mission[last_sent])
-                ex.sent(time.monotonic(), True, backoff=last_sent is None)
-                rep.sent += 1
-                rep.resent += 1
-                continue
-            now = time.monotonic()
-            if m.get_type() == "MISSION_ACK":
-                result = TransferResult.from_mav(m.type)
-                if result is TransferResult.INVALID_SEQUENCE:
-                    noted = " (the vehicle had answered an item with MAV_MISSION_INVALID_SEQUENCE)"
-                    log.info("upload: MAV_MISSION_INVALID_SEQUENCE after item %s, going on", last_sent)
-                    continue
-                if result is not TransferResult.SUCCESS:
-                    where = "before item 0" if last_sent is None else f"after item {last_sent}"
-                    self._fail(
-                        result, mt, f"the vehicle answered {result.value} {where} ({result.description})", cancel=False
-                    )
-                if len(sent) < n:
-                    self._fail(
-                        TransferResult.PROTOCOL_ERROR,
-                        mt,
-                        f"the vehicle sent MISSION_ACK ACCEPTED after {len(sent)} of {n} "
-                        f"items; it cannot have the whole mission",
-                        cancel=False,
-                    )
-                self._answered(ex, now)
-                break
-            seq = m.seq
-            if last_sent is None and seq != 0:
-                # Before item 0 is asked for, a request for another item belongs to an older
-                # upload the vehicle has not given up yet (our MISSION_COUNT has not reached
-                # it): answering would mix that upload's items with ours. The vehicle asks
-                # for item 0 once our COUNT arrives (or re-asks after a wrong first request).
-                continue
-            if seq >= n:
-                self._fail(TransferResult.PROTOCOL_ERROR, mt, f"the vehicle requested item {seq} of a {n}-item mission")
-            if seq not in sent and (last_sent is None or seq == last_sent + 1):
-                self._answered(ex, now)  # an answer to what we sent, not the vehicle's re-request
-            self._send_item(mission[seq])
-            ex.sent(time.monotonic(), False)
-            rep.sent += 1
-            if seq in sent:
-                rep.resent += 1
-            else:
-                sent.add(seq)
-                ex.progress_at = now
-                if progress is not None:
-                    progress("upload", len(sent), n)
-            last_sent = seq
-
-        return ack_missing
+class MissionClient(Uploader):
+    """Mission transfers with the autopilot of ``link``: upload and partial writes
+    (:class:`~.upload.Uploader`), download, clear, set-current. The timing arguments are
+    :class:`~.exchange.MissionExchange`'s."""
 
     # -- download --------------------------------------------------------------------------
     def download(
@@ -307,33 +168,63 @@ class MissionClient(MissionExchange):
         return rep
 
     def set_current(self, seq: int) -> TransferReport:
-        """Make item ``seq`` of the MISSION the current one (MISSION_SET_CURRENT, confirmed by
-        the vehicle's MISSION_CURRENT). A vehicle that will not go there fails with TIMEOUT."""
+        """Make item ``seq`` of the MISSION the current one, confirmed by the vehicle's
+        MISSION_CURRENT: MAV_CMD_DO_SET_MISSION_CURRENT (ArduPilot; MISSION_SET_CURRENT is
+        deprecated there), or the MISSION_SET_CURRENT message where the command is UNSUPPORTED
+        (the PX4 of early 2026; PX4 drops the message while a transfer is open, so it is sent
+        again until confirmed). A vehicle that will not go there fails with TIMEOUT (or DENIED
+        for an index it does not have). The flight mode is not changed."""
         if not 0 <= int(seq) <= MAX_ITEMS:
             raise InputError("seq", seq, f"must be in 0..{MAX_ITEMS}")
         seq = int(seq)
         t0 = time.monotonic()
         rep = TransferReport("set_current", MISSION, 0)
         deadline = self._deadline(0)
-        ex = Exchange(t0)
+        if self._command_set_current:
+            try:
+                send_command(
+                    self.link,
+                    mavlink.MAV_CMD_DO_SET_MISSION_CURRENT,
+                    (seq, 0),
+                    timeout_s=self.timeout_s,
+                    retries=self.retries,
+                )
+                rep.sent += 1
+            except CommandError as e:
+                if e.result == mavlink.MAV_RESULT_DENIED:
+                    raise MissionTransferError(
+                        TransferResult.DENIED, MISSION, f"the vehicle has no item {seq}"
+                    ) from None
+                if e.result != mavlink.MAV_RESULT_UNSUPPORTED:
+                    raise MissionTransferError(TransferResult.TIMEOUT, MISSION, str(e)) from None
+                self._command_set_current = False  # remember: use the message from now on
+        ex = Exchange(time.monotonic())
+        cur = self.link.watch.progress if self.link.watch is not None else None
+        if not self._command_set_current:
 
-        def send_set_current():
-            self.link.mav.mission_set_current_send(*self._ts(), seq)
+            def send_set_current():
+                self.link.mav.mission_set_current_send(*self._ts(), seq)
 
-        send_set_current()
-        rep.sent += 1
-        while True:
-            m = self._await(
-                ex,
-                deadline,
-                ("MISSION_CURRENT",),
-                MISSION,
-                rep,
-                send_set_current,
-                f"the vehicle did not report item {seq} as current {{waited}}",
-            )
-            if m.seq == seq:
-                break
+            send_set_current()
+            rep.sent += 1
+        else:
+
+            def send_set_current():  # the command was accepted: its MISSION_CURRENT may still come
+                pass
+
+        if cur is None or cur.seq != seq or cur.t_s < t0:
+            while True:
+                m = self._await(
+                    ex,
+                    deadline,
+                    ("MISSION_CURRENT",),
+                    MISSION,
+                    rep,
+                    send_set_current,
+                    f"the vehicle did not report item {seq} as current {{waited}}",
+                )
+                if m.seq == seq:
+                    break
         rep.elapsed_s = time.monotonic() - t0
         self.last_report = rep
         return rep

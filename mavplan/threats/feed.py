@@ -10,9 +10,13 @@
   stops at the store's ``max_threats``.
 * :meth:`ThreatFeed.offer_fence` takes the items of a completed FENCE upload.
 * :meth:`ThreatFeed.poll` returns a :class:`Batch` -- the new threat tuple to replan with --
-  when one is due, else None: ``quiet_s`` after the last change, or ``max_delay_s`` after the
-  first, and never sooner than ``min_interval_s`` after the previous batch. A burst makes one
-  batch; changes that cancel out (add then remove) make none. :meth:`ThreatFeed.time_until_due`
+  when one is due, else None. The first change of a quiet period (nothing pending, no batch
+  for ``min_interval_s``) is due ``settle_s`` (5 ms) after the last change that follows it: a
+  burst sent back to back arrives within that and stays one batch, and the replan starts at
+  once. Changes that come while a replan runs (or soon after a batch) are coalesced: due
+  ``quiet_s`` after the last of them, or ``max_delay_s`` after the first, and never sooner
+  than ``min_interval_s`` after the previous batch. Changes that cancel out (add then remove)
+  make none. :meth:`ThreatFeed.time_until_due`
   tells the loop how long it may block waiting for messages.
 
 Times are seconds of a monotonic clock (``time.monotonic`` unless passed in), so tests and
@@ -100,8 +104,12 @@ class RateLimiter:
 class Coalescer:
     """Decides when pending changes make a batch (see the module docstring)."""
 
-    def __init__(self, quiet_s: float = 0.05, max_delay_s: float = 0.25, min_interval_s: float = 0.25):
+    def __init__(
+        self, quiet_s: float = 0.05, max_delay_s: float = 0.25, min_interval_s: float = 0.25, settle_s: float = 0.005
+    ):
         self.quiet_s, self.max_delay_s, self.min_interval_s = quiet_s, max_delay_s, min_interval_s
+        self.settle_s = settle_s
+        self.settling = False  # the pending changes opened a quiet period
         self.first_s: float | None = None
         self.last_s: float | None = None
         self.last_batch_s: float | None = None
@@ -113,12 +121,15 @@ class Coalescer:
     def note(self, now_s: float) -> None:
         if self.first_s is None:
             self.first_s = now_s
+            self.settling = self.last_batch_s is None or now_s - self.last_batch_s >= self.min_interval_s
         self.last_s = now_s
 
     def due_at(self) -> float | None:
         """Monotonic time when the pending changes are due; None if nothing is pending."""
         if self.first_s is None:
             return None
+        if self.settling:
+            return min(self.last_s + self.settle_s, self.first_s + self.max_delay_s)
         t = min(self.last_s + self.quiet_s, self.first_s + self.max_delay_s)
         if self.last_batch_s is not None:
             t = max(t, self.last_batch_s + self.min_interval_s)
@@ -270,7 +281,7 @@ class ThreatFeed:
     :class:`ThreatValidator` (``margin_km``, ``max_sigma_km``, ``own_system``...).
     ``max_link_threats``: how many threats the link may add beyond the scenario's.
     Rate limit: ``rate_hz``/``burst`` per sender, ``total_rate_hz``/``total_burst`` overall.
-    Coalescing: ``quiet_s``, ``max_delay_s``, ``min_interval_s``.
+    Coalescing: ``settle_s``, ``quiet_s``, ``max_delay_s``, ``min_interval_s`` (module doc).
     """
 
     def __init__(
@@ -287,6 +298,7 @@ class ThreatFeed:
         quiet_s: float = 0.05,
         max_delay_s: float = 0.25,
         min_interval_s: float = 0.25,
+        settle_s: float = 0.005,
         clock=time.monotonic,
         **validator_kw,
     ):
@@ -299,7 +311,7 @@ class ThreatFeed:
             fence_level=self.validator.fence_level,
         )
         self.limiter = RateLimiter(rate_hz, burst, total_rate_hz, total_burst, max_sources, now)
-        self.coalescer = Coalescer(quiet_s, max_delay_s, min_interval_s)
+        self.coalescer = Coalescer(quiet_s, max_delay_s, min_interval_s, settle_s)
         self.stats = FeedStats()
         self._emitted = self.store.threats()
         self._changes: list[Outcome] = []
