@@ -350,14 +350,16 @@ def test_legacy_request_answered_and_accept_counts():
 
 @pytest.mark.timeout(15)
 def test_flight_telemetry_after_arm_and_start():
-    """Arm, AUTO and MISSION_START over COMMAND_LONG; the vehicle flies and reports
-    GLOBAL_POSITION_INT, MISSION_CURRENT, MISSION_ITEM_REACHED and HOME_POSITION."""
+    """The telemetry asked for, arming and MISSION_START over COMMAND_LONG (as a plane's start
+    needs, commands.start_flight); the vehicle flies and reports GLOBAL_POSITION_INT,
+    MISSION_CURRENT, MISSION_ITEM_REACHED and HOME_POSITION."""
     from mavplan.mavlink import commands
 
     with vehicle_link(client_kw=FAST_CLIENT, speedup=200.0, **FAST_VEHICLE) as (v, link, c):
         m = sample_mission(4)
         c.upload(m, verify=True)
-        commands.arm_and_start(link, timeout_s=0.5)
+        commands.request_telemetry(link, timeout_s=0.5)
+        assert commands.start_flight(link, timeout_s=0.5) == ["armed", "MISSION_START"]
         seen = {}
         deadline = time.monotonic() + 8
         while time.monotonic() < deadline and not {

@@ -458,7 +458,8 @@ def test_the_event_log_is_written_line_by_line_as_it_happens(tmp_path):
     with FlySession(SCENARIO, events=EventLog(path), speedup=500.0) as fs:
         fs.replanner.start()
         lines = [json.loads(s) for s in path.read_text().splitlines()]  # read while flying
-        assert [e["event"] for e in lines] == ["connected", "mission_uploaded", "mission_started"]
+        assert [e["event"] for e in lines] == ["connected", "mission_uploaded", "home", "mission_started"]
+        assert lines[2]["from_start_m"] < 1.0  # the vehicle's home, checked against the route's start
         assert lines[1]["items"] == len(fs.sim.mission(MISSION))
     assert path.read_text().endswith("\n")
 

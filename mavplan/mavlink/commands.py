@@ -201,9 +201,15 @@ def vehicle_home(link: Link, wait_s: float = 2.0) -> tuple[float, float, float] 
     return m.latitude / 1e7, m.longitude / 1e7, m.altitude / 1000.0
 
 
-def start_flight(link: Link, *, arm_wait_s: float = 0.0, **kw) -> list[str]:
+def disarm(link: Link, **kw) -> None:
+    """Disarm the vehicle (MAV_CMD_COMPONENT_ARM_DISARM, param1 = 0)."""
+    send_command(link, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0,), **kw)
+
+
+def start_flight(link: Link, *, arm_wait_s: float = 0.0, before_start=None, **kw) -> list[str]:
     """Start the mission the vehicle holds from the ground, as its autopilot needs it; returns
-    the steps taken.
+    the steps taken. ``before_start()`` runs once armed, before MISSION_START (it may raise to
+    stop: the vehicle stays armed on the ground, the caller disarms it).
 
     - ArduCopter: GUIDED, arm, MISSION_START. Arming in AUTO is refused ("Arm: AUTO mode not
       armable" unless AUTO_OPTIONS allows it) and a copter armed in GUIDED then put in AUTO
@@ -221,6 +227,8 @@ def start_flight(link: Link, *, arm_wait_s: float = 0.0, **kw) -> list[str]:
         steps.append("GUIDED")
     arm(link, wait_s=arm_wait_s, **kw)
     steps.append("armed")
+    if before_start is not None:
+        before_start()
     if profile.flavour is Flavour.GENERIC:
         set_mode(link, modes.AUTO, confirm_s=0.0, **kw)
         steps.append("AUTO")

@@ -101,7 +101,7 @@ class VehicleWatch:
         elif t == "HOME_POSITION":
             self.home = (m.latitude / 1e7, m.longitude / 1e7, m.altitude / 1000.0)
             self.home_s = now
-        elif t == "GLOBAL_POSITION_INT":
+        elif t == "GLOBAL_POSITION_INT" and (m.lat or m.lon):  # 0, 0: no position yet
             self.position = (m.lat / 1e7, m.lon / 1e7, m.relative_alt / 1000.0)
         elif t == "STATUSTEXT":
             self._text(m, now)

@@ -28,9 +28,9 @@ import logging
 import math
 import time
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
-from pymavlink.dialects.v20.common import MISSION_STATE_NOT_STARTED as NOT_STARTED
 
 from ..errors import MavplanError
 from ..geo import geodetic_to_enu_km
@@ -43,9 +43,11 @@ from ..threats.feed import ThreatFeed
 from .events import EventLog
 from .intake import ThreatIntake
 from .options import FlightResult, FlyOptions
+from .preflight import check_home
 from .splice import FlyingPlan, initial_plan, route_distance_km, splice
 from .track import field_of, simplify_km, track_survivability
 from .vehicle_link import Inbox
+from .writer import MissionWriter
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +86,7 @@ class Replanner:
         self.track_tol_km = max(0.05, 0.0025 * side)
         self.feed = ThreatFeed(scenario, clock=clock, **self.opt.feed)
         self.client = MissionClient(link, **self.opt.transfer)
+        self.writer = MissionWriter(self.client, clock)
         self.inbox = Inbox(link, clock=clock)
         self.intake = ThreatIntake(self.feed, events, self.inbox, link, threat_link, clock=clock)
         self.plan: FlyingPlan | None = None
@@ -119,16 +122,14 @@ class Replanner:
         return (it.lat_deg, it.lon_deg) if it.is_global and (it.x or it.y) else None
 
     # -- upload ---------------------------------------------------------------------------------
-    def _upload(self, plan: FlyingPlan) -> float:
-        t0 = self.clock()
-        self.client.upload(plan.mission, verify=True)
+    def _accepted(self, plan: FlyingPlan) -> None:
         self.plan = plan
         self.uploads += 1
         self.missions.append(plan.mission)
-        return self.clock() - t0
 
     def start(self) -> None:
-        """Plan, upload (verified), arm and start the mission."""
+        """Plan, ask for telemetry, upload (verified), check the vehicle's home against the
+        route's start, arm and start the mission (:func:`mavplan.mavlink.commands.start_flight`)."""
         warm_up()
         s = self.scenario
         res = plan_route(
@@ -143,7 +144,9 @@ class Replanner:
         )
         route = res.optimized.waypoints_km
         plan = initial_plan(route, s, self.flavour)
-        elapsed = self._upload(plan)
+        streams = commands.request_telemetry(self.link)  # ArduCopter sends no position until asked
+        done = self.writer.upload(plan.mission, ready_wait_s=self.opt.ready_wait_s, flying=False)
+        self._accepted(plan)
         self._initial_route = route
         self.routes.append(("initial", route))
         self.inbox.waypoint_deg = self._waypoint_deg
@@ -155,13 +158,22 @@ class Replanner:
             route_km=np.round(route, 4),
             survivability=res.optimized.survivability,
             plan_s=res.timing_s["total"],
-            elapsed_s=elapsed,
+            elapsed_s=done["upload_s"],
             flavour=self.flavour,
+            vehicle=self.link.profile.name,
+            telemetry={str(k): v for k, v in streams.items()},
         )
         self.inbox.current_seq = None  # only what the vehicle reports from now on counts
         self.inbox.reached.clear()
-        commands.arm_and_start(self.link)
-        self.events.emit("mission_started", first_wp_seq=plan.first_wp_seq)
+        steps = commands.start_flight(
+            self.link,
+            arm_wait_s=self.opt.arm_wait_s,
+            before_start=lambda: check_home(self.link, s, self.opt.home_tolerance_m, self.events),
+        )
+        self.inbox.recording = True
+        if self.inbox.position_deg is not None:
+            self.inbox.track.add(*self.inbox.position_deg)
+        self.events.emit("mission_started", first_wp_seq=plan.first_wp_seq, steps=steps)
 
     # -- replanning -----------------------------------------------------------------------------
     def _replan(self, trigger: str, first_s: float, changes: dict | None = None) -> None:
@@ -217,22 +229,29 @@ class Replanner:
             return
         new_plan, first = splice(self.plan, new, cur, s, self.flavour)
         try:
-            up_s = self._upload(new_plan)
+            done = self.writer.replace(new_plan.mission, first)
         except MavplanError as e:
             self.upload_failures += 1
             self._pending = first_s
-            self._retry_at = self.clock() + self._backoff
+            mixed = self.writer.inconsistent_since is not None
+            retry = 0.0 if mixed else self._backoff  # a vehicle flying a mix is written again at once
+            self._retry_at = self.clock() + retry
             self.events.emit(
                 "upload_failed",
                 error=str(e),
                 items=len(new_plan.mission),
-                retry_in_s=self._backoff,
+                retry_in_s=retry,
                 n=self.replans,
                 trigger=trigger,
+                inconsistent=mixed,
             )
-            log.warning("replan %d: upload failed (%s); retry in %.2f s", self.replans, e, self._backoff)
-            self._backoff = min(self._backoff * 2, self.opt.retry_max_s)
+            log.warning("replan %d: upload failed (%s); retry in %.2f s", self.replans, e, retry)
+            if not mixed:
+                self._backoff = min(self._backoff * 2, self.opt.retry_max_s)
             return
+        new_plan = replace(new_plan, mission=done["mission"])
+        self._accepted(new_plan)
+        up_s = done["upload_s"]
         accepted = self.clock()
         self.inbox.reached[:] = [q for q in self.inbox.reached if q < first]  # seqs of the old mission
         self._pending = None
@@ -241,7 +260,7 @@ class Replanner:
         self.latencies.append(latency)
         self.routes.append((f"replan {self.replans}", new))
         target = first if cur >= new_plan.first_wp_seq else cur  # before the route: keep the takeoff
-        set_current_ok, restarted = self._go_on(target)
+        set_current_ok = self._go_on(target)
         log.info("replan %d: uploaded %d items, latency %.0f ms", self.replans, len(new_plan.mission), latency * 1e3)
         self.events.emit(
             "replan",
@@ -252,29 +271,26 @@ class Replanner:
             first_seq=first,
             current_set=target,
             set_current=set_current_ok,
-            restarted=restarted,
+            method=done["method"],
+            inconsistent_s=done["inconsistent_s"],
+            vehicle_mode=self.link.watch.mode,
+            in_mission=self.link.watch.in_mission,
             route_km=np.round(new, 4),
             route_change_km=dist,
             **ev,
         )
 
-    def _go_on(self, seq: int) -> tuple[bool, bool]:
-        """Make ``seq`` current; if the vehicle then reports its mission NOT_STARTED (a vehicle
-        still on the ground starts a new mission afresh, as ArduPilot does), start it again
-        from ``seq``. Returns (set-current confirmed, mission restarted)."""
+    def _go_on(self, seq: int) -> bool:
+        """Make ``seq`` current (confirmed by MISSION_CURRENT); True when confirmed. The flight
+        mode is left as it is: a vehicle the operator or a failsafe put in Hold or RTL is not
+        pulled back into the mission (no MISSION_START in flight: ArduPilot denies it with a
+        first item, PX4 switches to AUTO.MISSION and jumps to it); it flies the new route when
+        AUTO is chosen again."""
         try:
             self.client.set_current(seq)
-            ok = True
+            return True
         except MavplanError:
-            ok = False  # the vehicle is at that index anyway (see splice)
-        if self.inbox.mission_state != NOT_STARTED:
-            return ok, False
-        try:
-            commands.mission_start(self.link, seq)
-            return ok, True
-        except MavplanError as e:
-            self.events.emit("mission_start_failed", error=str(e))
-            return ok, False
+            return False  # the vehicle is at that index anyway (see splice)
 
     # -- the loop -------------------------------------------------------------------------------
     def _done(self) -> bool:
@@ -361,6 +377,7 @@ class Replanner:
             replans_uploaded=len(self.latencies),
             uploads=self.uploads,
             upload_failures=self.upload_failures,
+            inconsistent_s={"total": self.writer.inconsistent_total_s, "max": self.writer.inconsistent_max_s},
             latency_s={
                 "median": _percentile(self.latencies, 50),
                 "p95": _percentile(self.latencies, 95),

@@ -23,7 +23,8 @@ class FlySession:
     """Opens on ``__enter__`` (or :meth:`open`), closes everything it opened on exit.
 
     ``connect``: the vehicle's connection string, or None for the embedded SimVehicle
-    (``speedup``, ``flavour``, ``sim_kw`` go to it). ``threats``: connection string of the
+    (``speedup``, ``flavour``, ``sim_kw`` go to it); ``sitl``: instead, a real autopilot's SITL
+    (:mod:`mavplan.sim.sitl`, not yet started) that the session starts, flies and stops. ``threats``: connection string of the
     threats link, or None. ``signing_key``: 32 bytes or None. ``events``: an EventLog (one
     without a file is made when None). ``status``: a callable taking a line for the operator.
     """
@@ -40,6 +41,7 @@ class FlySession:
         speedup: float = 100.0,
         flavour: str = "ardupilot",
         sim_kw: dict | None = None,
+        sitl=None,
         connect_timeout_s: float = 10.0,
         status=None,
     ):
@@ -59,6 +61,7 @@ class FlySession:
         self.connect_timeout_s = connect_timeout_s
         self.status = status
         self.sim: SimVehicle | None = None
+        self.sitl = sitl
         self.link = None
         self.threat_link: ThreatLink | None = None
         self.replanner: Replanner | None = None
@@ -66,7 +69,9 @@ class FlySession:
     def open(self) -> FlySession:
         try:
             connect = self.connect
-            if connect is None:
+            if self.sitl is not None:
+                connect = self.sitl.start().connect_string
+            elif connect is None:
                 from ..geo import enu_km_to_geodetic
 
                 lat, lon = enu_km_to_geodetic(*self.scenario.route.start_km, self.scenario.origin)
@@ -101,6 +106,7 @@ class FlySession:
                 vehicle=connect,
                 flavour=self.link.flavour,
                 embedded=self.sim is not None,
+                sitl=self.sitl.name if self.sitl is not None else None,
                 threats_link=self.threats,
                 threats_address=(self.threat_link.connect_string if self.threat_link else None),
                 signing=self.signing_key is not None,
@@ -127,6 +133,8 @@ class FlySession:
             self.link.close()
         if self.sim is not None:
             self.sim.stop()
+        if self.sitl is not None:
+            self.sitl.stop()
         self.events.close()
 
     def __enter__(self) -> FlySession:

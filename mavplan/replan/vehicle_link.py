@@ -37,6 +37,9 @@ class Inbox:
         self.max_threats = int(max_threats)
         self.dropped = 0
         self.waypoint_deg = lambda seq: None
+        #: the flown track is recorded from the mission's start (before it, an ArduPlane without
+        #: a GPS fix reports positions near 0, 0)
+        self.recording = False
         link.conn.message_hooks.append(self._hook)
 
     def detach(self) -> None:
@@ -57,9 +60,12 @@ class Inbox:
             return
         self.last_rx_s = self.clock()
         if t == "GLOBAL_POSITION_INT":
+            if m.lat == 0 and m.lon == 0:
+                return  # no position yet (ArduPlane reports 0, 0 before its GPS fix)
             lat, lon = m.lat / 1e7, m.lon / 1e7
             self.position_deg = (lat, lon)
-            self.track.add(lat, lon)
+            if self.recording:
+                self.track.add(lat, lon)
         elif t == "MISSION_CURRENT":
             self.current_seq = int(m.seq)
             self.mission_state = getattr(m, "mission_state", None)
@@ -67,7 +73,7 @@ class Inbox:
             self.reached.append(int(m.seq))
             del self.reached[:-256]
             p = self.waypoint_deg(int(m.seq))
-            if p is not None:
+            if p is not None and self.recording:
                 self.track.add(*p)
 
     def pump(self, wait_s: float = 0.0) -> None:
