@@ -25,8 +25,9 @@ class FlySession:
     ``connect``: the vehicle's connection string, or None for the embedded SimVehicle
     (``speedup``, ``flavour``, ``sim_kw`` go to it); ``sitl``: instead, a real autopilot's SITL
     (:mod:`mavplan.sim.sitl`, not yet started) that the session starts, flies and stops.
-    ``threats``: connection string of the threats link, or None. ``signing_key``: 32 bytes or None. ``events``: an EventLog (one
-    without a file is made when None). ``status``: a callable taking a line for the operator.
+    ``threats``: connection string of the threats link, or None. ``signing_key``: 32 bytes or
+    None. ``events``: an EventLog (one without a file is made when None). ``status``: a callable
+    taking a line for the operator.
     """
 
     def __init__(
