@@ -359,7 +359,7 @@ def test_flight_telemetry_after_arm_and_start():
         m = sample_mission(4)
         c.upload(m, verify=True)
         commands.request_telemetry(link, timeout_s=0.5)
-        assert commands.start_flight(link, timeout_s=0.5) == ["armed", "MISSION_START"]
+        assert commands.start_flight(link, timeout_s=0.5) == ["current 1", "armed", "MISSION_START"]
         seen = {}
         deadline = time.monotonic() + 8
         while time.monotonic() < deadline and not {

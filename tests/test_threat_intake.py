@@ -14,8 +14,9 @@ from mavplan.mavlink import dialect
 from mavplan.mission.items import FENCE, MissionItem
 from mavplan.planning.scenario import Threat, scenario_from_dict
 from mavplan.planning.threat_model import exclusion_radius_km, sigma_from_exclusion_radius_km
-from mavplan.threats.feed import Batch, Coalescer, RateLimiter, ThreatFeed, TokenBucket
+from mavplan.threats.feed import Batch, ThreatFeed
 from mavplan.threats.intake import REASONS, ThreatValidator
+from mavplan.threats.pacing import Coalescer, RateLimiter, TokenBucket
 from mavplan.threats.store import ThreatSet
 
 mod = dialect.load()

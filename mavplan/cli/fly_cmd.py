@@ -30,6 +30,24 @@ def register(sub) -> None:
         "default: an embedded simulated vehicle on a free loopback port",
     )
     p.add_argument(
+        "--ardupilot-sitl",
+        metavar="BINARY",
+        help="start ArduPilot SITL (an arducopter or arduplane binary with default_params/ beside it) at the "
+        "route's start, fly it and stop it",
+    )
+    p.add_argument(
+        "--px4-sitl",
+        metavar="DIR",
+        help="start PX4 SITL with SIH (a folder with bin/px4 and etc/) at the route's start, fly it and stop it",
+    )
+    p.add_argument(
+        "--vehicle",
+        choices=("copter", "plane"),
+        default=None,
+        help="the kind of vehicle: of the embedded simulated vehicle (default plane for ardupilot, copter for "
+        "px4) and of PX4 SITL (its SIH model: sihsim_quadx or sihsim_airplane; default copter)",
+    )
+    p.add_argument(
         "--threats",
         metavar="STR",
         help="a second link where mavplan answers as a vehicle and takes THREAT messages and "
@@ -41,7 +59,8 @@ def register(sub) -> None:
         type=float,
         default=None,
         metavar="X",
-        help="time acceleration of the embedded vehicle (default 100)",
+        help="time acceleration of the embedded vehicle (default 100) or of a SITL started here "
+        "(default 20 for ArduPilot, 10 for PX4, which reaches about 9x)",
     )
     p.add_argument(
         "--flavour",
@@ -80,6 +99,20 @@ def register(sub) -> None:
         action="store_true",
         help="take and log threats but fly the first mission as it is (for comparison)",
     )
+    p.add_argument(
+        "--home-tolerance",
+        type=float,
+        default=100.0,
+        metavar="M",
+        help="refuse to fly when the vehicle's home is more than M metres from the route's start (default 100)",
+    )
+    p.add_argument(
+        "--arm-wait",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="keep trying to arm for S seconds while the vehicle's pre-arm checks fail (default 120)",
+    )
     p.add_argument("--quiet", action="store_true", help="no status lines, only the summary")
     p.set_defaults(func=run)
 
@@ -98,17 +131,40 @@ def _default_timeout_s(scenario, speedup: float) -> float:
     return 30.0 + 3.0 * (dx + dy) * 1000.0 / speed / speedup
 
 
+def _sitl(args, scenario, speedup: float):
+    """The SITL to start (not started yet), or None: at the route's start, home altitude the origin's."""
+    if not (args.ardupilot_sitl or args.px4_sitl):
+        return None
+    from ..geo import enu_km_to_geodetic
+    from ..sim.sitl import PX4_MODELS, ArduPilotSitl, Px4Sitl
+
+    lat, lon = enu_km_to_geodetic(*scenario.route.start_km, scenario.origin)
+    home = (float(lat), float(lon), float(scenario.origin.alt_m), 0.0)
+    if args.ardupilot_sitl:
+        return ArduPilotSitl(args.ardupilot_sitl, home=home, speedup=speedup)
+    return Px4Sitl(args.px4_sitl, home=home[:3], model=PX4_MODELS[args.vehicle or "copter"], speed=speedup)
+
+
 def run(args) -> int:
     from ..mavlink.signing import load_key
     from ..planning.pipeline import PlanOptions
     from ..planning.scenario import load_scenario
     from ..replan import EventLog, FlyOptions, FlySession
 
+    given = [f for f, v in (("--connect", args.connect), ("--ardupilot-sitl", args.ardupilot_sitl),
+                            ("--px4-sitl", args.px4_sitl)) if v is not None]  # fmt: skip
+    if len(given) > 1:
+        raise InputError(
+            given[1], getattr(args, given[1][2:].replace("-", "_")), f"choose one of {' and '.join(given)}"
+        )
     if args.speedup is not None:
         _positive("--speedup", args.speedup)
         if args.connect is not None:
-            raise InputError("--speedup", args.speedup, "applies to the embedded vehicle only (no --connect)")
-    speedup = args.speedup or 100.0
+            raise InputError("--speedup", args.speedup, "applies to a vehicle started here only (not --connect)")
+    default_speedup = 20.0 if args.ardupilot_sitl else 10.0 if args.px4_sitl else 100.0
+    speedup = args.speedup or default_speedup
+    _positive("--home-tolerance", args.home_tolerance)
+    _positive("--arm-wait", args.arm_wait)
     if args.timeout is not None:
         _positive("--timeout", args.timeout)
     if not (math.isfinite(args.length_weight) and args.length_weight >= 0.0):
@@ -119,6 +175,7 @@ def run(args) -> int:
         from ..plot import pyplot
 
         pyplot()  # fail now (exit 2) rather than after the flight if matplotlib is missing
+    sitl = _sitl(args, scenario, speedup)
     timeout_s = args.timeout or _default_timeout_s(scenario, 1.0 if args.connect else speedup)
     say = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     events = EventLog(args.events)
@@ -126,6 +183,8 @@ def run(args) -> int:
         replan=not args.no_replan,
         timeout_s=timeout_s,
         plan=PlanOptions(length_weight=args.length_weight, search=args.search),
+        home_tolerance_m=args.home_tolerance,
+        arm_wait_s=args.arm_wait,
     )
     session = FlySession(
         scenario,
@@ -137,12 +196,16 @@ def run(args) -> int:
         speedup=speedup,
         flavour=args.flavour,
         status=say,
+        sitl=sitl,
+        sim_kw={"vehicle": args.vehicle} if args.vehicle and sitl is None else None,
+        connect_timeout_s=30.0 if sitl is not None else 10.0,
     )
     with session:
         e = events.of("connected")[-1]
         say(
             f"mavplan fly: {scenario.name}, vehicle {e['vehicle']} ({e['flavour']}"
-            f"{', embedded, x' + format(speedup, 'g') if e['embedded'] else ''})"
+            f"{', embedded, x' + format(speedup, 'g') if e['embedded'] else ''}"
+            f"{', ' + e['sitl'] + ' x' + format(speedup, 'g') if e['sitl'] else ''})"
             + (f", threats link {e['threats_address']}" if args.threats else "")
             + (", signed" if key is not None else "")
         )

@@ -191,7 +191,8 @@ def run_upload(args) -> int:
         print(label)
         for mission in build(link.flavour):
             kind = MISSION_TYPE_NAMES[mission.mission_type]
-            rep = client.upload(mission, verify=not args.no_verify, progress=bar)
+            # a vehicle that has just booted is given time to be ready for a mission (ArduPilot: ~2.5 s)
+            rep = client.upload(mission, verify=not args.no_verify, progress=bar, ready_wait_s=30.0)
             check = f", read back and verified in {rep.verify_s:.2f} s" if rep.verified else " (not verified)"
             print(f"uploaded {len(mission)} {kind} items to {_describe(link)} in {rep.elapsed_s:.2f} s{check}")
             for w in rep.warnings:

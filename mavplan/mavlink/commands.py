@@ -111,6 +111,19 @@ def _said(link: Link, since_s: float, pattern=None) -> str:
     return "; ".join(dict.fromkeys(reversed(texts)))  # newest first, no repeats
 
 
+def _until(link: Link, condition, timeout_s: float) -> bool:
+    """Read the link until ``condition(link.watch)`` holds (True) or ``timeout_s`` passes (False)."""
+    watch = link.watch
+    if watch is None:
+        return True
+    deadline = time.monotonic() + timeout_s
+    while not condition(watch):
+        if time.monotonic() >= deadline:
+            return False
+        link.recv(min(0.1, deadline - time.monotonic()), ("HEARTBEAT",))
+    return True
+
+
 def arm(link: Link, *, wait_s: float = 0.0, retry_s: float = 1.0, **kw) -> None:
     """Arm the vehicle (MAV_CMD_COMPONENT_ARM_DISARM, param1 = 1). While the vehicle refuses
     (DENIED, FAILED, TEMPORARILY_REJECTED: its pre-arm checks fail) try again every ``retry_s``
@@ -119,10 +132,12 @@ def arm(link: Link, *, wait_s: float = 0.0, retry_s: float = 1.0, **kw) -> None:
     while True:
         try:
             send_command(link, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), **kw)
+            _until(link, lambda w: w.armed, 2.0)  # the HEARTBEAT says so a moment later
             return
         except CommandError as e:
             waited = time.monotonic() - t0
             if e.result not in _NOT_YET or waited + retry_s > wait_s:
+                link.idle(0.2)  # the vehicle's reason comes just after its COMMAND_ACK
                 said = _said(link, t0, _ARM_TEXT)
                 raise CommandError(
                     e.command,
@@ -140,18 +155,12 @@ def set_mode(link: Link, mode: str, *, confirm_s: float = 3.0, **kw) -> None:
     up to ``confirm_s`` for the HEARTBEAT to show it (PX4 ACKs a mode it does not enter)."""
     table = modes.mode_table(link.flavour, link.mav_type)
     send_command(link, mavlink.MAV_CMD_DO_SET_MODE, table.do_set_mode_params(mode), **kw)
-    watch = link.watch
-    if watch is None or confirm_s <= 0:
-        return
-    deadline = time.monotonic() + confirm_s
-    while watch.mode != mode:
-        if time.monotonic() >= deadline:
-            raise CommandError(
-                "MAV_CMD_DO_SET_MODE",
-                mavlink.MAV_RESULT_ACCEPTED,
-                f"accepted, but the vehicle stayed in {watch.mode} instead of {mode}",
-            )
-        link.recv(min(0.2, deadline - time.monotonic()), ("HEARTBEAT",))
+    if confirm_s > 0 and not _until(link, lambda w: w.mode == mode, confirm_s):
+        raise CommandError(
+            "MAV_CMD_DO_SET_MODE",
+            mavlink.MAV_RESULT_ACCEPTED,
+            f"accepted, but the vehicle stayed in {link.watch.mode} instead of {mode}",
+        )
 
 
 def mission_start(link: Link, **kw) -> None:
@@ -211,7 +220,8 @@ def start_flight(link: Link, *, arm_wait_s: float = 0.0, before_start=None, **kw
     the steps taken. ``before_start()`` runs once armed, before MISSION_START (it may raise to
     stop: the vehicle stays armed on the ground, the caller disarms it).
 
-    - ArduCopter: GUIDED, arm, MISSION_START. Arming in AUTO is refused ("Arm: AUTO mode not
+    - ArduPilot: item 1 made current first (ArduPilot resumes a mission where it was);
+    - ArduCopter: then GUIDED, arm, MISSION_START. Arming in AUTO is refused ("Arm: AUTO mode not
       armable" unless AUTO_OPTIONS allows it) and a copter armed in GUIDED then put in AUTO
       does not take off until MISSION_START sets auto_armed (``ArduCopter/mode_auto.cpp``,
       ``GCS_MAVLink_Copter.cpp`` handle_MAV_CMD_MISSION_START);
@@ -222,9 +232,15 @@ def start_flight(link: Link, *, arm_wait_s: float = 0.0, before_start=None, **kw
     """
     steps = []
     profile = link.profile
-    if profile.flavour is Flavour.ARDUPILOT and profile.kind is VehicleKind.COPTER:
-        set_mode(link, modes.GUIDED, **kw)
-        steps.append("GUIDED")
+    if profile.flavour is Flavour.ARDUPILOT:
+        # from the first item: with MIS_RESTART 0 ArduPilot resumes where its mission was, and a
+        # copter that is past its takeoff item refuses AUTO on the ground (AP_Mission::
+        # starts_with_takeoff_cmd looks from the current item)
+        send_command(link, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (1, 0), **kw)
+        steps.append("current 1")
+        if profile.kind is VehicleKind.COPTER:
+            set_mode(link, modes.GUIDED, **kw)
+            steps.append("GUIDED")
     arm(link, wait_s=arm_wait_s, **kw)
     steps.append("armed")
     if before_start is not None:

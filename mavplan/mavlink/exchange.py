@@ -149,7 +149,7 @@ class MissionExchange:
             pass
 
     def _fail(self, result: TransferResult, mission_type: int, detail: str, cancel: bool = True):
-        log.warning("transfer failed: %s: %s", result.name, detail)
+        log.info("transfer failed: %s: %s", result.name, detail)
         if cancel:
             self._cancel(mission_type, CANCEL_COPIES)
         raise MissionTransferError(result, mission_type, detail)

@@ -25,6 +25,7 @@ that does not commit uploads atomically (``docs/link.md``).
 from __future__ import annotations
 
 import logging
+import re
 import time
 
 from ..errors import InputError
@@ -36,6 +37,7 @@ from .results import MissionTransferError, TransferResult
 
 log = logging.getLogger(__name__)
 
+_ONLY_N = re.compile(r"Only (\d+) items are supported")
 #: How long to wait between tries of an upload the vehicle is not ready for (s).
 NOT_READY_RETRY_S = 0.5
 
@@ -109,8 +111,15 @@ class Uploader(MissionExchange):
 
     # -- one exchange: MISSION_COUNT or a partial list, the items, the ACK, the read-back -----
     def _not_ready(self, since_s: float) -> bool:
+        """After NO_SPACE: whether the vehicle only is not ready yet. ArduPilot says "Only N
+        items are supported" (N = 0 before its mission store is up); a text with N > 0 means
+        the mission is too big. The text may come just after the ACK."""
         watch = self.link.watch
-        return watch is not None and any("Only 0 items" in t for t in watch.texts_since(since_s))
+        if watch is None:
+            return False
+        self.link.idle(0.2)
+        sizes = [int(m.group(1)) for t in watch.texts_since(since_s) if (m := _ONLY_N.search(t))]
+        return not sizes or sizes[-1] == 0
 
     def _write(self, mission: Mission, mt: int, part, verify: bool, progress, t0: float) -> TransferReport:
         n = len(mission)
