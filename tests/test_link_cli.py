@@ -36,6 +36,7 @@ def vehicle(request):
         upload_timeout_s=1.0,
         request_retry_s=0.1,
         home=(36.0180226, 127.0221869, 0.0),
+        readiness=False,  # these tests are about the commands, not the autopilot's boot
     )
     v.start()
     yield v
@@ -157,7 +158,7 @@ def test_no_vehicle_is_exit_1_in_bounded_time(capsys):
 
 @pytest.mark.timeout(10)
 def test_transfer_failure_is_exit_1_naming_the_result(capsys):
-    v = SimVehicle("udpin:127.0.0.1:0", fault="error-ack-0")
+    v = SimVehicle("udpin:127.0.0.1:0", fault="error-ack-0", readiness=False)
     v.start()
     try:
         assert run("upload", WAYPOINTS, "--connect", v.connect_string, "--timeout", "0.2", "-q") == 1

@@ -1,6 +1,9 @@
 """Every failure mode of the simulated vehicle (after QGroundControl's MockLink), over loopback:
 the client recovers where a retry can, or fails with the named TransferResult within a bounded
-time, and the vehicle holds either the whole new mission or its old one, never a mix."""
+time. A PX4 vehicle then holds either the whole new mission or its old one, never a mix (two
+storage slots, mavlink_mission.cpp); an ArduPilot vehicle holds what was written before the
+fault stopped the upload, since it writes each item as it arrives (MissionItemProtocol.cpp),
+as the real one does (measured on SITL, r06abc)."""
 
 from __future__ import annotations
 
@@ -12,7 +15,7 @@ from support import wait_until
 from mavplan.errors import InputError
 from mavplan.mavlink.connection import mavlink, open_mavfile
 from mavplan.mavlink.results import MissionTransferError, TransferResult
-from mavplan.mission.items import FENCE, MISSION
+from mavplan.mission.items import FENCE, MISSION, Mission
 from mavplan.sim.faults import DOWNLOAD_FAULTS, UPLOAD_FAULTS, FaultMode, parse_fault
 from mavplan.sim.testkit import sample_mission, vehicle_link
 
@@ -43,6 +46,20 @@ EXPECTED = {
     FaultMode.READ_WRONG_SEQ_1: ({T.PROTOCOL_ERROR}, "new"),
     FaultMode.READ_ERROR_ACK_1: ({T.ERROR}, "new"),
 }
+#: Where an ArduPilot vehicle differs (the rows of ``docs/link.md``): it writes items as they
+#: arrive, so a fault after some items leaves them written; and an item sent again after the
+#: end of an upload draws MISSION_ACK ERROR (GCS_MAVLINK::handle_mission_item, "not receiving";
+#: measured: AP_FINDINGS row 7), which is what the client gets when it resends the last item
+#: for a final ACK that never came (the client does not yet read back on that ERROR).
+ARDUPILOT_EXPECTED = {
+    FaultMode.NO_FINAL_ACK: ({T.ERROR}, "new"),
+    FaultMode.ERROR_FINAL_ACK: ({T.ERROR}, "new"),  # every item was written before the error ACK
+    FaultMode.EARLY_ACCEPT: ({T.PROTOCOL_ERROR}, "MIX"),  # items 0..2 written over the old ones
+}
+
+
+def _expected(fault, flavour):
+    return ARDUPILOT_EXPECTED.get(fault, EXPECTED[fault]) if flavour == "ardupilot" else EXPECTED[fault]
 
 
 def test_every_fault_mode_has_an_expectation():
@@ -58,7 +75,7 @@ def _held(v, old, new, mission_type=MISSION) -> str:
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 @pytest.mark.parametrize("fault", list(FaultMode), ids=lambda f: f.value)
 def test_upload_under_fault(fault, flavour):
-    expected, held = EXPECTED[fault]
+    expected, held = _expected(fault, flavour)
     with vehicle_link(flavour=flavour, client_kw=CLIENT, **VEHICLE) as (v, link, c):
         old = sample_mission(6, home=flavour == "ardupilot")
         c.upload(old, verify=True)
@@ -88,7 +105,8 @@ def test_upload_under_fault(fault, flavour):
     "fault", sorted(UPLOAD_FAULTS - {FaultMode.NO_FINAL_ACK}, key=lambda f: f.value), ids=lambda f: f.value
 )
 def test_fence_upload_faults_keep_the_old_fence(fault):
-    """Fault modes apply to every mission type: a FENCE keeps its old items too."""
+    """Fault modes apply to every mission type: a FENCE keeps its old items too (ArduPilot's FENCE
+    upload is atomic as well: MissionItemProtocol_Fence buffers and writes in complete())."""
     expected, held = EXPECTED[fault]
     with vehicle_link(client_kw=CLIENT, **VEHICLE) as (v, link, c):
         old, new = sample_mission(5, FENCE), sample_mission(8, FENCE, offset=3_000)
@@ -104,12 +122,16 @@ def test_fence_upload_faults_keep_the_old_fence(fault):
 
 
 @pytest.mark.timeout(10)
-def test_no_final_ack_without_verify_is_a_timeout_but_the_vehicle_has_it():
-    with vehicle_link(client_kw=CLIENT, fault="no-final-ack", **VEHICLE) as (v, link, c):
-        new = sample_mission(5)
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_no_final_ack_without_verify_fails_but_the_vehicle_has_it(flavour):
+    """PX4 answers the resent last item with nothing here (the fault keeps its final ACKs), so the
+    client times out; ArduPilot answers it MISSION_ACK ERROR, not receiving any more
+    (GCS_MAVLINK::handle_mission_item; measured, AP_FINDINGS row 7). Both have the mission."""
+    with vehicle_link(flavour=flavour, client_kw=CLIENT, fault="no-final-ack", **VEHICLE) as (v, link, c):
+        new = sample_mission(5, home=flavour == "ardupilot")
         with pytest.raises(MissionTransferError) as e:
             c.upload(new, verify=False)
-        assert e.value.result is TransferResult.TIMEOUT
+        assert e.value.result is (TransferResult.ERROR if flavour == "ardupilot" else TransferResult.TIMEOUT)
         assert v.holds(new)
 
 
@@ -154,19 +176,24 @@ def test_fault_names_parse():
 
 
 @pytest.mark.timeout(10)
-def test_abandoned_upload_times_out_at_the_vehicle_and_keeps_the_old_mission():
-    """A ground station that sends MISSION_COUNT and two items, then goes silent: after its
-    upload timeout the vehicle keeps the old mission and says so (MISSION_ACK OPERATION_CANCELLED)."""
-    with vehicle_link(client_kw=CLIENT, **VEHICLE) as (v, link, c):
-        old = sample_mission(4)
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_abandoned_upload_times_out_at_the_vehicle(flavour):
+    """A ground station that sends MISSION_COUNT and two items, then goes silent. ArduPilot gives
+    up after its timeout with MISSION_ACK OPERATION_CANCELLED and keeps the two items it wrote
+    over the old ones (MissionItemProtocol::update, handle_mission_item; measured r06abc: "the
+    stored mission is a mix"); PX4 drops the upload without an ACK and keeps its old mission
+    (mavlink_mission.cpp send(): "Operation timeout"; measured s03)."""
+    ap = flavour == "ardupilot"
+    with vehicle_link(flavour=flavour, client_kw=CLIENT, **VEHICLE) as (v, link, c):
+        old = sample_mission(4, home=ap)
         c.upload(old, verify=True)
         gcs = open_mavfile(v.connect_string, source_system=254, source_component=190)
         try:
-            new = sample_mission(6, offset=9_000)
+            new = sample_mission(6, offset=9_000, home=ap)
             gcs.mav.mission_count_send(1, 1, len(new), MISSION)
             sent, ack = 0, None
             deadline = time.monotonic() + 4.0
-            while time.monotonic() < deadline and ack is None:
+            while time.monotonic() < deadline and ack is None and not v.stats.timed_out:
                 m = gcs.recv_match(
                     type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=0.2
                 )
@@ -194,9 +221,14 @@ def test_abandoned_upload_times_out_at_the_vehicle_and_keeps_the_old_mission():
                         MISSION,
                     )
                     sent += 1
+            ack = ack or gcs.recv_match(type="MISSION_ACK", blocking=True, timeout=0.3)
         finally:
             gcs.close()
         assert sent == 2
-        assert ack is not None and ack.type == mavlink.MAV_MISSION_OPERATION_CANCELLED
-        assert v.holds(old)
         assert v.stats.timed_out == 1
+        if ap:
+            assert ack is not None and ack.type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+            assert v.holds(Mission.renumbered([new[0], new[1], old[2], old[3]], MISSION))
+        else:
+            assert ack is None
+            assert v.holds(old)

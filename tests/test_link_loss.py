@@ -1,7 +1,8 @@
 """A short loss sweep through the seeded LossyRelay on loopback (the long one is
 ``tools/bench_link.py``): at 20% loss each way every upload completes and verifies; at 50%
-each either verifies or fails cleanly, and the vehicle holds one whole mission, never a mix;
-duplication and reordering change nothing."""
+each either verifies or fails cleanly: a PX4 vehicle holds one whole mission, never a mix, an
+ArduPilot vehicle what it wrote, the new items before the old ones (it writes items as they
+arrive, MissionItemProtocol.cpp); duplication and reordering corrupt nothing."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import time
 
 import pytest
 
-from mavplan.mavlink.results import MissionTransferError
+from mavplan.mavlink.results import MissionTransferError, TransferResult
 from mavplan.mission.items import MISSION, Mission
 from mavplan.sim.relay import Impairment, LossyRelay
 from mavplan.sim.testkit import sample_mission, vehicle_link
@@ -32,13 +33,31 @@ def test_20_percent_loss_every_upload_verified(flavour):
         assert c.rtt.srtt is not None and c.rtt.srtt < 0.1  # loopback round trips were measured
 
 
+def _prefix_mix(v, new: Mission, before: Mission) -> bool:
+    """Whether ArduPilot's store is new[:k] + before[k:] for some k (truncated to len(new))."""
+    n = len(new)
+    return any(
+        v.holds(Mission.renumbered(list(new.items[:k]) + list(before.items[k:n]), MISSION)) for k in range(n + 1)
+    )
+
+
 @pytest.mark.timeout(60)
-def test_50_percent_loss_verified_or_clean_failure_never_a_mix():
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_50_percent_loss_verified_or_clean_failure(flavour):
+    """PX4 commits whole (two slots): never a mix. ArduPilot writes each item as it arrives and
+    ignores the client's cancel (MissionItemProtocol.cpp; measured r06abc), so a failed upload
+    leaves new items over old ones; and when its final ACK is lost, the client's resent last
+    item draws MISSION_ACK ERROR ("not receiving", AP_FINDINGS row 7) with the mission stored."""
+    ap = flavour == "ardupilot"
     outcomes = []
     with vehicle_link(
-        relay=_relay(0.5), link_timeout_s=10, client_kw=dict(timeout_s=0.3, retries=3, deadline_s=5.0), **VEHICLE
+        flavour=flavour,
+        relay=_relay(0.5),
+        link_timeout_s=10,
+        client_kw=dict(timeout_s=0.3, retries=3, deadline_s=5.0),
+        **VEHICLE,
     ) as (v, link, c):
-        missions = [sample_mission(5, offset=k * 10_000) for k in range(2)]
+        missions = [sample_mission(5, offset=k * 10_000, home=ap) for k in range(2)]
         for i in range(2):
             before = v.mission(MISSION)
             new = missions[i % 2]
@@ -49,21 +68,48 @@ def test_50_percent_loss_verified_or_clean_failure_never_a_mix():
             except MissionTransferError as e:
                 outcomes.append(e.result.name)
                 time.sleep(0.1)
-                # a clean failure: the old mission, or the whole new one if only the ACK was lost
-                assert v.mission(MISSION) == before or v.holds(new), f"a mix after {e}"
+                if ap:
+                    assert _prefix_mix(v, new, before), f"not new items over old ones after {e}"
+                else:  # a clean failure: the old mission, or the whole new one if only the ACK was lost
+                    assert v.mission(MISSION) == before or v.holds(new), f"a mix after {e}"
         # loss can only make the client give up: no refusal, no protocol error, no false verify
-        assert set(outcomes) <= {"verified", "TIMEOUT"}, outcomes
-        assert any(v.holds(m) for m in [*missions, Mission((), MISSION)])  # never a part of one
+        assert set(outcomes) <= ({"verified", "TIMEOUT", "ERROR"} if ap else {"verified", "TIMEOUT"}), outcomes
+        if not ap:
+            assert any(v.holds(m) for m in [*missions, Mission((), MISSION)])  # never a part of one
 
 
 @pytest.mark.timeout(30)
-def test_duplication_and_reordering():
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_duplication_and_reordering(flavour):
     imp = dict(duplicate=0.3, reorder=0.2, reorder_delay_s=0.01, jitter_s=0.002)
-    with vehicle_link(relay=_relay(0.0, **imp), client_kw=dict(timeout_s=0.5), **VEHICLE) as (v, link, c):
+    with vehicle_link(flavour=flavour, relay=_relay(0.0, **imp), client_kw=dict(timeout_s=0.5), **VEHICLE) as (
+        v,
+        link,
+        c,
+    ):
         for i in range(4):
-            m = sample_mission(15, offset=i * 10_000)
-            assert c.upload(m, verify=True).verified
-            assert v.holds(m)
+            before = v.mission(MISSION)
+            m = sample_mission(15, offset=i * 10_000, home=flavour == "ardupilot")
+            try:
+                assert c.upload(m, verify=True).verified
+                assert v.holds(m)
+            except MissionTransferError as e:
+                # Duplicates draw answers today's client takes for answers to what it is doing:
+                # an item that arrives after its upload ended gets MISSION_ACK ERROR on both
+                # (ArduPilot GCS_MAVLINK::handle_mission_item "not receiving", AP_FINDINGS row 7;
+                # PX4 "IGN MISSION_ITEM: No transfer", PX4_FINDINGS 9), a read-back request that
+                # arrives during the next upload DENIED on ArduPilot (handle_mission_request_int),
+                # and PX4 stays busy after a download left without its MISSION_ACK (5 s,
+                # PX4_FINDINGS 8), and PX4 answers a late duplicate of the last item ACCEPTED again
+                # (PX4_FINDINGS 9), which may reach the client during its next upload. The
+                # vehicle's store stays sound all the same.
+                stray = (TransferResult.ERROR, TransferResult.DENIED, TransferResult.PROTOCOL_ERROR)
+                assert e.result in stray, str(e)
+                time.sleep(0.05)
+                if flavour == "px4":
+                    assert v.holds(m) or v.mission(MISSION) == before
+                else:
+                    assert _prefix_mix(v, m, before)
 
 
 @pytest.mark.timeout(10)

@@ -22,7 +22,7 @@ from mavplan.sim.testkit import free_udp_port, sample_mission, vehicle_link
 from mavplan.sim.vehicle import SimVehicle
 
 FAST_CLIENT = dict(timeout_s=0.3, retries=2)
-FAST_VEHICLE = dict(upload_timeout_s=1.0, request_retry_s=0.1)
+FAST_VEHICLE = dict(upload_timeout_s=1.0, request_retry_s=0.1, readiness=False)
 
 
 @pytest.mark.timeout(10)
@@ -73,7 +73,8 @@ def test_replacing_a_mission_and_uploading_an_empty_one():
 @pytest.mark.timeout(10)
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 def test_clear_one_type_keeps_the_others(flavour):
-    with vehicle_link(flavour=flavour, client_kw=FAST_CLIENT, **FAST_VEHICLE, home=(47.3977, 8.5456, 488.0)) as (
+    fast = {k: v for k, v in FAST_VEHICLE.items() if k != "readiness"}
+    with vehicle_link(flavour=flavour, client_kw=FAST_CLIENT, **fast, home=(47.3977, 8.5456, 488.0)) as (
         v,
         link,
         c,
@@ -84,12 +85,14 @@ def test_clear_one_type_keeps_the_others(flavour):
         assert len(v.mission(MISSION)) == 0
         assert len(v.mission(FENCE)) == 5 and len(v.mission(RALLY)) == 5
         got = c.download(MISSION)
+        # an empty mission lists count 0 on both (ArduPilot SITL measured: MISSION_COUNT 0 after a
+        # clear); ArduPilot still answers a request for item 0 with its home
+        # (MissionItemProtocol_Waypoints::get_item "always allow HOME to be read")
+        assert len(got) == 0
         if flavour == "ardupilot":
-            # ArduPilot answers an empty mission with its home as item 0
-            assert len(got) == 1 and got[0].command == mavlink.MAV_CMD_NAV_WAYPOINT
-            assert got[0].x == round(47.3977e7)
-        else:
-            assert len(got) == 0
+            link.mav.mission_request_int_send(1, 1, 0, MISSION)
+            home = link.recv(2.0, ("MISSION_ITEM_INT",))
+            assert home is not None and home.command == mavlink.MAV_CMD_NAV_WAYPOINT and home.x == round(47.3977e7)
         c.clear(FENCE)
         c.clear(RALLY)
         assert all(len(v.mission(t)) == 0 for t in (FENCE, RALLY))
@@ -130,7 +133,10 @@ def test_invalid_item_rejected_with_its_result_and_old_mission_kept():
         with pytest.raises(MissionTransferError) as e:
             c.upload(far)
         assert e.value.result is TransferResult.INVALID_PARAM5_X
-        assert v.holds(old)
+        # ArduPilot is not atomic (MissionItemProtocol::handle_mission_count truncates to the new
+        # count, handle_mission_item writes each item): the 2-item COUNT cut the old mission to 2
+        # and item 0 was written before item 1 was refused; measured on SITL (r06abc)
+        assert v.holds(Mission.renumbered([far[0], old[1]], MISSION))
 
 
 @pytest.mark.timeout(10)
@@ -353,7 +359,10 @@ def test_flight_telemetry_after_arm_and_start():
     from mavplan.mavlink import commands
 
     with vehicle_link(client_kw=FAST_CLIENT, speedup=200.0, **FAST_VEHICLE) as (v, link, c):
+        # ArduPlane leaves the ground only for a NAV_TAKEOFF (Plane::suppress_throttle; r04p)
         m = sample_mission(4)
+        takeoff = replace(m[1], command=mavlink.MAV_CMD_NAV_TAKEOFF, param2=0.0, z=30.0)
+        m = Mission.renumbered([m[0], takeoff, *m.items[1:]], MISSION)
         c.upload(m, verify=True)
         commands.arm_and_start(link, timeout_s=0.5)
         seen = {}
@@ -370,7 +379,8 @@ def test_flight_telemetry_after_arm_and_start():
         assert {"MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT", "MISSION_CURRENT", "HOME_POSITION"} <= set(seen)
         assert seen["HOME_POSITION"].latitude == m[0].x
         s = v.state()
-        assert s.armed and s.mode == "AUTO"
+        # after its last item ArduPlane switches itself to RTL (Plane::exit_mission_callback, r03)
+        assert s.armed and s.mode in ("AUTO", "RTL")
 
 
 @pytest.mark.timeout(10)

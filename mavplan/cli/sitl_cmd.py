@@ -1,6 +1,7 @@
 """``mavplan sitl``: the simulated vehicle as a process, until Ctrl-C or SIGTERM, one status
 line a second and one per event (``mavplan sitl [--listen STR] [--flavour ardupilot|px4]
-[--fail MODE] [--speedup X] [--home LAT,LON,ALT]``).
+[--vehicle copter|plane] [--fail MODE] [--speedup X] [--home LAT,LON,ALT] [--no-readiness]``).
+The default vehicle is a plane for ArduPilot and a copter for PX4 (PX4 SIH's quad).
 
 Exit codes: 0 stopped by a signal; 1 the vehicle failed; 2 usage or input error.
 """
@@ -65,11 +66,20 @@ def run_sitl(args) -> int:
         stop.set()
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    vehicle = SimVehicle(args.listen, flavour=args.flavour, fault=fault, speedup=args.speedup, home=home)
+    vehicle = SimVehicle(
+        args.listen,
+        flavour=args.flavour,
+        vehicle=args.vehicle,
+        fault=fault,
+        speedup=args.speedup,
+        home=home,
+        readiness=not args.no_readiness,
+    )
     try:
         vehicle.start()
         print(
-            f"mavplan sitl: {args.flavour} fixed-wing, system 1 component 1, on {args.listen} "
+            f"mavplan sitl: {vehicle.ap.name} ({args.flavour} {vehicle.kind.value}), system 1 component 1, "
+            f"on {args.listen} "
             f"(ground stations: {vehicle.connect_string}); failure mode {fault.value}; "
             f"speedup {args.speedup:g}",
             flush=True,
@@ -99,10 +109,10 @@ def register(sub) -> None:
 
     p = sub.add_parser(
         "sitl",
-        help="run the simulated vehicle (a MAVLink fixed-wing) until Ctrl-C",
-        description="A simulated fixed-wing autopilot: mission protocol with atomic commit, "
-        "arming, AUTO, kinematic flight; failure modes for testing ground "
-        "stations. Failure modes: " + ", ".join(fault_names()),
+        help="run the simulated vehicle (ArduCopter, ArduPlane, PX4 copter or plane) until Ctrl-C",
+        description="A simulated autopilot that behaves as ArduPilot or PX4 does on its SITL "
+        "(docs/link.md): mission protocol, arming, modes, telemetry, kinematic flight; failure "
+        "modes for testing ground stations. Failure modes: " + ", ".join(fault_names()),
     )
     p.add_argument(
         "--listen",
@@ -115,6 +125,17 @@ def register(sub) -> None:
         choices=LAYOUT_NAMES,
         default="ardupilot",
         help="autopilot to act as (HEARTBEAT autopilot field, home item, mode numbers)",
+    )
+    p.add_argument(
+        "--vehicle",
+        choices=("copter", "plane"),
+        default=None,
+        help="kind of vehicle (HEARTBEAT type, modes, what it stores); default plane for ardupilot, copter for px4",
+    )
+    p.add_argument(
+        "--no-readiness",
+        action="store_true",
+        help="ready, homed and armable at once (default: the autopilot's measured boot delays, in simulated time)",
     )
     p.add_argument("--fail", default=None, metavar="MODE", help="failure mode of the mission protocol")
     p.add_argument("--speedup", type=float, default=1.0, metavar="X", help="time acceleration (default 1)")

@@ -1,35 +1,19 @@
-"""The vehicle side of the MAVLink mission protocol, for MISSION, FENCE and RALLY.
+"""The vehicle side of the MAVLink mission protocol, for MISSION, FENCE and RALLY, as the
+autopilot of a :class:`~.server_rules.ProtocolRules` runs it: ArduPilot's
+(``libraries/GCS_MAVLink/MissionItemProtocol*.cpp``: MISSION_REQUEST, MISSION and RALLY written
+item by item as they arrive after truncating at MISSION_COUNT, one upload per type, the ground
+station's MISSION_ACK ignored, OPERATION_CANCELLED on giving up, MISSION_WRITE_PARTIAL_LIST,
+home as item 0 of a download) or PX4's (``src/modules/mavlink/mavlink_mission.cpp``:
+MISSION_REQUEST_INT, one transfer at a time for every type and for downloads, atomic commit,
+no commit of an unchanged mission, silent give-up); row by row in ``docs/link.md``.
 
-Used by the simulated vehicle (:mod:`.vehicle`); it owns no socket: it reads messages given to
-:meth:`MissionServer.handle`, sends with a pymavlink encoder, and keeps time in :meth:`tick`.
-
-Upload: on MISSION_COUNT it requests items one by one (MISSION_REQUEST_INT, or the legacy
-MISSION_REQUEST as ArduPilot does), asks again every ``request_retry_s`` while the expected
-item has not come (a repeat of the previous item, which says the sender missed our request,
-is answered by asking again at once, at most every ``request_retry_s / 4``; other duplicates
-and wrong items are dropped, so a duplicating link cannot multiply the traffic), and
-commits atomically: the new mission replaces the old one only when its last item has
-arrived, then MISSION_ACK ACCEPTED. A repeat of the last item after that repeats the final ACK
-(the ground station lost it). A new MISSION_COUNT restarts the upload;
-the ground station's MISSION_ACK with an error (OPERATION_CANCELLED) abandons it, not its
-ACCEPTED (which ends one of its downloads and may arrive late). After ``upload_timeout_s``
-(5 s, PX4's limit) without a message from the sender it gives up, keeps its old mission and sends
-MISSION_ACK OPERATION_CANCELLED (as ArduPilot does). Items are checked: an unknown command
-(MAV_MISSION_UNSUPPORTED), an unknown frame (UNSUPPORTED_FRAME), a latitude or longitude out of
-range (INVALID_PARAM5_X / INVALID_PARAM6_Y), a FENCE item that is not a fence command or a RALLY
-item that is not NAV_RALLY_POINT (UNSUPPORTED), more items than ``max_items`` (NO_SPACE); a bad
-item ends the upload with that result and the old mission stays.
-
-Download: MISSION_REQUEST_LIST answers MISSION_COUNT and snapshots the mission, so the items a
-ground station then requests all come from one version even if an upload commits meanwhile;
-MISSION_REQUEST_INT is answered with MISSION_ITEM_INT, the legacy MISSION_REQUEST with
-MISSION_ITEM; a request out of range gets MISSION_ACK INVALID_SEQUENCE. An ArduPilot vehicle
-with an empty MISSION answers a one-item list, its home, as ArduPilot does.
-
-Clear: MISSION_CLEAR_ALL (MISSION, FENCE, RALLY or ALL) empties the type and ACKs ACCEPTED.
-
-A :class:`Deviations` object bends these rules at named points (the simulated vehicle's
-failure modes, after QGroundControl's MockLink); the default bends none.
+Used by the simulated vehicle and the threats link; it owns no socket: it reads messages given
+to :meth:`MissionServer.handle`, sends with a pymavlink encoder, and keeps time in :meth:`tick`
+(in its clock's seconds: timers given here are already divided by any speedup). Items are
+checked (:func:`~.server_rules.check_item`; a bad one ends the upload with its result) and
+stored as the vehicle's ``profile`` stores them (:mod:`.autopilots`). A
+:class:`~.server_rules.Deviations` bends the rules at named points (the simulated vehicle's
+failure modes); the default bends none.
 """
 
 from __future__ import annotations
@@ -37,64 +21,35 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import replace
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..mission.flavour import Flavour
 from ..mission.items import MISSION, Mission, MissionItem
 from ..mission.wire import MISSION_TYPES, item_float_fields, item_from_message, item_int_fields
-from .mission_store import MissionStore, ServerStats
-from .server_rules import NO_DEVIATIONS, Deviations, check_item
+from .mission_store import Download, MissionStore, ServerStats, Upload, same_items
+from .server_rules import NO_DEVIATIONS, Deviations, OneTransfer, check_item, rules_of
 
 DEFAULT_MAX_ITEMS = 10000
 log = logging.getLogger(__name__)
-#: A repeat of the previous item re-requests at once, but not sooner after the last request
-#: than this fraction of ``request_retry_s``.
-DUPLICATE_REREQUEST_FRACTION = 0.25
+_OK, _ERR = mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_ERROR
 
 
-@dataclass
-class _Upload:
-    mission_type: int
-    count: int
-    sender: tuple[int, int]
-    last_rx: float
-    last_request: float = 0.0
-    expected: int = 0
-    items: list = field(default_factory=list)
-    stalled: bool = False  # a fault mode: ask for nothing more
+class MissionServer(OneTransfer):
+    """The vehicle's mission protocol endpoint (see the module doc).
 
-
-@dataclass
-class _Finished:
-    sender: tuple[int, int]
-    count: int
-    result: int
-
-
-@dataclass
-class _Download:
-    mission: Mission
-    last_rx: float
-    flags: set = field(default_factory=set)
-
-
-class MissionServer:
-    """The vehicle's mission protocol endpoint.
-
-    ``mav``: a pymavlink encoder (``conn.mav``); ``system_id``/``component_id``: the vehicle's
-    ids (only messages addressed to them or broadcast are taken); ``flavour``: ``"ardupilot"``
-    (asks with legacy MISSION_REQUEST unless ``legacy_requests=False``; answers an empty
-    MISSION with its home) or ``"px4"`` (MISSION_REQUEST_INT); ``upload_timeout_s``: give-up
-    time without a message from the sender (s); ``request_retry_s``: re-request period (s);
-    ``deviations``: a :class:`Deviations` (default: none); ``home_item``: returns
-    the home as a MissionItem (or None); ``on_commit(mission, sender)`` runs after each commit
-    (``sender``: the (system, component) whose upload or clear it was);
-    ``upload_types``: the MAV_MISSION_TYPEs it takes uploads and clears of (others are answered
-    MAV_MISSION_UNSUPPORTED; a clear of MAV_MISSION_TYPE_ALL clears these); downloads of every
-    type are answered (an empty list for a type it does not take), as ground stations ask for
-    them on connecting.
+    ``mav``: a pymavlink encoder; ``system_id``/``component_id``: the vehicle's ids (only
+    messages to them or broadcast are taken); ``rules``: a ProtocolRules (default: the
+    ``flavour``'s); ``upload_timeout_s``, ``request_retry_s``: give-up time and re-request
+    period in clock seconds (default: the rules'); ``legacy_requests``: overrides the rules';
+    ``home_item()``: the home as a MissionItem or None; ``ready()``: whether the vehicle takes
+    a MISSION upload yet; ``text(severity, text)``: sends a STATUSTEXT; ``on_commit(mission,
+    sender)``: after each change of a stored mission (a commit, a clear, and on a vehicle that
+    writes item by item each item and truncation); :attr:`last_current` is then the seq of the
+    last item flagged ``current`` in a committed upload (None when none was);
+    ``upload_types``: the types it takes uploads and clears of (others are UNSUPPORTED);
+    downloads of every type are answered. ``profile``: what the vehicle stores of an item.
     """
 
     def __init__(
@@ -105,12 +60,15 @@ class MissionServer:
         system_id: int = 1,
         component_id: int = 1,
         flavour: Flavour | str = Flavour.ARDUPILOT,
+        rules=None,
         deviations: Deviations = NO_DEVIATIONS,
-        upload_timeout_s: float = 5.0,
-        request_retry_s: float = 0.25,
+        upload_timeout_s: float | None = None,
+        request_retry_s: float | None = None,
         max_items: int = DEFAULT_MAX_ITEMS,
         legacy_requests: bool | None = None,
         home_item: Callable[[], MissionItem | None] | None = None,
+        ready: Callable[[], bool] | None = None,
+        text: Callable[[int, str], None] | None = None,
         on_commit: Callable[[Mission, tuple[int, int]], None] | None = None,
         clock: Callable[[], float] = time.monotonic,
         upload_types: tuple[int, ...] = MISSION_TYPES,
@@ -123,21 +81,25 @@ class MissionServer:
         self.system_id = system_id
         self.component_id = component_id
         self.flavour = Flavour.parse(flavour)
+        self.rules = rules or rules_of(self.flavour)
         self.deviations = deviations
-        self.upload_timeout_s = float(upload_timeout_s)
-        self.request_retry_s = float(request_retry_s)
+        self.upload_timeout_s = float(self.rules.timeout_s if upload_timeout_s is None else upload_timeout_s)
+        self.request_retry_s = float(self.rules.retry_s if request_retry_s is None else request_retry_s)
         self.max_items = int(max_items)
-        self.legacy_requests = (self.flavour is Flavour.ARDUPILOT) if legacy_requests is None else legacy_requests
+        self.legacy_requests = self.rules.legacy_requests if legacy_requests is None else legacy_requests
         self.home_item = home_item or (lambda: None)
+        self.ready = ready or (lambda: True)
+        self.text = text or (lambda severity, text: None)
         self.on_commit = on_commit
         self.clock = clock
         self.upload_types = tuple(upload_types)
-        #: what the vehicle stores of an item (an AutopilotProfile; None: the item as received)
         self.profile = profile
         self.stats = ServerStats()
-        self._uploads: dict[int, _Upload] = {}
-        self._finished: dict[int, _Finished] = {}
-        self._downloads: dict[tuple, _Download] = {}
+        self.last_current: int | None = None
+        self._uploads: dict[int, Upload] = {}
+        self._downloads: dict[tuple, Download] = {}  # ArduPilot: only the fault modes' flags
+        self._sendlist: tuple[int, Download] | None = None  # PX4's open download (type, state)
+        self._done: tuple[tuple[int, int], int, int] | None = None  # PX4: (partner, type, seq) of the last transfer
 
     # -- dispatch --------------------------------------------------------------------------
     def handle(self, m) -> bool:
@@ -152,6 +114,11 @@ class MissionServer:
         handler(self, m, (m.get_srcSystem(), m.get_srcComponent()), self.clock())
         return True
 
+    @property
+    def busy(self) -> bool:
+        """Whether a transfer is open (PX4 then ignores MISSION_SET_CURRENT)."""
+        return bool(self._uploads) or self._sendlist is not None
+
     def tick(self, now: float | None = None) -> None:
         """Re-request missing items and give up stale uploads and downloads."""
         now = self.clock() if now is None else now
@@ -159,19 +126,23 @@ class MissionServer:
             if now - up.last_rx > self.upload_timeout_s:
                 del self._uploads[mt]
                 self.stats.timed_out += 1
-                log.warning(
-                    "upload of type %d from %s timed out at item %d of %d", mt, up.sender, up.expected, up.count
-                )
-                self._ack(up.sender, mavlink.MAV_MISSION_OPERATION_CANCELLED, mt)
+                log.warning("upload of type %d from %s timed out at item %d", mt, up.sender, up.expected)
+                if self.rules.timeout_ack:
+                    self._ack(up.sender, mavlink.MAV_MISSION_OPERATION_CANCELLED, mt)
+                if mt in self.rules.timeout_texts:
+                    self.text(mavlink.MAV_SEVERITY_WARNING, self.rules.timeout_texts[mt])
             elif not up.stalled and now - up.last_request >= self.request_retry_s:
                 self._request(up, up.expected, first=False, now=now)
+        if self._sendlist is not None and now - self._sendlist[1].last_rx > self.upload_timeout_s:
+            self._sendlist = None
+            self.text(mavlink.MAV_SEVERITY_CRITICAL, "Operation timeout")
         for key, d in list(self._downloads.items()):
             if now - d.last_rx > self.upload_timeout_s:
                 del self._downloads[key]
 
     def next_deadline(self) -> float | None:
-        """When :meth:`tick` next has work (monotonic s), or None."""
-        times = []
+        """When :meth:`tick` next has work (clock s), or None."""
+        times = [d.last_rx + self.upload_timeout_s for d in ([self._sendlist[1]] if self._sendlist else [])]
         for up in self._uploads.values():
             times.append(up.last_rx + self.upload_timeout_s)
             if not up.stalled:
@@ -182,14 +153,14 @@ class MissionServer:
     def _ack(self, to, result: int, mission_type: int) -> None:
         self.mav.mission_ack_send(to[0], to[1], result, mission_type)
 
-    def _reject(self, mission_type: int, sender, result: int) -> None:
+    def _end(self, mission_type: int, sender, result: int) -> None:
         """End the upload of ``mission_type`` (if one is open) without a commit: ACK ``result``."""
         self._uploads.pop(mission_type, None)
         self.stats.rejected += 1
-        log.warning("upload of type %d from %s refused: MAV_MISSION_RESULT %d", mission_type, sender, result)
+        log.warning("upload of type %d from %s ended: MAV_MISSION_RESULT %d", mission_type, sender, result)
         self._ack(sender, result, mission_type)
 
-    def _request(self, up: _Upload, seq: int, *, first: bool, now: float) -> None:
+    def _request(self, up: Upload, seq: int, *, first: bool, now: float) -> None:
         dev = self.deviations
         ask = seq
         if first:
@@ -197,17 +168,31 @@ class MissionServer:
                 up.stalled = True
                 return
             if dev.error_at(seq):
-                self._reject(up.mission_type, up.sender, dev.fail_result)
+                self._end(up.mission_type, up.sender, dev.fail_result)
                 return
             ask = dev.ask_first(seq)
-        if self.legacy_requests:
+        if up.legacy:
             self.mav.mission_request_send(up.sender[0], up.sender[1], ask, up.mission_type)
         else:
             self.mav.mission_request_int_send(up.sender[0], up.sender[1], ask, up.mission_type)
         self.stats.requests_sent += 1
-        if not first:
-            log.debug("re-requesting item %d of type %d from %s", seq, up.mission_type, up.sender)
         up.last_request = now
+
+    def _changed(self, mission: Mission, sender) -> None:
+        if self.on_commit is not None:
+            self.on_commit(mission, sender)
+
+    def _commit(self, mission: Mission, sender, current: int | None = None) -> None:
+        self.store.set(mission)
+        self.stats.commits += 1
+        self.last_current = current
+        log.info("committed %d items of type %d from %s", len(mission), mission.mission_type, sender)
+        self._changed(mission, sender)
+        self.last_current = None
+
+    def _deny(self, sender, mission_type: int, result: int = mavlink.MAV_MISSION_DENIED) -> None:
+        self.stats.denied += 1
+        self._ack(sender, result, mission_type)
 
     # -- upload ----------------------------------------------------------------------------
     def _on_count(self, m, sender, now) -> None:
@@ -215,136 +200,167 @@ class MissionServer:
         if mt not in self.upload_types:
             self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
             return
-        if n == 0:
-            self._uploads.pop(mt, None)
-            self._commit(Mission((), mt), sender)
-            self._finished[mt] = _Finished(sender, 0, mavlink.MAV_MISSION_ACCEPTED)
-            self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
-            return
-        if n > self.max_items:
-            self._reject(mt, sender, mavlink.MAV_MISSION_NO_SPACE)
-            return
         if not self.deviations.take_count(mt):
             return
-        up = _Upload(mt, n, sender, last_rx=now)
+        r = self.rules
+        if r.one_transfer:
+            if self._busy_count(mt, sender, now):
+                return
+        elif mt in self._uploads and self._uploads[mt].sender != sender:
+            return self._deny(sender, mt)
+        limit = self.max_items if (self.ready() or mt != MISSION) else 0
+        if n > limit:
+            self._uploads.pop(mt, None)
+            if r.no_space_text:
+                self.text(mavlink.MAV_SEVERITY_WARNING, r.no_space_text.format(n=limit))
+            self._end(mt, sender, mavlink.MAV_MISSION_NO_SPACE)
+            return
+        incremental = mt in r.incremental
+        if incremental and self.store.truncate(mt, n):
+            self._changed(self.store.get(mt), sender)
+        self._uploads.pop(mt, None)
+        if n == 0:
+            if not incremental and len(self.store.get(mt)):
+                self._commit(Mission((), mt), sender)
+            self._done = (sender, mt, 0)
+            self._ack(sender, _OK, mt)
+            return
+        self._open(mt, n, sender, now, first=0, last=n - 1)
+
+    def _open(self, mt: int, n: int, sender, now: float, *, first: int, last: int) -> None:
+        up = Upload(mt, n, sender, last_rx=now, expected=first, last=last, legacy=self.legacy_requests)
         self._uploads[mt] = up
-        self._finished.pop(mt, None)
         self.stats.uploads_started += 1
-        self._request(up, 0, first=True, now=now)
+        self._request(up, first, first=True, now=now)
+
+    def _on_partial(self, m, sender, now) -> None:
+        mt = getattr(m, "mission_type", MISSION)
+        if not self.rules.partial_write:
+            return
+        if mt not in self.upload_types or mt not in self.rules.incremental:
+            return self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
+        n = len(self.store.get(mt))
+        if m.start_index < 0 or m.start_index > n or m.end_index > n or m.end_index < m.start_index:
+            self.text(mavlink.MAV_SEVERITY_WARNING, "Flight plan update rejected")
+            return self._ack(sender, _ERR, mt)
+        self._open(mt, n, sender, now, first=m.start_index, last=m.end_index)
 
     def _on_item(self, m, sender, now) -> None:
         mt = getattr(m, "mission_type", MISSION)
+        if self.rules.one_transfer:
+            return self._one_item(m, mt, sender, now)
         up = self._uploads.get(mt)
-        if up is None or up.sender != sender:
-            fin = self._finished.get(mt)
-            if (
-                fin is not None
-                and fin.sender == sender
-                and fin.count
-                and m.seq == fin.count - 1
-                and self.deviations.final_ack() != "silent"
-            ):
-                self._ack(sender, fin.result, mt)  # the ground station lost our final ACK
-            return
-        up.last_rx = now
+        if up is None:
+            return self._ack(sender, _ERR, mt)  # GCS_MAVLINK::handle_mission_item: not receiving
         if up.stalled:
             return
-        if m.seq != up.expected:
-            if (
-                m.seq == up.expected - 1
-                and now - up.last_request >= self.request_retry_s * DUPLICATE_REREQUEST_FRACTION
-            ):
-                # The sender repeated the item we already have: it did not hear our request
-                # for the next one. Ask again now rather than at the retry timer (rate-limited,
-                # so a duplicating link does not multiply the traffic).
-                self._request(up, up.expected, first=False, now=now)
-            return  # other wrong items: the retry timer asks again for the expected one
-        item = item_from_message(m)
-        result = check_item(item)
-        if result != mavlink.MAV_MISSION_ACCEPTED:
-            self._reject(mt, sender, result)
-            return
-        up.items.append(item if self.profile is None else self.profile.stored(item))
+        if m.seq != up.expected:  # (the give-up timer counts from the last item taken)
+            return self._ack(sender, mavlink.MAV_MISSION_INVALID_SEQUENCE, mt)
+        if up.sender != sender:
+            return self._ack(sender, mavlink.MAV_MISSION_DENIED, mt)
+        self._take(up, item_from_message(m), now)
+
+    def _take(self, up: Upload, item: MissionItem, now: float) -> None:
+        mt, sender = up.mission_type, up.sender
+        up.last_rx = now
+        result = check_item(item, strict=self.rules.one_transfer)
+        if result != _OK:
+            if self.rules.one_transfer:
+                self.text(mavlink.MAV_SEVERITY_CRITICAL, "IGN MISSION_ITEM: Invalid item")
+            return self._end(mt, sender, result)
+        if item.current:
+            up.current = item.seq
+        stored = item if self.profile is None else self.profile.stored(item)
+        if mt in self.rules.incremental:
+            if not self.store.write(stored):
+                return self._end(mt, sender, _ERR)
+            self._changed(self.store.get(mt), sender)
+        else:
+            up.items.append(stored)
         up.expected += 1
-        if up.expected < up.count:
+        if up.expected <= up.last:
             if self.deviations.accept_early(up.expected):
-                self._reject(mt, sender, mavlink.MAV_MISSION_ACCEPTED)
+                self._end(mt, sender, _OK)
                 return
             self._request(up, up.expected, first=True, now=now)
             return
-        final = self.deviations.final_ack()
-        if final == "error":
-            fail = self.deviations.fail_result
-            self._finished[mt] = _Finished(sender, up.count, fail)
-            self._reject(mt, sender, fail)
-            return
         del self._uploads[mt]
-        self._commit(Mission.renumbered(up.items, mt), sender)
-        self._finished[mt] = _Finished(sender, up.count, mavlink.MAV_MISSION_ACCEPTED)
+        final = self.deviations.final_ack()
+        self._done = (sender, mt, up.expected)
+        if final == "error":
+            return self._end(mt, sender, self.deviations.fail_result)
+        if mt not in self.rules.incremental:
+            new = Mission.renumbered(up.items, mt)
+            old = self.store.get(mt)
+            if not (self.rules.skip_unchanged and same_items(new, old)):
+                self._commit(new, sender, up.current)
+        if mt in self.rules.done_texts:
+            self.text(mavlink.MAV_SEVERITY_INFO, self.rules.done_texts[mt])
         if final != "silent":
-            self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
-
-    def _commit(self, mission: Mission, sender: tuple[int, int]) -> None:
-        self.store.set(mission)
-        self.stats.commits += 1
-        log.info("committed %d items of type %d from %s", len(mission), mission.mission_type, sender)
-        if self.on_commit is not None:
-            self.on_commit(mission, sender)
+            self._ack(sender, _OK, mt)
 
     def _on_ack(self, m, sender, now) -> None:
-        mt = getattr(m, "mission_type", MISSION)
-        up = self._uploads.get(mt)
-        if up is not None and up.sender == sender and m.type != mavlink.MAV_MISSION_ACCEPTED:
-            # the ground station abandoned the upload (an ACCEPTED is the end of one of its
-            # downloads, perhaps late: it must not end an upload that has just begun)
-            del self._uploads[mt]
-            self.stats.cancelled_by_sender += 1
-            log.info("upload of type %d cancelled by its sender %s", mt, sender)
-        self._downloads.pop((sender, mt), None)
+        if self.rules.cancel_by_ack:  # (ArduPilot: "not used", GCS_MAVLINK::handle_common_mission_message)
+            self._one_ack(m, getattr(m, "mission_type", MISSION), sender, now)
 
     # -- download --------------------------------------------------------------------------
-    def _snapshot(self, mt: int) -> Mission:
-        mission = self.store.get(mt)
-        if mt == MISSION and not len(mission) and self.flavour is Flavour.ARDUPILOT:
+    def _item_at(self, mission: Mission, seq: int) -> MissionItem | None:
+        if self.rules.home_at_seq0 and mission.mission_type == MISSION and seq == 0:
             home = self.home_item()
-            if home is not None:
-                return Mission((home,), MISSION)
-        return mission
+            if home is None:
+                home = MissionItem(0, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT)
+            return replace(home, seq=0, current=0, autocontinue=1)
+        return mission[seq] if seq < len(mission) else None
 
     def _on_request_list(self, m, sender, now) -> None:
         mt = getattr(m, "mission_type", MISSION)
         if mt not in MISSION_TYPES:
-            self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
+            return self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
+        if not self.rules.one_transfer and mt in self._uploads:
+            return self._deny(sender, mt)
+        if self.rules.one_transfer and self._busy_list(mt, sender):
             return
         if not self.deviations.take_list(mt):
             return
-        d = _Download(self._snapshot(mt), now)
-        self._downloads[(sender, mt)] = d
+        d = Download(self.store.get(mt), now, sender)
+        if self.rules.one_transfer:
+            self._sendlist = (mt, d)
+            self._done = (sender, mt, 0)
+        else:
+            self._downloads[(sender, mt)] = d
         self.stats.downloads += 1
         self.mav.mission_count_send(sender[0], sender[1], len(d.mission), mt)
 
     def _on_request(self, m, sender, now) -> None:
         mt = getattr(m, "mission_type", MISSION)
-        d = self._downloads.get((sender, mt))
-        if d is None:
-            d = _Download(self._snapshot(mt), now)
-            self._downloads[(sender, mt)] = d
-        d.last_rx = now
         seq = m.seq
-        n = len(d.mission)
-        if seq >= n:
-            self._ack(sender, mavlink.MAV_MISSION_INVALID_SEQUENCE, mt)
-            return
+        if self.rules.one_transfer:
+            d = self._one_request(mt, seq, sender, now)
+            if d is None:
+                return
+        else:
+            if mt in self._uploads:
+                return self._deny(sender, mt)
+            d = self._downloads.get((sender, mt))
+            if d is None:
+                d = self._downloads[(sender, mt)] = Download(self.store.get(mt), now, sender)
+            d.mission = self.store.get(mt)  # ArduPilot reads its storage at each request
+            d.last_rx = now
         how = self.deviations.read(seq, d)
         if how == "ignore":
             return
         if how == "error":
-            self._ack(sender, self.deviations.fail_result, mt)
-            return
+            if self.rules.one_transfer:
+                self._sendlist = None  # PX4 goes idle whenever it answers a download with an error
+            return self._ack(sender, self.deviations.fail_result, mt)
         if isinstance(how, int):
-            seq = min(how, n - 1)
-        it = d.mission[seq]
+            seq = min(how, max(len(d.mission) - 1, 0))
+        it = self._item_at(d.mission, seq)
+        if it is None:
+            return self._ack(sender, mavlink.MAV_MISSION_INVALID_SEQUENCE, mt)
         if m.get_type() == "MISSION_REQUEST":
+            if self.rules.home_at_seq0 and seq == 0:
+                self.text(mavlink.MAV_SEVERITY_WARNING, "got MISSION_REQUEST; use MISSION_REQUEST_INT!")
             self.mav.mission_item_send(sender[0], sender[1], *item_float_fields(it))
         else:
             self.mav.mission_item_int_send(sender[0], sender[1], *item_int_fields(it))
@@ -354,13 +370,15 @@ class MissionServer:
         mt = getattr(m, "mission_type", MISSION)
         types = self.upload_types if mt == mavlink.MAV_MISSION_TYPE_ALL else (mt,)
         if not set(types) <= set(self.upload_types):
-            self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
-            return
+            return self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
+        if self.rules.one_transfer and self.busy:
+            return self.text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: IGN CLEAR CMD: Busy")
+        if not self.rules.one_transfer and any(t in self._uploads for t in types):
+            return self._deny(sender, mt)
         for t in types:
-            self._uploads.pop(t, None)
             if len(self.store.get(t)):
                 self._commit(Mission((), t), sender)
-        self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
+        self._ack(sender, _OK, mt)
 
 
 _HANDLERS = {
@@ -372,4 +390,5 @@ _HANDLERS = {
     "MISSION_REQUEST_INT": MissionServer._on_request,
     "MISSION_REQUEST": MissionServer._on_request,
     "MISSION_CLEAR_ALL": MissionServer._on_clear,
+    "MISSION_WRITE_PARTIAL_LIST": MissionServer._on_partial,
 }

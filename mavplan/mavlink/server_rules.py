@@ -1,14 +1,18 @@
-"""How a vehicle's side of the mission protocol may bend the rules: :class:`Deviations`, the
-points where :class:`~.mission_server.MissionServer` asks what to do. The default answers as
-the protocol says; the simulated vehicle's failure modes (:mod:`mavplan.sim.faults`) answer
-otherwise.
+"""The rules of a vehicle's side of the mission protocol: :class:`ProtocolRules`, what each
+autopilot does (ArduPilot's and PX4's, from their source and measured on their SITL), the item
+checks (:func:`check_item`), and :class:`Deviations`, the points where
+:class:`~.mission_server.MissionServer` asks whether to bend them. The default bends none; the
+simulated vehicle's failure modes (:mod:`mavplan.sim.faults`) do.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field, replace
+
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..mission.items import FENCE, GLOBAL_FRAMES, RALLY, MissionItem
+from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, MissionItem
+from ..mission.wire import item_from_message
 
 FENCE_COMMANDS = frozenset(
     {
@@ -20,6 +24,7 @@ FENCE_COMMANDS = frozenset(
     }
 )
 RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
+_POLYGONS = (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
 
 
 class Deviations:
@@ -66,8 +71,14 @@ class Deviations:
 NO_DEVIATIONS = Deviations()
 
 
-def check_item(it: MissionItem) -> int:
-    """MAV_MISSION_ACCEPTED, or the result that rejects the item."""
+def check_item(it: MissionItem, strict: bool = False) -> int:
+    """MAV_MISSION_ACCEPTED, or the result that rejects the item. ``strict`` adds PX4's checks
+    (``handle_mission_item_both``): a fence or rally command in a MISSION, a fence polygon of
+    fewer than 3 vertices ("Fence: too few vertices") are MAV_MISSION_ERROR."""
+    if strict and it.mission_type == MISSION and it.command in FENCE_COMMANDS | RALLY_COMMANDS:
+        return mavlink.MAV_MISSION_ERROR
+    if strict and it.mission_type == FENCE and it.command in _POLYGONS and it.param1 < 3:
+        return mavlink.MAV_MISSION_ERROR
     if it.mission_type == FENCE and it.command not in FENCE_COMMANDS:
         return mavlink.MAV_MISSION_UNSUPPORTED
     if it.mission_type == RALLY and it.command not in RALLY_COMMANDS:
@@ -82,3 +93,194 @@ def check_item(it: MissionItem) -> int:
         if abs(it.y) > 1_800_000_000:
             return mavlink.MAV_MISSION_INVALID_PARAM6_Y
     return mavlink.MAV_MISSION_ACCEPTED
+
+
+# -- the rules of each autopilot's side of the protocol ------------------------------------------
+
+
+@dataclass(frozen=True)
+class ProtocolRules:
+    """How one autopilot runs its side of the mission protocol (what the real one does; see
+    ``docs/link.md``). Times are the autopilot's own, in its (simulated) seconds.
+
+    ``name``: for logs; ``legacy_requests``: asks for items with MISSION_REQUEST (ArduPilot)
+    instead of MISSION_REQUEST_INT; ``incremental``: the mission types written item by item as
+    they arrive, after truncating at MISSION_COUNT (ArduPilot's MISSION and RALLY), the others
+    are committed whole at the end; ``retry_s``: re-request period; ``timeout_s``: give-up time
+    after the last message of the sender; ``one_transfer``: one state machine for every type
+    and for downloads too (PX4: busy while any transfer, a download included, is open), else
+    one upload per type and stateless downloads (ArduPilot); ``partial_write``: takes
+    MISSION_WRITE_PARTIAL_LIST; ``timeout_ack``: MISSION_ACK OPERATION_CANCELLED on giving up;
+    ``timeout_texts``: STATUSTEXT on giving up, per mission type; ``cancel_by_ack``: a
+    cancelling MISSION_ACK of the sender ends its upload; ``home_at_seq0``: item 0 of a
+    MISSION download is the vehicle's home; ``skip_unchanged``: an upload equal to the stored
+    mission (``current`` aside) commits nothing (PX4's CRC check); ``done_texts``: STATUSTEXT
+    after a complete upload, per type; ``no_space_text``: STATUSTEXT with a NO_SPACE answer
+    (``{n}``: the most items it takes)."""
+
+    name: str
+    legacy_requests: bool
+    incremental: frozenset
+    retry_s: float
+    timeout_s: float
+    one_transfer: bool
+    partial_write: bool
+    timeout_ack: bool
+    timeout_texts: dict
+    cancel_by_ack: bool
+    home_at_seq0: bool
+    skip_unchanged: bool
+    done_texts: dict = field(default_factory=dict)
+    no_space_text: str | None = None
+
+
+#: ArduPilot (libraries/GCS_MAVLink/MissionItemProtocol.cpp): ``update()`` re-requests after
+#: 1000 ms and gives up ``upload_timeout_ms = 8000`` after the last item, with MISSION_ACK
+#: OPERATION_CANCELLED and ``timeout()``'s text; Waypoints and Rally ``truncate()`` at
+#: MISSION_COUNT and write each item (``replace_item``/``append_item``); Fence buffers and
+#: writes in ``complete()``.
+ARDUPILOT_RULES = ProtocolRules(
+    name="ArduPilot",
+    legacy_requests=True,
+    incremental=frozenset({MISSION, RALLY}),
+    retry_s=1.0,
+    timeout_s=8.0,
+    one_transfer=False,
+    partial_write=True,
+    timeout_ack=True,
+    timeout_texts={MISSION: "Mission upload timeout", FENCE: "Fence upload timeout", RALLY: "Rally upload timeout"},
+    cancel_by_ack=False,
+    home_at_seq0=True,
+    skip_unchanged=False,
+    done_texts={MISSION: "Flight plan received", RALLY: "Rally points received"},
+    no_space_text="Only {n} items are supported",
+)
+#: PX4 (src/modules/mavlink/mavlink_mission.cpp, mavlink_mission.h): MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT
+#: 250 ms, MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT 5 s (``send()``: "Operation timeout", no
+#: ACK); two dataman slots per type, ``update_active_mission`` after the last item only when
+#: the CRC changed; one ``_state`` (IDLE, GETLIST, SENDLIST) for every type.
+PX4_RULES = ProtocolRules(
+    name="PX4",
+    legacy_requests=False,
+    incremental=frozenset(),
+    retry_s=0.25,
+    timeout_s=5.0,
+    one_transfer=True,
+    partial_write=False,
+    timeout_ack=False,
+    timeout_texts={MISSION: "Operation timeout", FENCE: "Operation timeout", RALLY: "Operation timeout"},
+    cancel_by_ack=True,
+    home_at_seq0=False,
+    skip_unchanged=True,
+)
+#: An autopilot that follows the protocol guide: atomic, MISSION_REQUEST_INT, PX4's timers.
+GENERIC_RULES = replace(
+    PX4_RULES, name="generic", one_transfer=False, timeout_ack=True, timeout_texts={}, skip_unchanged=False
+)
+
+
+def rules_of(flavour) -> ProtocolRules:
+    """The :class:`ProtocolRules` of an autopilot ``flavour`` (a Flavour or its name)."""
+    from ..mission.flavour import Flavour
+
+    return {Flavour.ARDUPILOT: ARDUPILOT_RULES, Flavour.PX4: PX4_RULES}.get(Flavour.parse(flavour), GENERIC_RULES)
+
+
+class OneTransfer:
+    """PX4's one state machine for every transfer (``MavlinkMissionManager``: IDLE, GETLIST,
+    SENDLIST), as a part of :class:`~.mission_server.MissionServer` that uses its state:
+    ``_uploads`` (at most one open), ``_sendlist`` (the open download: type, state) and
+    ``_done`` (partner, type and seq of the last transfer)."""
+
+    def _busy_count(self, mt, sender, now) -> bool:
+        """``handle_mission_count`` outside IDLE; True when the MISSION_COUNT was dealt with."""
+        up = next(iter(self._uploads.values()), None)
+        if self._sendlist is not None:
+            self.text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: IGN MISSION_COUNT: Busy")
+            self._deny(sender, mt, mavlink.MAV_MISSION_ERROR)
+        elif up is not None:
+            up.last_rx = now
+            if sender != up.sender:
+                self._deny(sender, mt, mavlink.MAV_MISSION_ERROR)
+            elif up.expected == 0:  # "looks like our MISSION_REQUEST was lost, try again"
+                self._request(up, 0, first=False, now=now)
+            else:
+                self.text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: REJ. CMD: Busy")
+                self._deny(up.sender, mt, mavlink.MAV_MISSION_ERROR)
+        else:
+            return False
+        return True
+
+    def _one_item(self, m, mt, sender, now) -> None:
+        up = next(iter(self._uploads.values()), None)
+        partner, last_type, last_seq = self._done or ((0, 0), MISSION, 0)
+        if up is not None:
+            partner, last_type = up.sender, up.mission_type
+        elif self._sendlist is not None:
+            partner, last_type = self._sendlist[1].sender, self._sendlist[0]
+        if sender != partner:
+            return self.text(mavlink.MAV_SEVERITY_CRITICAL, "REJ. MIS ITEM: partner id mismatch")
+        if mt != last_type:
+            return self._ack(sender, mavlink.MAV_MISSION_ERROR, mt)
+        if up is not None:
+            up.last_rx = now
+            if not up.stalled and m.seq == up.expected:
+                self._take(up, item_from_message(m), now)
+            return  # an item out of order is ignored; the retry timer asks again
+        if self._sendlist is not None:
+            self.text(mavlink.MAV_SEVERITY_CRITICAL, "IGN MISSION_ITEM: Busy")
+            return self._ack(sender, mavlink.MAV_MISSION_ERROR, mt)
+        if last_seq and m.seq == last_seq - 1:  # the ground station missed our final ACK
+            if self.deviations.final_ack() != "silent":
+                self._ack(sender, mavlink.MAV_MISSION_ACCEPTED, mt)
+            return
+        self.text(mavlink.MAV_SEVERITY_CRITICAL, "IGN MISSION_ITEM: No transfer")
+        self._ack(sender, mavlink.MAV_MISSION_ERROR, mt)
+
+    def _one_ack(self, m, mt, sender, now) -> None:
+        """``handle_mission_ack``: the partner's CANCELLED ends its upload, any ACK its download."""
+        up = self._uploads.get(mt)
+        if up is not None and up.sender == sender:
+            if m.type == mavlink.MAV_MISSION_OPERATION_CANCELLED:
+                del self._uploads[mt]
+                self.stats.cancelled_by_sender += 1
+            elif m.type == mavlink.MAV_MISSION_UNSUPPORTED:  # the sender wants the other request
+                up.legacy = not up.legacy
+                self._request(up, up.expected, first=False, now=now)
+        elif self._sendlist is not None and self._sendlist[0] == mt and self._sendlist[1].sender == sender:
+            self._sendlist = None
+
+    def _busy_list(self, mt, sender) -> bool:
+        """``handle_mission_request_list`` while busy; True when it was refused."""
+        if self._sendlist is not None and self._sendlist[1].seq >= len(self._sendlist[1].mission):
+            self._sendlist = None  # every item was sent: go on without the ACK
+        same = self._sendlist is not None and self._sendlist[0] == mt and self._sendlist[1].sender == sender
+        if self._uploads or (self._sendlist is not None and not same):
+            self.stats.denied += 1
+            self.text(mavlink.MAV_SEVERITY_INFO, "Mission download request ignored, already active")
+            return True
+        return False
+
+    def _one_request(self, mt, seq, sender, now):
+        """``handle_mission_request_both``: the open download's state, or None when the request
+        is not answered with an item."""
+        if self._sendlist is None:
+            if self._uploads:
+                self.text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: REJ. CMD: Busy")
+            return None  # no download open: ignored
+        smt, d = self._sendlist
+        if sender != d.sender:
+            self.text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: REJ. CMD: partner id mismatch")
+            return None
+        if smt != mt:
+            return None
+        d.last_rx = now
+        if seq == d.seq and seq < len(d.mission):
+            d.seq += 1
+            self._done = (sender, mt, d.seq)
+        elif seq != d.seq - 1 or seq >= len(d.mission):
+            self._sendlist = None
+            self.text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: REJ. CMD: Req. WP was unexpected")
+            self._ack(sender, mavlink.MAV_MISSION_ERROR, mt)
+            return None
+        return d

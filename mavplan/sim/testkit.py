@@ -88,16 +88,28 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
 
 
 @contextlib.contextmanager
-def vehicle_link(*, flavour: str = "ardupilot", relay=None, client_kw=None, link_timeout_s: float = 5.0, **vehicle_kw):
+def vehicle_link(
+    *,
+    flavour: str = "ardupilot",
+    relay=None,
+    client_kw=None,
+    link_timeout_s: float = 5.0,
+    readiness=False,
+    **vehicle_kw,
+):
     """``(vehicle, link, client)``: a SimVehicle on ``udpin:127.0.0.1:0``, optionally behind a
     LossyRelay (``relay``: dict of LossyRelay keyword arguments), a Link and a MissionClient
-    (``client_kw``). All are stopped and closed on exit, whatever happens."""
+    (``client_kw``). All are stopped and closed on exit, whatever happens.
+
+    ``readiness`` defaults to False here: the vehicle is ready, has its home and may be armed
+    from its start, so that tests of the protocol do not wait the autopilot's boot (tests of
+    the boot pass ``readiness=True``)."""
     from ..mavlink.connection import open_link
     from ..mavlink.transfer import MissionClient
     from .relay import LossyRelay
     from .vehicle import SimVehicle
 
-    v = SimVehicle("udpin:127.0.0.1:0", flavour=flavour, **vehicle_kw)
+    v = SimVehicle("udpin:127.0.0.1:0", flavour=flavour, readiness=readiness, **vehicle_kw)
     r = link = None
     try:
         v.start()
