@@ -1,10 +1,13 @@
 """Failure modes of the simulated vehicle's mission protocol, after QGroundControl's MockLink
 (``MockLinkMissionItemHandler::FailureMode_t``), selectable by name (``mavplan sitl --fail MODE``).
 
-Each applies to every transfer of every mission type while it is set. Whatever the mode, the
-vehicle commits a mission only when it has received every item, so it ends with either the
-whole new mission or its old one, never a mix. An error ACK carries ``fail_result``
-(MAV_MISSION_ERROR unless the vehicle is given another).
+Each applies to every transfer of every mission type while it is set, on top of the rules of
+the autopilot the vehicle imitates: a PX4 vehicle commits a mission only when it has received
+every item, so it ends with the whole new mission or its old one, never a mix; an ArduPilot
+vehicle writes MISSION and RALLY items as they arrive (MissionItemProtocol.cpp), so a fault
+that stops an upload leaves the items written so far over the old ones, and ``error-final-ack``
+leaves the whole new mission stored. An error ACK carries ``fail_result`` (MAV_MISSION_ERROR
+unless the vehicle is given another).
 
 Upload (the vehicle's side of a ground station's upload):
 
@@ -23,10 +26,10 @@ wrong-seq-1            first asks for item 2 instead of 1          FailWriteRequ
 error-ack-0            sends an error ACK instead of requesting 0  FailWriteRequest0ErrorAck
 error-ack-1            sends an error ACK instead of requesting 1  FailWriteRequest1ErrorAck
 no-final-ack           commits the mission but sends no final ACK  FailWriteFinalAckNoResponse
-error-final-ack        receives every item, keeps its old mission  FailWriteFinalAckErrorAck
-                       and sends an error as the final ACK
+error-final-ack        receives every item, sends an error as the  FailWriteFinalAckErrorAck
+                       final ACK (PX4: keeps its old mission)
 early-accept           sends ACCEPTED after 3 items, before the    FailWriteFinalAckMissingRequests
-                       rest were requested; keeps its old mission
+                       rest were requested (PX4: keeps its old one)
 =====================  ==========================================  =====================================
 
 The wrong-sequence modes affect the first request for that item only (MockLink sends each
