@@ -63,6 +63,9 @@ def session():
 
     def make(**kw):
         kw.setdefault("speedup", 500.0)
+        # these tests are about the replanner, not the autopilot's boot: the embedded vehicle is
+        # ready, homed and armable at once (its boot delays are tested in tests/test_sim_*.py)
+        kw.setdefault("sim_kw", {"readiness": False})
         kw.setdefault("threats", "udpin:127.0.0.1:0")
         kw.setdefault("options", FlyOptions(timeout_s=30.0, plan=PlanOptions(length_weight=0.01)))
         fs = FlySession(SCENARIO, events=EventLog(), **kw).open()
@@ -86,8 +89,12 @@ def check_vehicle_mission(fs):
     key = [(it.command, it.x, it.y) for it in held.items]
     assert any(key == [(it.command, it.x, it.y) for it in m.items] for m in fs.replanner.missions)
     assert held.items[-1].command == 20  # NAV_RETURN_TO_LAUNCH, the final action
+    # (an ArduPilot mission written in place is padded with copies of the final action)
+    tail = [it.command for it in held.items]
+    goal_at = max(i for i, c in enumerate(tail) if c == 16)
+    assert set(tail[goal_at + 1 :]) == {20}
     gx, gy = e7(*SCENARIO.route.goal_km)
-    goal = held.items[-2]
+    goal = held.items[goal_at]
     assert goal.command == 16 and abs(goal.x - gx) <= 1 and abs(goal.y - gy) <= 1
 
 
@@ -106,12 +113,15 @@ class MissionWatch:
             held = self.fs.sim.mission(MISSION)
             self.samples += 1
             items = held.items
+            cmds = [it.command for it in items]
+            wps = [i for i, c in enumerate(cmds) if c == 16]
+            goal = items[wps[-1]] if wps else None
             if not (
                 len(items) >= 3
-                and items[-1].command == 20
-                and items[-2].command == 16
-                and abs(items[-2].x - gx) <= 1
-                and abs(items[-2].y - gy) <= 1
+                and goal is not None
+                and set(cmds[wps[-1] + 1 :]) == {20}  # the final action (ArduPilot pads with copies)
+                and abs(goal.x - gx) <= 1
+                and abs(goal.y - gy) <= 1
             ):
                 self.bad.append(held)
 
@@ -124,14 +134,17 @@ class MissionWatch:
         self._t.join(5)
 
 
-def fly_until(fs, cond, timeout_s=20.0):
+def fly_until(fs, cond, timeout_s=20.0, check=True):
+    """Step the replanner until ``cond()``; with ``check``, the vehicle's mission is one of
+    mavplan's, whole, after every step."""
     rp = fs.replanner
     deadline = time.monotonic() + timeout_s
     while not cond():
         assert time.monotonic() < deadline, "timed out"
         assert not rp._done(), "the vehicle reached the goal first"
         rp.step()
-        check_vehicle_mission(fs)
+        if check:
+            check_vehicle_mission(fs)
 
 
 def x_km(fs):
@@ -308,8 +321,13 @@ def test_exclusion_circles_uploaded_as_a_fence_like_a_ground_station_replan_arou
 
 
 @pytest.mark.timeout(40)
-def test_a_failed_upload_is_retried_while_the_vehicle_keeps_its_mission(session):
-    fs = session(speedup=200.0)  # slow enough for two failures and their backoff before the site
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_a_failed_upload_is_retried_and_what_the_vehicle_holds_is_the_autopilots_rule(session, flavour):
+    """PX4 commits atomically: a failed upload leaves its old mission, and the replanner retries
+    with a growing backoff. ArduPilot writes each item as it comes (MissionItemProtocol.cpp): a
+    failed write leaves a mix of old and new, so the replanner writes again at once, the whole
+    mission, then backs off; once a write succeeds, the time the mission was a mix is logged."""
+    fs = session(speedup=200.0, flavour=flavour)  # slow enough for two failures and their backoff
     rp = fs.replanner
     rp.start()
     first = fs.sim.mission(MISSION)
@@ -318,17 +336,27 @@ def test_a_failed_upload_is_retried_while_the_vehicle_keeps_its_mission(session)
         fly_until(fs, lambda: x_km(fs) > 4.0)
         fs.sim.fault = "error-final-ack"
         tx.mav.threat_send(0, 0, 0, 77, ADD, *e7(*SITE_KM), 1500.0, 0.9)
-        fly_until(fs, lambda: fs.events.counts["upload_failed"] >= 2)
-        assert fs.sim.holds(first) and fs.sim.state().mission_state == "ACTIVE"
+        # ArduPilot: after a failed write the vehicle holds a mix, which is not one of mavplan's
+        fly_until(fs, lambda: fs.events.counts["upload_failed"] >= 2, check=flavour == "px4")
+        fails = fs.events.of("upload_failed")
+        if flavour == "px4":
+            assert fs.sim.mission(MISSION) == first and not fails[0]["inconsistent"]
+            assert fails[1]["retry_in_s"] > fails[0]["retry_in_s"] > 0  # backoff
+        else:
+            assert fs.sim.mission(MISSION) != first and fails[0]["inconsistent"]  # items were written
+            assert fails[0]["retry_in_s"] == 0 < fails[1]["retry_in_s"]  # at once, then backoff
         fs.sim.fault = None
-        fly_until(fs, lambda: len(uploaded_replans(fs)) == 1)
+        fly_until(fs, lambda: len(uploaded_replans(fs)) == 1, check=flavour == "px4")
     finally:
         tx.close()
     [rep] = uploaded_replans(fs)
     assert rep["trigger"] == "retry" and closest_km(rep["route_km"]) > 3.0
-    assert fs.sim.mission(MISSION) != first
-    fails = fs.events.of("upload_failed")
-    assert fails[1]["retry_in_s"] > fails[0]["retry_in_s"]  # backoff
+    check_vehicle_mission(fs)
+    if flavour == "ardupilot":
+        assert rep["method"] == "upload" and rep["inconsistent_s"] > 0  # the whole mission, after a mix
+        assert rp.writer.inconsistent_max_s >= rep["inconsistent_s"]
+    else:
+        assert rep["inconsistent_s"] == 0
 
 
 @pytest.mark.timeout(40)
@@ -407,8 +435,9 @@ def test_a_silent_vehicle_is_reported_and_the_flight_ends_without_the_goal(sessi
 
 @pytest.mark.timeout(30)
 def test_a_threat_waiting_at_the_start_replans_and_the_vehicle_still_flies(session):
-    """A replan that commits while the vehicle is still on the ground (it then starts the new
-    mission afresh, NOT_STARTED) is followed by MISSION_START, so the flight goes on."""
+    """A threat that is waiting when the flight starts is replanned around at once: the
+    replan's write comes right after MISSION_START, while the vehicle takes off, and the flight
+    goes on around it (no second MISSION_START: it would restart the mission)."""
     fs = session()
     rp = fs.replanner
     tx = sender(fs)
@@ -425,7 +454,7 @@ def test_a_threat_waiting_at_the_start_replans_and_the_vehicle_still_flies(sessi
     while not rp._done():
         rp.step()
         check_vehicle_mission(fs)
-        assert fs.sim.state().mission_state in ("ACTIVE", "COMPLETE")
+        assert fs.sim.state().mode in ("AUTO", "RTL")  # ArduPlane's RTL item switches to RTL at the goal
     res = rp.finish("test")
     assert res.goal_reached and closest_km(res.track_km) > 3.0
 
@@ -455,7 +484,7 @@ def test_the_event_log_is_written_line_by_line_as_it_happens(tmp_path):
     import json
 
     path = tmp_path / "events.jsonl"
-    with FlySession(SCENARIO, events=EventLog(path), speedup=500.0) as fs:
+    with FlySession(SCENARIO, events=EventLog(path), speedup=500.0, sim_kw={"readiness": False}) as fs:
         fs.replanner.start()
         lines = [json.loads(s) for s in path.read_text().splitlines()]  # read while flying
         assert [e["event"] for e in lines] == ["connected", "mission_uploaded", "home", "mission_started"]

@@ -101,6 +101,7 @@ class Replanner:
         self._pending: float | None = None
         self._retry_at = 0.0
         self._backoff = self.opt.retry_s
+        self._retried_at_once = False
         self._initial_route = None
         self.goal_reached = False
         self._link_lost = False
@@ -234,7 +235,9 @@ class Replanner:
             self.upload_failures += 1
             self._pending = first_s
             mixed = self.writer.inconsistent_since is not None
-            retry = 0.0 if mixed else self._backoff  # a vehicle flying a mix is written again at once
+            # a vehicle flying a mix is written again at once, the first time; then with backoff
+            retry = 0.0 if mixed and not self._retried_at_once else self._backoff
+            self._retried_at_once = mixed
             self._retry_at = self.clock() + retry
             self.events.emit(
                 "upload_failed",
@@ -246,9 +249,10 @@ class Replanner:
                 inconsistent=mixed,
             )
             log.warning("replan %d: upload failed (%s); retry in %.2f s", self.replans, e, retry)
-            if not mixed:
+            if retry > 0:
                 self._backoff = min(self._backoff * 2, self.opt.retry_max_s)
             return
+        self._retried_at_once = False
         new_plan = replace(new_plan, mission=done["mission"])
         self._accepted(new_plan)
         up_s = done["upload_s"]

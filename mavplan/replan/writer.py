@@ -12,7 +12,9 @@ MISSION_WRITE_PARTIAL_LIST: the items before it are the vehicle's own and are no
 first item written is the one it flies to (it turns to the new route at once), and it cannot
 reach an index beyond what has been written before the write ends unless it flies through a
 whole new leg first. A mission shorter than the vehicle's is padded with copies of its last item
-(the final action), since a partial write cannot shorten it.
+(the final action), since a partial write cannot shorten it; a longer one is first grown with
+such copies at its end (beyond the final action, where the vehicle cannot go) and then written
+over in one pass from ``first``.
 
 The vehicle's mission is *inconsistent* from the first item of such a write until the write is
 acknowledged and read back: part new, part old. That time is measured (``inconsistent_s``). A
@@ -86,7 +88,12 @@ class MissionWriter:
         t0 = self.clock()
         self._mark(t0, atomic=False)
         try:
-            self.client.write_partial(mission, first, len(held), verify=True)
+            if len(mission) > len(held):
+                # grow the vehicle's mission first with copies of its final action (past it, no
+                # index is reachable), then write the new items over it in one pass
+                grown = padded(Mission(held.items, held.mission_type), len(mission))
+                self.client.write_partial(grown, len(held), len(held))
+            self.client.write_partial(mission, first, len(mission), verify=True)
         except MissionTransferError as e:
             if e.result is TransferResult.TIMEOUT and e.detail.startswith("no MISSION_REQUEST for item"):
                 # the vehicle ignored the partial list: nothing was written; write it whole
