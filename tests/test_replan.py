@@ -100,10 +100,11 @@ def check_vehicle_mission(fs):
 
 class MissionWatch:
     """Samples the vehicle's committed mission from another thread every millisecond, all
-    flight long, and keeps what it saw that was not a whole mission of mavplan's."""
+    flight long, and keeps what it saw that was not a whole mission of mavplan's (``bad``) and
+    when (``bad_s``, monotonic s)."""
 
     def __init__(self, fs):
-        self.fs, self.bad, self.samples = fs, [], 0
+        self.fs, self.bad, self.bad_s, self.samples = fs, [], [], 0
         self._stop = threading.Event()
         self._t = threading.Thread(target=self._run, daemon=True)
 
@@ -124,6 +125,14 @@ class MissionWatch:
                 and abs(goal.y - gy) <= 1
             ):
                 self.bad.append(held)
+                self.bad_s.append(time.monotonic())
+
+    def outside_writes(self, events, slack_s: float = 0.2) -> list[float]:
+        """The times of bad samples that lie outside every replan's write, as the event log
+        reports it: the write ends before its ``replan`` event and lasted ``inconsistent_s``."""
+        windows = [(events.t0 + e["t_s"] - e["inconsistent_s"] - slack_s, events.t0 + e["t_s"])
+                   for e in events.of("replan") if e["uploaded"]]  # fmt: skip
+        return [t for t in self.bad_s if not any(a <= t <= b for a, b in windows)]
 
     def __enter__(self):
         self._t.start()
@@ -164,8 +173,13 @@ def uploaded_replans(fs):
 
 
 @pytest.mark.timeout(40)
-def test_a_threat_on_the_route_gives_one_replan_around_it_and_removing_it_one_back(session):
-    fs = session()
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_a_threat_on_the_route_gives_one_replan_around_it_and_removing_it_one_back(session, flavour):
+    """PX4 commits uploads atomically: its mission is whole at every sample. ArduPilot's is
+    written in place (MissionItemProtocol.cpp writes each item as it comes): between the first
+    and the last item of a write it is part new, part old, and only then, for the time the
+    event log reports as ``inconsistent_s``."""
+    fs = session(flavour=flavour)
     rp = fs.replanner
     rp.start()
     assert closest_km(rp.plan.route_km) < 0.5  # the first route runs over the site
@@ -204,7 +218,12 @@ def test_a_threat_on_the_route_gives_one_replan_around_it_and_removing_it_one_ba
     route_back = np.asarray(back["route_km"])
     assert closest_km(route_back) < closest_km(detour) - 1.0
     assert sum(np.hypot(*np.diff(route_back, axis=0).T)) < sum(np.hypot(*np.diff(detour, axis=0).T))
-    assert watch.samples > 100 and not watch.bad  # never without a whole mission, sampled each ms
+    assert watch.samples > 100  # sampled each ms
+    if flavour == "px4":
+        assert not watch.bad  # never without a whole mission
+    else:
+        assert not watch.outside_writes(fs.events)  # a mix only while mavplan writes, as it reports
+        assert all(e["inconsistent_s"] < 0.5 for e in uploaded_replans(fs))
     while not rp._done():
         rp.step()
         check_vehicle_mission(fs)

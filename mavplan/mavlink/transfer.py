@@ -168,12 +168,13 @@ class MissionClient(Uploader):
         return rep
 
     def set_current(self, seq: int) -> TransferReport:
-        """Make item ``seq`` of the MISSION the current one, confirmed by the vehicle's
-        MISSION_CURRENT: MAV_CMD_DO_SET_MISSION_CURRENT (ArduPilot; MISSION_SET_CURRENT is
-        deprecated there), or the MISSION_SET_CURRENT message where the command is UNSUPPORTED
-        (the PX4 of early 2026; PX4 drops the message while a transfer is open, so it is sent
-        again until confirmed). A vehicle that will not go there fails with TIMEOUT (or DENIED
-        for an index it does not have). The flight mode is not changed."""
+        """Make item ``seq`` of the MISSION the current one: MAV_CMD_DO_SET_MISSION_CURRENT, confirmed
+        by its COMMAND_ACK (ArduPilot; MISSION_SET_CURRENT is deprecated there, and its
+        MISSION_CURRENT says seq 0 until the mission has run once), or, where the command is
+        UNSUPPORTED (the PX4 of early 2026), the MISSION_SET_CURRENT message, confirmed by
+        MISSION_CURRENT (PX4 drops it while a transfer is open, so it is sent again until then). A
+        vehicle that will not go there fails with TIMEOUT (or DENIED for an index it does not have).
+        The flight mode is not changed."""
         if not 0 <= int(seq) <= MAX_ITEMS:
             raise InputError("seq", seq, f"must be in 0..{MAX_ITEMS}")
         seq = int(seq)
@@ -198,21 +199,14 @@ class MissionClient(Uploader):
                 if e.result != mavlink.MAV_RESULT_UNSUPPORTED:
                     raise MissionTransferError(TransferResult.TIMEOUT, MISSION, str(e)) from None
                 self._command_set_current = False  # remember: use the message from now on
-        ex = Exchange(time.monotonic())
-        cur = self.link.watch.progress if self.link.watch is not None else None
         if not self._command_set_current:
 
             def send_set_current():
                 self.link.mav.mission_set_current_send(*self._ts(), seq)
 
+            ex = Exchange(time.monotonic())
             send_set_current()
             rep.sent += 1
-        else:
-
-            def send_set_current():  # the command was accepted: its MISSION_CURRENT may still come
-                pass
-
-        if cur is None or cur.seq != seq or cur.t_s < t0:
             while True:
                 m = self._await(
                     ex,

@@ -60,7 +60,7 @@ class Uploader(MissionExchange):
             try:
                 return self._write(mission, mt, None, verify, progress, t0)
             except MissionTransferError as e:
-                if not (e.result is TransferResult.NO_SPACE and self._not_ready(t0)):
+                if not (e.result is TransferResult.NO_SPACE and self._not_ready(t0, len(mission))):
                     raise
                 if time.monotonic() - t0 + NOT_READY_RETRY_S > ready_wait_s:
                     raise
@@ -110,16 +110,18 @@ class Uploader(MissionExchange):
         return rep
 
     # -- one exchange: MISSION_COUNT or a partial list, the items, the ACK, the read-back -----
-    def _not_ready(self, since_s: float) -> bool:
+    def _not_ready(self, since_s: float, count: int) -> bool:
         """After NO_SPACE: whether the vehicle only is not ready yet. ArduPilot says "Only N
-        items are supported" (N = 0 before its mission store is up); a text with N > 0 means
-        the mission is too big. The text may come just after the ACK."""
+        items are supported", N = 0 (or another size the mission fits) before its storage is up;
+        a text with 0 < N < ``count`` means the mission is too big. The text may come just after
+        the ACK, or not at all."""
         watch = self.link.watch
         if watch is None:
             return False
         self.link.idle(0.2)
         sizes = [int(m.group(1)) for t in watch.texts_since(since_s) if (m := _ONLY_N.search(t))]
-        return not sizes or sizes[-1] == 0
+        log.debug("upload: NO_SPACE; the vehicle said it takes %s items", sizes or "?")
+        return not sizes or sizes[-1] == 0 or sizes[-1] >= count
 
     def _write(self, mission: Mission, mt: int, part, verify: bool, progress, t0: float) -> TransferReport:
         n = len(mission)

@@ -163,18 +163,27 @@ class ArduPilot(Behaviour):
         if not (p1 >= 0) or not len(f.mission):
             return DENIED
         seq = max(1, int(p1))
-        if not f.set_current(seq):
+        if not 0 <= seq < len(f.mission):
             return DENIED
+        # AP_Mission::set_current_cmd loads the next NAV command at or after the index: a DO item
+        # made current reads back as the waypoint after it (measured: seq 2, a DO_CHANGE_SPEED, -> 3)
+        f.set_current(self._nav_at_or_after(seq))
         if p2 == 1:  # reset the mission and resume it, whatever the mode
             f.running = f.started = True
         self.v.send_mission_current()
         return ACCEPTED
 
+    def _nav_at_or_after(self, seq: int) -> int:
+        for it in self.f.mission.items[seq:]:
+            if it.command < 100:  # MAV_CMD numbers below 100 are NAV commands
+                return it.seq
+        return seq
+
     def mission_set_current(self, seq: int) -> None:
         f = self.f
         if not 0 <= seq < len(f.mission):
             return  # silently ignored
-        f.set_current(max(1, seq) if len(f.mission) > 1 else seq)
+        f.set_current(self._nav_at_or_after(max(1, seq)) if len(f.mission) > 1 else seq)
         self.v.send_mission_current(seq=seq)  # the requested seq is echoed
 
     # -- mission -------------------------------------------------------------------------------
