@@ -47,7 +47,8 @@ def test_50_percent_loss_verified_or_clean_failure(flavour):
     """PX4 commits whole (two slots): never a mix. ArduPilot writes each item as it arrives and
     ignores the client's cancel (MissionItemProtocol.cpp; measured r06abc), so a failed upload
     leaves new items over old ones; and when its final ACK is lost, the client's resent last
-    item draws MISSION_ACK ERROR ("not receiving", docs/measured-ardupilot.md row 7) with the mission stored."""
+    item draws MISSION_ACK ERROR ("not receiving", docs/measured-ardupilot.md row 7), which the
+    client takes as the ACK lost (the read-back decides)."""
     ap = flavour == "ardupilot"
     outcomes = []
     with vehicle_link(
@@ -72,8 +73,11 @@ def test_50_percent_loss_verified_or_clean_failure(flavour):
                     assert _prefix_mix(v, new, before), f"not new items over old ones after {e}"
                 else:  # a clean failure: the old mission, or the whole new one if only the ACK was lost
                     assert v.mission(MISSION) == before or v.holds(new), f"a mix after {e}"
-        # loss can only make the client give up: no refusal, no protocol error, no false verify
-        assert set(outcomes) <= ({"verified", "TIMEOUT", "ERROR"} if ap else {"verified", "TIMEOUT"}), outcomes
+        # loss can only make the client give up: no protocol error, no false verify. ERROR is a
+        # vehicle's answer to a message of a transfer it no longer has open: ArduPilot's "not
+        # receiving", PX4's "Busy" for a COUNT while an upload whose cancels were all lost is
+        # still open (mavlink_mission.cpp handle_mission_count; docs/measured-px4.md row 3)
+        assert set(outcomes) <= {"verified", "TIMEOUT", "ERROR"}, outcomes
         if not ap:
             assert any(v.holds(m) for m in [*missions, Mission((), MISSION)])  # never a part of one
 
