@@ -225,8 +225,9 @@ def main(argv=None) -> int:
         f"| of which upload with read-back | {pct(up_s, 50) * 1e3:.1f} ms | {pct(up_s, 95) * 1e3:.1f} ms "
         f"| {max(up_s, default=float('nan')) * 1e3:.1f} ms |",
         "",
-        "The latency includes the feed's coalescing wait (quiet_s = 50 ms after the last change), which is "
-        "what makes a burst one replan.",
+        "The latency includes the feed's settle time (settle_s = 5 ms after the last message of the first "
+        "change of a quiet period, which keeps a burst one batch); changes that come while a replan runs wait "
+        "for the next batch (quiet_s 50 ms, min_interval_s 0.25 s).",
         "",
         f"Burst: {args.burst} THREAT messages sent at once (a tenth on the route ahead) made "
         f"{len(b_batches)} batch(es) and {len(b_reps)} replan(s), {len(b_up)} uploaded"

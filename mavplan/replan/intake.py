@@ -69,17 +69,20 @@ class ThreatIntake:
         for r in rejected:
             self._signing(r, "vehicle")
 
-    def take(self) -> None:
-        """Take everything waiting."""
+    def take(self) -> int:
+        """Take everything waiting; returns how many reports it took."""
+        n = 0
         # on the vehicle link the planner is one ground station among others and a THREAT may be
         # addressed to the vehicle it flies: any target is taken (unless the feed's validator was
         # given own ids). On the threats link the planner is the addressee: 0 or its ids.
         for t, m in self.inbox.take_threats():
             self._log([self.feed.offer(m, now_s=t)], "vehicle")
+            n += 1
         if self.threat_link is not None:
             own = (self.threat_link.system_id, self.threat_link.component_id)
             for entry in self.threat_link.take():
                 kind, t = entry[0], entry[1]
+                n += 1
                 if kind == "threat":
                     self._log([self.feed.offer(entry[2], now_s=t, own=own)], "threats")
                 elif kind == "fence":
@@ -90,6 +93,7 @@ class ThreatIntake:
         self._vehicle_signing()
         if self._rate_limited and self.clock() - self._reported_at >= self.report_every_s:
             self.flush()
+        return n
 
     def flush(self) -> None:
         """Log the messages shed by the rate limit since the last report."""

@@ -320,9 +320,10 @@ class Replanner:
         due = self.feed.time_until_due()
         if due is not None:
             wait = min(wait, due)
-        self.inbox.pump(wait)
+        self.inbox.pump(wait, wake=self.threat_link.wake if self.threat_link is not None else None)
         self._watch_link()
-        self.intake.take()
+        if self.intake.take():
+            self.feed.seen()  # a burst read late (the loop was busy) is still one batch
         batch = self.feed.poll()
         if batch is not None:
             changed = self.events.write(batch.as_event())

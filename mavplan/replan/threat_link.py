@@ -21,6 +21,7 @@ Rejection)`` for each THREAT refused by the signing check. ``t_s`` is the monoto
 
 from __future__ import annotations
 
+import socket
 import threading
 import time
 from collections import deque
@@ -74,6 +75,9 @@ class ThreatLink(EndpointWorker):
         self.error: BaseException | None = None
         self.address = None
         self.server: MissionServer | None = None
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
         self._stop = threading.Event()
         self._rejected_seen = 0
 
@@ -111,9 +115,24 @@ class ThreatLink(EndpointWorker):
 
     def take(self) -> list:
         out = []
+        try:
+            while self._wake_r.recv(4096):  # the loop is awake: empty the wake-up socket
+                pass
+        except (BlockingIOError, OSError):
+            pass
         while self.queue:
             out.append(self.queue.popleft())
         return out
+
+    def _close(self) -> None:
+        super()._close()
+        for s in (self._wake_r, self._wake_w):
+            s.close()
+
+    @property
+    def wake(self):
+        """A socket that becomes readable when something is queued (for the loop's select)."""
+        return self._wake_r
 
     # -- the thread ------------------------------------------------------------------------
     def _put(self, entry) -> None:
@@ -121,6 +140,11 @@ class ThreatLink(EndpointWorker):
             self.dropped += 1
         else:
             self.queue.append(entry)
+            if len(self.queue) == 1:  # the loop takes all at once: wake it for the first only
+                try:
+                    self._wake_w.send(b"!")
+                except OSError:
+                    pass  # full or closed: the loop is awake or gone
 
     def _run(self) -> None:
         conn = self._conn

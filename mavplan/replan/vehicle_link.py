@@ -10,6 +10,7 @@ receive time for the replan loop.
 
 from __future__ import annotations
 
+import select
 import time
 from collections import deque
 
@@ -76,14 +77,16 @@ class Inbox:
             if p is not None and self.recording:
                 self.track.add(*p)
 
-    def pump(self, wait_s: float = 0.0) -> None:
-        """Read every message waiting on the link (waiting up to ``wait_s`` for the first);
-        the hook does the rest. Sends the GCS heartbeat when due."""
+    def pump(self, wait_s: float = 0.0, wake=None) -> None:
+        """Read every message waiting on the link (waiting up to ``wait_s`` for the first, or
+        until ``wake``, a socket that becomes readable, has something); the hook does the rest.
+        Sends the GCS heartbeat when due."""
         conn = self.link.conn
         self.link.heartbeat_tick()
         if wait_s > 0:
+            fds = [conn.fd] + ([wake] if wake is not None else [])
             try:
-                conn.select(wait_s)
+                select.select(fds, [], [], wait_s)
             except (OSError, ValueError):  # pragma: no cover
                 time.sleep(wait_s)
         for _ in range(10_000):

@@ -270,6 +270,10 @@ class ThreatFeed:
             verdicts.append(Verdict(False, now, source, None, "fence", reason=r.reason, rejected=r))
         return verdicts
 
+    def seen(self, now_s: float | None = None) -> None:
+        """Reports were taken just now (see :meth:`~.pacing.Coalescer.seen`)."""
+        self.coalescer.seen(self._now(now_s))
+
     def time_until_due(self, now_s: float | None = None) -> float | None:
         """Seconds until :meth:`poll` will return a batch (0 if now); None if nothing is pending."""
         due = self.coalescer.due_at()

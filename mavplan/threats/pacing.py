@@ -105,6 +105,12 @@ class Coalescer:
             t = max(t, self.last_batch_s + self.min_interval_s)
         return t
 
+    def seen(self, now_s: float) -> None:
+        """More reports were taken at ``now_s`` (they may have been received well before, while
+        the loop was busy): the quiet time counts from now."""
+        if self.first_s is not None:
+            self.last_s = max(self.last_s, now_s)
+
     def take(self, now_s: float) -> tuple[float, float] | None:
         """(first_s, last_s) of the pending changes if due at ``now_s`` (and reset), else None."""
         due = self.due_at()
