@@ -12,7 +12,6 @@ import contextlib
 import os
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from mavplan.geo import enu_km_to_geodetic
@@ -74,13 +73,3 @@ def linked(sitl, **link_kw):
             link.close()
         sitl.stop()
         assert sitl.proc is None
-
-
-def point_along(route_km, fraction: float) -> np.ndarray:
-    """The point ``fraction`` of the way along a polyline (km)."""
-    r = np.asarray(route_km, dtype=float)
-    L = np.r_[0.0, np.cumsum(np.hypot(*np.diff(r, axis=0).T))]
-    d = fraction * L[-1]
-    i = int(np.clip(np.searchsorted(L, d) - 1, 0, len(r) - 2))
-    t = (d - L[i]) / max(L[i + 1] - L[i], 1e-12)
-    return r[i] + t * (r[i + 1] - r[i])

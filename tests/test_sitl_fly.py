@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from sitlkit import ROOT, SHORT, ardupilot_binary, ardupilot_sitl, point_along, px4_sitl
+from sitlkit import ROOT, SHORT, ardupilot_binary, ardupilot_sitl, px4_sitl
 from support import wait_until
 
 from mavplan.cli import main
@@ -22,6 +22,7 @@ from mavplan.mavlink.compare import mission_differences
 from mavplan.mavlink.transfer import MissionClient
 from mavplan.mission.items import MISSION
 from mavplan.planning.pipeline import plan
+from mavplan.planning.polyline import length_km, point_at_fraction
 from mavplan.planning.scenario import load_scenario
 from mavplan.replan import EventLog, FlyOptions, FlySession
 from mavplan.replan.track import field_of, track_survivability
@@ -39,7 +40,7 @@ def _e7(p_km, scenario):
 def test_arduplane_flies_the_30_km_scenario_from_the_command_line_and_replans_around_a_threat(tmp_path):
     scenario_path = ROOT / "missions" / "paper-30km.toml"
     s = load_scenario(scenario_path)
-    site = point_along(plan(s).optimized.waypoints_km, 0.55)
+    site = point_at_fraction(plan(s).optimized.waypoints_km, 0.55)
     lat, lon = enu_km_to_geodetic(*site, s.origin)
     binary = ardupilot_binary("arduplane")
     port, events = free_udp_port(), tmp_path / "fly.jsonl"
@@ -77,7 +78,7 @@ def _fly_with_a_replan_and_a_hold(sitl, expect_method, hold):
         rp = fs.replanner
         rp.start()
         route = rp.plan.route_km
-        length = float(np.hypot(*np.diff(route, axis=0).T).sum())
+        length = length_km(route)
         tx = dialect.connect(fs.threat_link.connect_string, source_system=42, source_component=1)
         try:
 
@@ -100,14 +101,14 @@ def _fly_with_a_replan_and_a_hold(sitl, expect_method, hold):
                 return 0.0 if p is None else float(np.hypot(*(p - route[0])))
 
             fly_until(lambda: along() > 0.2 * length, "20 % of the route")
-            threat(901, point_along(route, 0.6))
+            threat(901, point_at_fraction(route, 0.6))
             fly_until(lambda: len(uploaded()) == 1, "the first replan")
             first = uploaded()[0]
             assert first["method"] == expect_method and first["in_mission"] and first["set_current"]
             commands.set_mode(fs.link, hold)  # the operator holds the vehicle
             fly_until(lambda: fs.link.watch.mode == hold, "Hold")
             new_route = np.asarray(first["route_km"])
-            threat(902, point_along(new_route, 0.7))
+            threat(902, point_at_fraction(new_route, 0.7))
             fly_until(lambda: len(uploaded()) == 2, "the second replan")
             second = uploaded()[1]
             assert not second["in_mission"] and second["vehicle_mode"] == hold

@@ -33,21 +33,13 @@ sys.path.insert(0, str(ROOT))
 from mavplan.atomic import write_atomic  # noqa: E402
 from mavplan.geo import enu_km_to_geodetic  # noqa: E402
 from mavplan.mavlink import dialect  # noqa: E402
+from mavplan.planning.polyline import length_km, point_at_fraction  # noqa: E402
 from mavplan.planning.scenario import load_scenario  # noqa: E402
 from mavplan.replan import EventLog, FlyOptions, FlySession  # noqa: E402
 from mavplan.sim.sitl import ARDUPILOT_ENV, PX4_ENV, ArduPilotSitl, Px4Sitl  # noqa: E402
 
 SCENARIO = load_scenario(ROOT / "missions" / "sitl-2km.toml")
 SPEED = {"arducopter": 40.0, "arduplane": 60.0, "px4": 10.0}
-
-
-def point_along(route, fraction: float) -> np.ndarray:
-    r = np.asarray(route, dtype=float)
-    L = np.r_[0.0, np.cumsum(np.hypot(*np.diff(r, axis=0).T))]
-    d = fraction * L[-1]
-    i = int(np.clip(np.searchsorted(L, d) - 1, 0, len(r) - 2))
-    t = (d - L[i]) / max(L[i + 1] - L[i], 1e-12)
-    return r[i] + t * (r[i + 1] - r[i])
 
 
 def make_sitl(which: str):
@@ -65,7 +57,7 @@ def flight(which: str, n_threats: int) -> dict:
         rp = fs.replanner
         rp.start()
         route0 = rp.plan.route_km
-        length = float(np.hypot(*np.diff(route0, axis=0).T).sum())
+        length = length_km(route0)
         marks = [0.15 + 0.2 * k for k in range(n_threats)]
         tx = dialect.connect(fs.threat_link.connect_string, source_system=42, source_component=1)
         t_end = time.monotonic() + 240.0
@@ -77,7 +69,7 @@ def flight(which: str, n_threats: int) -> dict:
                     marks.pop(0)
                     cur = rp.inbox.current_seq or 0
                     left = rp.plan.remaining_km(p, cur)
-                    site = point_along(left, 0.4)
+                    site = point_at_fraction(left, 0.4)
                     la, lo = enu_km_to_geodetic(float(site[0]), float(site[1]), SCENARIO.origin)
                     tid = 700 + len(events.of("threats_changed")) + len(marks)
                     tx.mav.threat_send(0, 0, 0, tid, dialect.THREAT_ADD, round(float(la) * 1e7), round(float(lo) * 1e7),

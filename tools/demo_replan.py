@@ -33,24 +33,12 @@ from mavplan.atomic import write_atomic
 from mavplan.geo import enu_km_to_geodetic
 from mavplan.mavlink import dialect
 from mavplan.planning.pipeline import plan
+from mavplan.planning.polyline import length_km, point_at_km
 from mavplan.planning.scenario import load_scenario
 from mavplan.replan import EventLog, FlyOptions, FlySession
 
 ROOT = Path(__file__).resolve().parent.parent
 ADD = dialect.THREAT_ADD
-
-
-def along(route: np.ndarray, dist_km: float) -> np.ndarray:
-    """The point ``dist_km`` along the polyline ``route`` (clamped to its ends)."""
-    seg = np.hypot(*np.diff(route, axis=0).T)
-    cum = np.r_[0.0, np.cumsum(seg)]
-    d = float(np.clip(dist_km, 0.0, cum[-1]))
-    i = min(int(np.searchsorted(cum, d, side="right")) - 1, len(seg) - 1)
-    return route[i] + (route[i + 1] - route[i]) * (d - cum[i]) / max(seg[i], 1e-12)
-
-
-def length_km(route: np.ndarray) -> float:
-    return float(np.hypot(*np.diff(route, axis=0).T).sum())
 
 
 def speed_km_s(scenario) -> float:
@@ -80,7 +68,7 @@ def schedule(scenario, route, n: int, rng, ahead_km: float):
     out = []
     for j, f in enumerate(np.sort(rng.uniform(0.12, 0.7, n))):
         d = f * length
-        x, y = along(route, d + ahead_km)
+        x, y = point_at_km(route, d + ahead_km)
         out.append((d / speed, 5000 + j, float(x), float(y), float(rng.uniform(8.0, 14.0)), 0.9))
     return out
 
@@ -123,7 +111,7 @@ def burst(scenario, route, rng, *, n: int, speedup: float, timeout_s: float):
     length = length_km(route)
     t_send = 0.2 * length / speed_km_s(scenario)
     lo, hi = scenario.area.lower_km, scenario.area.upper_km
-    pts = [along(route, (0.25 + 0.03 * k) * length) for k in range(n // 10)]
+    pts = [point_at_km(route, (0.25 + 0.03 * k) * length) for k in range(n // 10)]
     pts += [rng.uniform(lo, hi) for _ in range(n - len(pts))]
     events = EventLog()
     with FlySession(

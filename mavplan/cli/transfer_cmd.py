@@ -205,30 +205,13 @@ _DOWNLOAD_SUFFIXES = {"mission": MISSION_FILE_SUFFIXES, "fence": (".plan", ".geo
 
 
 def _vehicle_home(link, wait_s: float = 1.5):
-    """The vehicle's home as a file's home item, from HOME_POSITION (asked for with
-    MAV_CMD_REQUEST_MESSAGE when none has been seen); None when it does not say."""
-    from ..mavlink.connection import mavlink
+    """The vehicle's home as a file's home item (:func:`mavplan.mavlink.commands.vehicle_home`);
+    None when it does not say."""
+    from ..mavlink.commands import vehicle_home
     from ..mission.layout import home_item
 
-    m = link.conn.messages.get("HOME_POSITION")
-    if m is None or m.get_srcSystem() != link.target_system:
-        link.mav.command_long_send(
-            link.target_system,
-            link.target_component,
-            mavlink.MAV_CMD_REQUEST_MESSAGE,
-            0,
-            mavlink.MAVLINK_MSG_ID_HOME_POSITION,
-            0,
-            0,
-            0,
-            0,
-            0,
-            0,
-        )
-        m = link.recv(wait_s, ("HOME_POSITION",))
-    if m is None:
-        return None
-    return home_item(m.latitude / 1e7, m.longitude / 1e7, m.altitude / 1000.0)
+    home = vehicle_home(link, wait_s)
+    return None if home is None else home_item(*home)
 
 
 def _fence_shapes(fence: Mission):

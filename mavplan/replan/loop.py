@@ -11,9 +11,9 @@ feed makes:
 3. plans from the position to the goal with the new threats (:func:`mavplan.planning.pipeline.plan_route`);
 4. skips the upload when the new route lies within ``tolerance_km`` of the remaining one, or
    when it is not better against the new threats than the remaining one (``skipped``);
-5. else splices the new route into the mission (:mod:`.splice`), uploads it verified (the
-   vehicle commits it atomically), makes its first new waypoint current, and logs the replan
-   with its latency: from the receive time of the batch's first message to the accepted upload.
+5. else splices the new route into the mission (:mod:`.splice`), writes it as the autopilot
+   allows (:mod:`.writer`: whole on PX4, in place on ArduPilot; verified), makes its first new
+   waypoint current, and logs the replan with its latency (first message received -> written).
 
 A failed upload (any transfer error) is logged and retried -- replanned from the position of
 then, with the threats of then -- after ``retry_s``, doubling up to ``retry_max_s``, while the
