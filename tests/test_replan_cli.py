@@ -129,6 +129,9 @@ def test_fly_signed_with_a_threat_sent_by_mavplan_threat_writes_events_and_exits
     assert all(e["t_s"] >= 0 for e in lines)
     out = capsys.readouterr()
     assert "goal reached" in out.out and "replan #1" in out.err
+    # the embedded vehicle is ArduPlane: item 1 made current, armed, started; replans written in place
+    assert "mission started (current 1, armed, MISSION_START)" in out.err
+    assert "written in place" in out.err
     assert plot.stat().st_size > 10_000
 
 
@@ -189,3 +192,33 @@ def test_threat_without_a_planner_exits_1(capsys):
     port = free_udp_port()
     assert main(["threat", "--connect", f"udpout:127.0.0.1:{port}", "--wait", "0.3", "clear"]) == 1
     assert "no HEARTBEAT" in capsys.readouterr().err
+
+
+def test_the_operator_lines_say_what_the_vehicle_holds_and_does():
+    """A failed write that may have left a mix says so; a replan written while the operator holds
+    the vehicle says it flies the new route only when AUTO is chosen again."""
+    from mavplan.replan.events import status_line
+
+    failed = {"event": "upload_failed", "t_s": 1.0, "error": "TIMEOUT", "retry_in_s": 0.0, "inconsistent": True}
+    assert "part old, part new" in status_line(failed)
+    assert "keeps its mission" in status_line({**failed, "inconsistent": False})
+    held = {
+        "event": "replan",
+        "t_s": 2.0,
+        "n": 1,
+        "trigger": "threats",
+        "survivability_before": 0.1,
+        "survivability_after": 0.5,
+        "uploaded": True,
+        "items": 9,
+        "latency_s": 0.02,
+        "method": "write_partial",
+        "in_mission": False,
+        "vehicle_mode": "BRAKE",
+    }
+    line = status_line(held)
+    assert "written in place" in line and "vehicle in BRAKE" in line
+    assert "vehicle in" not in status_line({**held, "in_mission": True, "method": "upload"})
+    home = {"event": "home", "t_s": 0.5, "lat_deg": 36.0, "lon_deg": 127.0, "alt_m": 0.0, "from_start_m": 12.4}
+    assert "12 m from the route's start" in status_line(home)
+

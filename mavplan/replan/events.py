@@ -110,6 +110,13 @@ def status_line(e: dict) -> str | None:
             f"{t} mission uploaded ({e['reason']}): {e['items']} items, {e['waypoints']} waypoints, "
             f"S = {e['survivability']:.4g}, {e['elapsed_s'] * 1000:.0f} ms"
         )
+    if k == "home":
+        where = f"{e['lat_deg']:.6f}, {e['lon_deg']:.6f}"
+        return f"{t} vehicle home {where}, {e['from_start_m']:.0f} m from the route's start"
+    if k == "home_unknown":
+        return f"{t} the vehicle reported no home; flying on"
+    if k == "mission_started":
+        return f"{t} mission started ({', '.join(e.get('steps') or ())})"
     if k == "threat_accepted" and e.get("outcome") not in ("unchanged", "matched"):
         return f"{t} threat {e.get('key', e.get('threat_id'))} {e.get('outcome')} ({e.get('link')} link)"
     if k == "threat_rejected":
@@ -127,10 +134,15 @@ def status_line(e: dict) -> str | None:
             f"S {e['survivability_before']:.4g} -> {e['survivability_after']:.4g}"
         )
         if e["uploaded"]:
-            return s + f", uploaded {e['items']} items, latency {e['latency_s'] * 1000:.0f} ms"
+            how = "written in place" if e.get("method") == "write_partial" else "uploaded"
+            s += f", {how}, {e['items']} items, latency {e['latency_s'] * 1000:.0f} ms"
+            if e.get("in_mission") is False:
+                s += f" (vehicle in {e.get('vehicle_mode')}: it flies the new route when AUTO is chosen again)"
+            return s
         return s + f", no upload ({e['skipped']})"
     if k == "upload_failed":
-        return f"{t} upload failed ({e['error']}); retry in {e['retry_in_s']:.2f} s, the vehicle keeps its mission"
+        kept = "its mission may be part old, part new" if e.get("inconsistent") else "the vehicle keeps its mission"
+        return f"{t} upload failed ({e['error']}); retry in {e['retry_in_s']:.2f} s, {kept}"
     if k == "link_lost":
         return f"{t} no message from the vehicle for {e['silent_s']:.1f} s"
     if k == "link_restored":
