@@ -221,4 +221,3 @@ def test_the_operator_lines_say_what_the_vehicle_holds_and_does():
     assert "vehicle in" not in status_line({**held, "in_mission": True, "method": "upload"})
     home = {"event": "home", "t_s": 0.5, "lat_deg": 36.0, "lon_deg": 127.0, "alt_m": 0.0, "from_start_m": 12.4}
     assert "12 m from the route's start" in status_line(home)
-
