@@ -151,6 +151,29 @@ def test_item_0_is_home_and_an_uploaded_item_0_never_changes_it():
         assert v.state().home.lat_deg == HOME[0]
 
 
+@pytest.mark.timeout(15)
+@pytest.mark.parametrize("kind, after_clear", [("copter", 0), ("plane", 1)])
+def test_plane_lists_home_again_after_a_clear_copter_does_not(kind, after_clear):
+    """ArduPlane moves home to its GPS position every ~6 s sim while disarmed (Plane::update_home,
+    AP_AHRS::set_home -> AP_Mission::write_home_to_storage): an empty mission then lists item 0,
+    home, count 1 -- at home set and again after a clear, measured on ArduPlane SITL 4.7.0-dev
+    (count 0 -> 1 at home set ~9.3 s sim, and 1.5-4.5 s sim after each clear; HOME_POSITION every
+    6.0 s). ArduCopter sets home once: a cleared mission stays count 0."""
+    with vehicle(vehicle=kind, speedup=10.0) as v, Gcs(v) as g:
+        wait_state(v, lambda s: s.home is not None, 4.0, "home")  # 10 / 19.8 s sim
+        time.sleep(0.1)
+        assert len(g.download()) == after_clear
+        assert g.upload(ap_mission(item(1, z=30.0))).type == C.MAV_MISSION_ACCEPTED
+        g.mav.mission_clear_all_send(1, 1, MISSION)
+        assert g.recv("MISSION_ACK", 2.0).type == C.MAV_MISSION_ACCEPTED
+        assert g.download() == []  # at once: cleared
+        time.sleep(6.5 / 10.0)  # one home update later
+        got = g.download()
+        assert len(got) == after_clear
+        if got:
+            assert (got[0].x, got[0].y, got[0].frame) == (round(HOME[0] * 1e7), round(HOME[1] * 1e7), 0)
+
+
 @pytest.mark.timeout(10)
 def test_fence_is_atomic_and_rally_is_not():
     """MissionItemProtocol_Fence buffers and writes in complete(); MissionItemProtocol_Rally

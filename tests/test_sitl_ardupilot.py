@@ -65,7 +65,11 @@ def test_upload_download_clear_of_mission_fence_and_rally_verify(name, tmp_path)
         assert len(read_mission_file(tmp_path / "back-rally.plan").rally) == 2
         assert main(["clear", "--connect", at, "--type", "all", "-q"]) == 0
         c = client(link)
-        assert all(len(c.download(t)) == 0 for t in (MISSION, FENCE, RALLY))
+        left = {t: len(c.download(t)) for t in (MISSION, FENCE, RALLY)}
+        # ArduPlane moves home every ~6 s sim while disarmed, which lists item 0 (home) again
+        # (Plane::update_home, AP_AHRS::set_home -> AP_Mission::write_home_to_storage)
+        assert left == {MISSION: 0 if name == "arducopter" else left[MISSION], FENCE: 0, RALLY: 0}, left
+        assert left[MISSION] <= 1
 
 
 @pytest.mark.timeout(90)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from ..mavlink import modes
 from ..mavlink.connection import mavlink
-from ..mission.items import Mission
+from ..mission.items import MISSION, Mission, home_item
 from .behaviour import (
     ACCEPTED,
     DENIED,
@@ -34,6 +34,10 @@ _POLYGONS = (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mavlink.MAV_CMD
 AUTO_ALLOW_ARMING, AUTO_ALLOW_TAKEOFF = 1, 2
 #: A circles-only fence that replaces one with a polygon is erased this long after (s, simulated).
 FENCE_ERASE_S = 3.0
+#: ArduPlane moves home to its GPS position every ~6 s (sim) while disarmed (Plane::update_home,
+#: "every 5s at most"); measured on its SITL: HOME_POSITION every 6.0 s, and a cleared mission
+#: lists item 0 (home) again, count 1, at the next update (docs/link.md).
+PLANE_HOME_UPDATE_S = 6.0
 
 
 class ArduPilot(Behaviour):
@@ -66,6 +70,7 @@ class ArduPilot(Behaviour):
         self._fence_polygon = False
         self._erase_fence_at: float | None = None
         self._restart_text_at = -1e9
+        self._home_update_at = 0.0
 
     # -- readiness -----------------------------------------------------------------------------
     def tick(self) -> None:
@@ -76,6 +81,11 @@ class ArduPilot(Behaviour):
         f = self.f
         if self.copter and self.auto_options & AUTO_ALLOW_TAKEOFF and f.armed and f.mode == modes.AUTO:
             f.auto_armed = True  # ModeAuto::takeoff_run
+        if not self.copter and not f.armed and f.home is not None and self.v.sim_now() >= self._home_update_at:
+            self._home_update_at = self.v.sim_now() + PLANE_HOME_UPDATE_S
+            if not len(self.v.store.get(MISSION)):
+                h = f.home
+                self.v.store.write(home_item(h.lat_deg, h.lon_deg, h.alt_m))
         if self._erase_fence_at is not None and self.v.sim_now() >= self._erase_fence_at:
             self._erase_fence_at = None
             self.v.erase_fence()
