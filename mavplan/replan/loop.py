@@ -45,7 +45,7 @@ from .intake import ThreatIntake
 from .options import FlightResult, FlyOptions
 from .preflight import check_home
 from .splice import FlyingPlan, initial_plan, route_distance_km, splice
-from .track import field_of, simplify_km, track_survivability
+from .track import field_of, flown_km, simplify_km, track_survivability
 from .vehicle_link import Inbox
 from .writer import MissionWriter
 
@@ -356,9 +356,7 @@ class Replanner:
         self.intake.flush()
         threats = self.feed.threats
         fld = field_of(threats)
-        track = self.inbox.track.km(s.origin)
-        if self.goal_reached and len(track):
-            track = np.vstack([track, np.asarray(s.route.goal_km, dtype=float)[None]])
+        track = flown_km(self.inbox.track, s.origin, s.route.goal_km if self.goal_reached else None)
         self.events.emit(
             "mission_complete", goal_reached=self.goal_reached, reason=reason, current_seq=self.inbox.current_seq
         )
@@ -378,6 +376,7 @@ class Replanner:
             threats_final=len(threats),
             track_points=len(track),
             track_legs=len(legs) - 1,
+            track_km=np.round(legs, 4),  # the points scored
             replans=self.replans,
             replans_uploaded=len(self.latencies),
             uploads=self.uploads,

@@ -2,7 +2,11 @@
 
 Positions come from GLOBAL_POSITION_INT (WGS84 degE7). A waypoint the vehicle reports reached
 (MISSION_ITEM_REACHED) is added at its own position, so a track sampled coarsely at high time
-acceleration still turns where the vehicle turned. Memory is bounded: past ``max_points`` the
+acceleration still turns where the vehicle turned. The report may come after a position already
+past the corner (the vehicle sends the two independently, and at x1000 one sample is hundreds of
+metres), so the corner goes where it adds the least length among the last few samples, not
+blindly at the end: appended, it would make the track turn back and count the threats near that
+spike again. The goal ends the track the same way (:meth:`Track.end_at`). Memory is bounded: past ``max_points`` the
 track keeps every other point of its older half (the survivability of a straight stretch does
 not depend on how many points lie on it).
 """
@@ -11,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geo import geodetic_to_enu_km
+from ..geo import enu_km_to_geodetic, geodetic_to_enu_km
 from ..planning.survivability import ThreatField, path_survivability
 
 
@@ -32,6 +36,30 @@ class Track:
         if len(self._pts) > self.max_points:
             half = len(self._pts) // 2
             self._pts[:half] = self._pts[:half:2]
+
+    def add_corner(self, lat_deg: float, lon_deg: float, lookback: int = 4) -> None:
+        """Add a reached waypoint where it adds the least length to the track among the last
+        ``lookback`` gaps (the end included)."""
+        self._pts.insert(self._corner_at(lat_deg, lon_deg, lookback), (float(lat_deg), float(lon_deg)))
+
+    def end_at(self, lat_deg: float, lon_deg: float, lookback: int = 64) -> None:
+        """End the track at the goal: placed as :meth:`add_corner` does, with what comes after it
+        (the vehicle flying on towards its final action) dropped."""
+        i = self._corner_at(lat_deg, lon_deg, lookback)
+        self._pts[i:] = [(float(lat_deg), float(lon_deg))]
+
+    def _corner_at(self, lat_deg: float, lon_deg: float, lookback: int) -> int:
+        n = len(self._pts)
+        if n < 2:
+            return n
+        a = np.asarray(self._pts[max(0, n - lookback - 1) :], dtype=float)
+        k = np.cos(np.radians(lat_deg))  # local scale of longitude; lengths compared, not measured
+        xy = np.column_stack([a[:, 1] * k, a[:, 0]])
+        c = np.array([lon_deg * k, lat_deg])
+        d = np.hypot(*(xy - c).T)  # corner to each point
+        seg = np.hypot(*np.diff(xy, axis=0).T)
+        added = np.r_[d[:-1] + d[1:] - seg, d[-1]]  # inserted in each gap, or appended
+        return n - len(a) + 1 + int(np.argmin(added))
 
     def __len__(self) -> int:
         return len(self._pts)
@@ -74,6 +102,15 @@ def simplify_km(track_km: np.ndarray, tol_km: float) -> np.ndarray:
             keep[m] = True
             stack += [(i, m), (m, j)]
     return P[keep]
+
+
+def flown_km(track: Track, origin, goal_km=None) -> np.ndarray:
+    """The flown track in ENU km of ``origin``; with ``goal_km`` (the goal was reached) ended at
+    the goal (:meth:`Track.end_at`)."""
+    if goal_km is not None and len(track):
+        lat, lon = enu_km_to_geodetic(float(goal_km[0]), float(goal_km[1]), origin)
+        track.end_at(float(lat), float(lon))
+    return track.km(origin)
 
 
 def track_survivability(track_km: np.ndarray, field: ThreatField, worst: bool = False, tol_km: float = 0.1) -> float:

@@ -75,7 +75,7 @@ class Inbox:
             del self.reached[:-256]
             p = self.waypoint_deg(int(m.seq))
             if p is not None and self.recording:
-                self.track.add(*p)
+                self.track.add_corner(*p)
 
     def pump(self, wait_s: float = 0.0, wake=None) -> None:
         """Read every message waiting on the link (waiting up to ``wait_s`` for the first, or
