@@ -24,6 +24,7 @@ from mavplan.mission.items import FENCE, MISSION, Mission, MissionItem
 from mavplan.planning.pipeline import PlanOptions
 from mavplan.planning.scenario import scenario_from_dict
 from mavplan.replan import EventLog, FlyOptions, FlySession
+from mavplan.replan.events import status_line
 from mavplan.replan.splice import _point_to_polyline_km
 
 mod = dialect.load()
@@ -337,6 +338,39 @@ def test_exclusion_circles_uploaded_as_a_fence_like_a_ground_station_replan_arou
         gcs.close()
     assert [e["outcome"] for e in fs.events.of("threat_accepted")] == ["added", "removed"]
     assert len(rp.feed.threats) == len(SCENARIO.threats)
+
+
+@pytest.mark.timeout(60)
+def test_a_fence_of_3000_circles_is_counted_not_listed_and_threat_messages_keep_their_room(session):
+    """The fence has a budget of its own (ThreatSet max_fence, 1000): a FENCE upload of 3000
+    circles takes 1000, its refusals are one count in ``fence_received`` (not 2000 events and
+    stderr lines), and a THREAT message after it is still taken."""
+    fs = session(flavour="px4")
+    rp = fs.replanner
+    rp.start()
+    grid = [(0.5 + 0.5 * (i % 59), 20.2 + 0.15 * (i // 59)) for i in range(3000)]  # y 20.2-27.7 km
+    fence = Mission.renumbered(
+        [MissionItem(seq=i, frame=0, command=5004, param1=60.0, x=x, y=y, mission_type=FENCE)
+         for i, (x, y) in enumerate(e7(*p) for p in grid)], FENCE)  # fmt: skip
+    gcs = open_link(fs.threat_link.connect_string, timeout_s=5.0)
+    try:
+        done = threading.Event()
+        t = threading.Thread(target=lambda: (MissionClient(gcs).upload(fence), done.set()))
+        t.start()
+        fly_until(fs, lambda: done.is_set() and fs.events.of("fence_received"), timeout_s=40.0)
+        t.join(5)
+    finally:
+        gcs.close()
+    [fr] = fs.events.of("fence_received")
+    assert fr["items"] == 3000 and fr["outcomes"] == {"added": 1000} and fr["refused"] == {"full": 2000}
+    assert len(fs.events.of("threat_accepted")) == 1000 and not fs.events.of("threat_rejected")
+    assert "1000 added, 2000 refused (full)" in status_line(fr)
+    assert status_line(fs.events.of("threat_accepted")[0]) is None  # one line for the fence, not 1000
+    tx = sender(fs)
+    tx.mav.threat_send(0, 0, 0, 77, ADD, *e7(*SITE_KM), 1500.0, 0.9)
+    fly_until(fs, lambda: any(e.get("threat_id") == 77 for e in fs.events.of("threat_accepted")), timeout_s=20.0)
+    assert [e["outcome"] for e in fs.events.of("threat_accepted") if e.get("threat_id") == 77] == ["added"]
+    assert len(rp.feed.threats) == len(SCENARIO.threats) + 1000 + 1
 
 
 @pytest.mark.timeout(40)

@@ -117,7 +117,11 @@ def status_line(e: dict) -> str | None:
         return f"{t} the vehicle reported no home; flying on"
     if k == "mission_started":
         return f"{t} mission started ({', '.join(e.get('steps') or ())})"
-    if k == "threat_accepted" and e.get("outcome") not in ("unchanged", "matched"):
+    if k == "fence_received":
+        parts = [f"{n} {o}" for o, n in (e.get("outcomes") or {}).items()]
+        parts += [f"{n} refused ({r})" for r, n in (e.get("refused") or {}).items()]
+        return f"{t} fence of {e['items']} items received: {', '.join(parts) or 'nothing taken'} (threats link)"
+    if k == "threat_accepted" and e.get("action") != "fence" and e.get("outcome") not in ("unchanged", "matched"):
         return f"{t} threat {e.get('key', e.get('threat_id'))} {e.get('outcome')} ({e.get('link')} link)"
     if k == "threat_rejected":
         what = "a THREAT" if e.get("threat_id") is None else f"threat {e['threat_id']}"

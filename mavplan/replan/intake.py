@@ -12,10 +12,12 @@ cannot flood the log either.
 from __future__ import annotations
 
 import time
+from collections import Counter
 
 from ..mavlink.dialect import MSG_ID_THREAT
 from ..mavlink.signing import guard_of
 from ..threats.intake import Reason
+from ..threats.store import CHANGING
 
 
 def threat_rejections(guard, seen: int) -> tuple[list, int]:
@@ -50,6 +52,21 @@ class ThreatIntake:
             d = v.as_event()
             d["link"] = link_name
             self.events.write(d)
+
+    def _fence(self, items, source, t) -> None:
+        """A committed FENCE upload: each change it makes is logged (``threat_accepted``), the
+        rest counted in one ``fence_received`` event (a fence of thousands of circles must not
+        make thousands of lines)."""
+        verdicts = self.feed.offer_fence(items, source=source, now_s=t)
+        outcomes, refused = Counter(), Counter()
+        for v in verdicts:
+            if v.accepted:
+                outcomes[str(v.outcome.kind)] += 1
+                if v.outcome.kind in CHANGING:
+                    self._log([v], "threats")
+            else:
+                refused[str(v.reason)] += 1
+        self.events.emit("fence_received", items=len(items), source=source, outcomes=outcomes, refused=refused)
 
     def _signing(self, r, link_name: str) -> None:
         self.events.emit(
@@ -86,8 +103,7 @@ class ThreatIntake:
                 if kind == "threat":
                     self._log([self.feed.offer(entry[2], now_s=t, own=own)], "threats")
                 elif kind == "fence":
-                    self.events.emit("fence_received", items=len(entry[2]), source=entry[3])
-                    self._log(self.feed.offer_fence(entry[2], source=entry[3], now_s=t), "threats")
+                    self._fence(entry[2], entry[3], t)
                 elif kind == "signing":
                     self._signing(entry[2], "threats")
         self._vehicle_signing()

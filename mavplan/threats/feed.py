@@ -172,7 +172,8 @@ class ThreatFeed:
     ``scenario``: gives the area, the origin and the initial threats. ``to_enu_km``: position
     conversion (default: :mod:`mavplan.geo` about the origin). ``validator_kw``: limits for
     :class:`ThreatValidator` (``margin_km``, ``max_sigma_km``, ``own_system``...).
-    ``max_link_threats``: how many threats the link may add beyond the scenario's.
+    ``max_link_threats``: how many threats THREAT messages may add beyond the scenario's;
+    ``max_fence_threats``: how many circles a FENCE upload may hold (a budget of its own).
     Rate limit: ``rate_hz``/``burst`` per sender, ``total_rate_hz``/``total_burst`` overall.
     Coalescing: ``settle_s``, ``quiet_s``, ``max_delay_s``, ``min_interval_s`` (module doc).
     """
@@ -183,6 +184,7 @@ class ThreatFeed:
         to_enu_km: ToEnu | None = None,
         *,
         max_link_threats: int = 1000,
+        max_fence_threats: int = 1000,
         rate_hz: float = 50.0,
         burst: float = 200.0,
         total_rate_hz: float = 200.0,
@@ -202,6 +204,7 @@ class ThreatFeed:
             scenario.threats,
             max_threats=len(scenario.threats) + int(max_link_threats),
             fence_level=self.validator.fence_level,
+            max_fence=max_fence_threats,
         )
         self.limiter = RateLimiter(rate_hz, burst, total_rate_hz, total_burst, max_sources, now)
         self.coalescer = Coalescer(quiet_s, max_delay_s, min_interval_s, settle_s)

@@ -22,8 +22,10 @@ Semantics (``docs/threats.md``):
   the exported circle of a threat already held (centre and radius within 1 m + 0.1 %) is
   ``matched`` and not added twice: a ground station sending back a ``.plan`` exported by
   mavplan does not double its threats.
-* At most ``max_threats`` threats; more are refused as ``full``. Memory is bounded by
-  ``max_threats``, ``max_tombstones`` and ``max_sources``.
+* At most ``max_threats`` threats besides the fence's, and at most ``max_fence`` fence threats:
+  more are refused as ``full``. The two budgets are apart, so a large FENCE upload can never
+  leave THREAT messages without room (nor THREAT messages a fence). Memory is bounded by
+  ``max_threats``, ``max_fence``, ``max_tombstones`` and ``max_sources``.
 
 Pure data structure: no I/O, no clock, not thread-safe (one loop owns it).
 """
@@ -99,12 +101,15 @@ class ThreatSet:
         max_tombstones: int = 4096,
         max_sources: int = 256,
         fence_level: float = DEFAULT_FENCE_PK,
+        max_fence: int = 1000,
     ):
         self._threats: dict[Hashable, Threat] = {}
         for i, t in enumerate(threats):
             key = t.id if t.id is not None and t.id not in self._threats else ("scenario", i)
             self._threats[key] = t  # a repeated id keeps both threats; the first owns the id
         self.max_threats = len(self._threats) + 1000 if max_threats is None else int(max_threats)
+        self.max_fence = int(max_fence)
+        self._n_fence = 0
         self.max_tombstones = int(max_tombstones)
         self.max_sources = int(max_sources)
         self.fence_level = float(fence_level)
@@ -172,13 +177,17 @@ class ThreatSet:
         if self._is_stale(key, source, time_usec):
             return Outcome(Kind.STALE, key, self._threats.get(key), None)
         before = self._threats.get(key)
-        if before is None and len(self._threats) >= self.max_threats:
+        fence = _is_fence(key)
+        if before is None and (
+            self._n_fence >= self.max_fence if fence else len(self._threats) - self._n_fence >= self.max_threats
+        ):
             return Outcome(Kind.FULL, key, None, threat)
         self._untombstone(key)
         self._stamp(key, source, time_usec)
         if before == threat:
             return Outcome(Kind.UNCHANGED, key, before, threat)
         self._threats[key] = threat
+        self._n_fence += fence and before is None
         self.revision += 1
         return Outcome(Kind.ADDED if before is None else Kind.REPLACED, key, before, threat)
 
@@ -187,7 +196,7 @@ class ThreatSet:
         if self._is_stale(key, source, time_usec):
             return Outcome(Kind.STALE, key, self._threats.get(key), None)
         self._stamp(key, source, time_usec)
-        before = self._threats.pop(key, None)
+        before = self._pop(key)
         self._tombstone(key)
         if before is None:
             return Outcome(Kind.UNCHANGED, key)
@@ -206,12 +215,18 @@ class ThreatSet:
                 self._cleared.popitem(last=False)
         n = len(self._threats)
         self._threats.clear()
+        self._n_fence = 0
         self._last.clear()
         self._tombstones.clear()
         if n == 0:
             return Outcome(Kind.UNCHANGED, count=0)
         self.revision += 1
         return Outcome(Kind.CLEARED, count=n)
+
+    def _pop(self, key) -> Threat | None:
+        before = self._threats.pop(key, None)
+        self._n_fence -= before is not None and _is_fence(key)
+        return before
 
     def apply(self, update: ThreatUpdate) -> Outcome:
         """Apply one checked THREAT message (:class:`mavplan.threats.intake.ThreatUpdate`)."""
@@ -226,9 +241,9 @@ class ThreatSet:
     def set_fence(self, circles: Iterable[FenceThreat]) -> FenceOutcome:
         """Replace the fence threats by ``circles`` (the whole new fence)."""
         circles = list(circles)
-        old_keys = [k for k in self._threats if isinstance(k, tuple) and k[0] == "fence"]
+        old_keys = [k for k in self._threats if _is_fence(k)]
         new_keys = {("fence", c.seq) for c in circles}
-        others = [(k, t) for k, t in self._threats.items() if not (isinstance(k, tuple) and k[0] == "fence")]
+        others = [(k, t) for k, t in self._threats.items() if not _is_fence(k)]
         if others:
             oxy = np.array([(t.x_km, t.y_km) for _, t in others], dtype=float)
             orad = exclusion_radius_km(
@@ -237,7 +252,7 @@ class ThreatSet:
         removed = []
         for k in old_keys:
             if k not in new_keys:
-                removed.append(Outcome(Kind.REMOVED, k, self._threats.pop(k), None))
+                removed.append(Outcome(Kind.REMOVED, k, self._pop(k), None))
         if removed:
             self.revision += 1
         results = []
@@ -251,9 +266,13 @@ class ThreatSet:
                 )[0]
                 if len(hit):
                     if key in self._threats:
-                        removed.append(Outcome(Kind.REMOVED, key, self._threats.pop(key), None))
+                        removed.append(Outcome(Kind.REMOVED, key, self._pop(key), None))
                         self.revision += 1
                     results.append(Outcome(Kind.MATCHED, others[int(hit[0])][0], others[int(hit[0])][1], c.threat))
                     continue
             results.append(self.set_threat(key, c.threat))
         return FenceOutcome(tuple(results), tuple(removed))
+
+
+def _is_fence(key) -> bool:
+    return isinstance(key, tuple) and key[0] == "fence"
