@@ -232,3 +232,21 @@ def test_the_default_plan_is_no_worse_than_the_nearest_rule_and_reports_its_true
     glob, near = plan(s), plan(s, search="nearest")
     assert glob.optimized.cost == pytest.approx(path_cost(glob.optimized.waypoints_km, f), rel=1e-9)
     assert glob.optimized.cost <= near.optimized.cost + 1e-9
+
+
+def test_the_length_weight_is_one_objective_from_step_1_on():
+    """J = -ln S + w * length_km in Dijkstra's edge costs too: the first route shortens as w
+    grows (it used to keep its 1e-5/km whatever the weight), and each plan's J is its own
+    objective's value."""
+    s = load_scenario(MISSIONS / "paper-30km.toml")
+    lengths, initial = [], []
+    for w in (0.0, 0.01, 0.05, 0.5):
+        r = plan(s, length_weight=w)
+        P0 = r.initial.waypoints_km
+        initial.append(float(np.hypot(*np.diff(P0, axis=0).T).sum()))
+        P = r.optimized.waypoints_km
+        lengths.append(float(np.hypot(*np.diff(P, axis=0).T).sum()))
+        assert r.optimized.cost == pytest.approx(-np.log(r.optimized.survivability) + w * lengths[-1])
+        assert r.optimized.cost <= r.initial.cost + 1e-12
+    assert initial[0] > initial[-1] and all(a >= b - 1e-9 for a, b in zip(initial, initial[1:])), initial
+    assert lengths[0] > lengths[-1], lengths

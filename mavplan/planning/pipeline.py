@@ -23,7 +23,7 @@ import numpy as np
 
 from .options import PlanOptions
 from .prune import prune
-from .roadmap import Roadmap, build_roadmap, edge_costs, shortest_route
+from .roadmap import EXPOSURE_LENGTH_WEIGHT, Roadmap, build_roadmap, edge_costs, shortest_route
 from .scenario import Scenario
 from .simultaneous import simultaneous
 from .survivability import ThreatField, path_cost, path_segment_costs
@@ -117,45 +117,81 @@ def plan_route(
     name: str = "route",
 ) -> PlanResult:
     """The array-level pipeline (used by :func:`plan` and by replanning from a new start)."""
-    opts = (options or PlanOptions()).resolved()
-    lo = np.asarray(lower_km, dtype=float)
-    hi = np.asarray(upper_km, dtype=float)
-    lam = float(opts.length_weight)
-    t0 = time.perf_counter()
-    rm = build_roadmap(field.xy_km, lo, hi, start_km, goal_km)
-    initial_path = shortest_route(rm, edge_costs(rm, field, opts.edge_cost, worst))
-    t1 = time.perf_counter()
-    if opts.method == "vvco":
-        # with pruning to follow, the global scan runs on the pruned route only, a few waypoints
-        # instead of some twenty (on paper-400km, scanning this first stage too took the plan
-        # from 11 to 22 ms for a J lower by 0.004)
-        first = "nearest" if opts.prune else opts.search
-        res = vvco(initial_path, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=first)
-        path, sweeps, history = res.path_km, res.sweeps, res.history
-    else:
-        res = simultaneous(initial_path, field, lo, hi, worst=worst, length_weight=lam, jac=opts.slsqp_jac)
-        path, sweeps, history = res.path_km, res.iterations, ()
-    pruned = 0
-    if opts.prune:
-        pr = prune(path, field, lo, hi, worst=worst, length_weight=lam, tol=opts.prune_tol, rel_tol=opts.rel_tol)
-        if pr.removed or (opts.method == "vvco" and opts.search == "global"):
-            polished = vvco(
-                pr.path_km, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=opts.search
-            )
-            initial_cost = path_cost(initial_path, field, worst, lam)
-            if polished.cost <= initial_cost:  # pruning never makes the plan worse than step 1
-                path, pruned = polished.path_km, pr.removed
-    t2 = time.perf_counter()
-    return PlanResult(
-        scenario=name,
-        method=opts.method,
-        paper=opts.paper,
-        initial=RouteEval.of(initial_path, field, worst, lam),
-        optimized=RouteEval.of(path, field, worst, lam),
-        sweeps=int(sweeps),
-        pruned=int(pruned),
-        timing_s={"roadmap": t1 - t0, "optimize": t2 - t1, "total": t2 - t0},
-        roadmap=rm,
-        history=tuple(history),
-        search=opts.search,
-    )
+    return RoutePlanner(field, lower_km, upper_km, start_km, goal_km, worst=worst, options=options).plan(name=name)
+
+
+class RoutePlanner:
+    """The pipeline for one threat field, area, start and goal. The roadmap and its edges'
+    exposure are built once, so plans with other length weights (a range limit's search, the
+    Pareto front) cost Dijkstra and step 2 only.
+
+    The length weight ``w`` (1/km) is one objective from start to end, J = -ln S + w * length_km:
+    Dijkstra's exposure edge cost (plus a 1e-5/km tie-breaker), VVCO, pruning and its polish."""
+
+    def __init__(self, field: ThreatField, lower_km, upper_km, start_km, goal_km, *, worst=False, options=None):
+        self.field, self.worst = field, bool(worst)
+        self.opts = (options or PlanOptions()).resolved()
+        self.lo = np.asarray(lower_km, dtype=float)
+        self.hi = np.asarray(upper_km, dtype=float)
+        t0 = time.perf_counter()
+        self.roadmap = build_roadmap(field.xy_km, self.lo, self.hi, start_km, goal_km)
+        rm = self.roadmap
+        a, b = rm.nodes_km[rm.edges[:, 0]], rm.nodes_km[rm.edges[:, 1]]
+        self.edge_length_km = np.hypot(*(b - a).T)
+        exposure = self.opts.edge_cost == "exposure"
+        self.edge_exposure = edge_costs(rm, field, "exposure", self.worst, length_weight=0.0) if exposure else None
+        self.roadmap_s = time.perf_counter() - t0
+        self._charged = False  # the roadmap's time is reported with the first plan
+
+    def step1(self, length_weight: float) -> np.ndarray:
+        """Dijkstra's route for this length weight (the paper's ``length`` cost ignores it)."""
+        if self.edge_exposure is None:
+            return shortest_route(self.roadmap, self.edge_length_km)
+        w = self.edge_exposure + (length_weight + EXPOSURE_LENGTH_WEIGHT) * self.edge_length_km
+        return shortest_route(self.roadmap, w)
+
+    def plan(self, length_weight: float | None = None, name: str = "route", start_path_km=None) -> PlanResult:
+        """One plan with ``length_weight`` (default: the options'); ``start_path_km``: step 2
+        starts from that route instead of Dijkstra's."""
+        opts, field, worst, lo, hi = self.opts, self.field, self.worst, self.lo, self.hi
+        lam = float(opts.length_weight if length_weight is None else length_weight)
+        t0 = time.perf_counter()
+        initial_path = self.step1(lam) if start_path_km is None else np.asarray(start_path_km, dtype=float)
+        t1 = time.perf_counter()
+        if opts.method == "vvco":
+            # with pruning to follow, the global scan runs on the pruned route only, a few waypoints
+            # instead of some twenty (on paper-400km, scanning this first stage too took the plan
+            # from 11 to 22 ms for a J lower by 0.004)
+            first = "nearest" if opts.prune else opts.search
+            res = vvco(initial_path, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=first)
+            path, sweeps, history = res.path_km, res.sweeps, res.history
+        else:
+            res = simultaneous(initial_path, field, lo, hi, worst=worst, length_weight=lam, jac=opts.slsqp_jac)
+            path, sweeps, history = res.path_km, res.iterations, ()
+        pruned = 0
+        if opts.prune:
+            pr = prune(path, field, lo, hi, worst=worst, length_weight=lam, tol=opts.prune_tol, rel_tol=opts.rel_tol)
+            if pr.removed or (opts.method == "vvco" and opts.search == "global"):
+                polished = vvco(
+                    pr.path_km, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=opts.search
+                )
+                initial_cost = path_cost(initial_path, field, worst, lam)
+                if polished.cost <= initial_cost:  # pruning never makes the plan worse than step 1
+                    path, pruned = polished.path_km, pr.removed
+        t2 = time.perf_counter()
+        roadmap_s = 0.0 if self._charged else self.roadmap_s
+        self._charged = True
+        step1_s = roadmap_s + (t1 - t0)
+        return PlanResult(
+            scenario=name,
+            method=opts.method,
+            paper=opts.paper,
+            initial=RouteEval.of(initial_path, field, worst, lam),
+            optimized=RouteEval.of(path, field, worst, lam),
+            sweeps=int(sweeps),
+            pruned=int(pruned),
+            timing_s={"roadmap": step1_s, "optimize": t2 - t1, "total": step1_s + (t2 - t1)},
+            roadmap=self.roadmap,
+            history=tuple(history),
+            search=opts.search,
+        )
