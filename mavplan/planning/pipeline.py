@@ -45,11 +45,16 @@ class RouteEval:
         J = path_segment_costs(P, field, worst)
         return cls(P, float(np.exp(-J.sum())), np.exp(-J), path_cost(P, field, worst, length_weight))
 
+    @property
+    def length_km(self) -> float:
+        return float(np.hypot(*np.diff(self.waypoints_km, axis=0).T).sum())
+
     def to_dict(self) -> dict:
         return {
             "waypoints_km": self.waypoints_km.tolist(),
             "survivability": self.survivability,
             "segments": self.segments.tolist(),
+            "length_km": self.length_km,
         }
 
 
@@ -65,11 +70,17 @@ class PlanResult:
     timing_s: dict
     roadmap: Roadmap | None = None
     history: tuple = dc_field(default_factory=tuple)
-    search: str = "global"  # VVCO's waypoint step (not in the JSON report, whose keys are fixed)
+    search: str = "global"  # VVCO's waypoint step (not in the JSON report)
+    length_weight: float = 0.0  # the weight (1/km) of the length term the plan was made with
+    length_limit_km: float | None = None  # the range limit it was planned within, if any
+    starts: int = 1  # how many plans were made to find it
 
     def to_dict(self) -> dict:
         """The report object of ``mavplan plan --json``."""
         return {
+            "length_weight": self.length_weight,
+            "length_limit_km": self.length_limit_km,
+            "starts": self.starts,
             "scenario": self.scenario,
             "method": self.method,
             "paper": self.paper,
@@ -150,10 +161,23 @@ class RoutePlanner:
         w = self.edge_exposure + (length_weight + EXPOSURE_LENGTH_WEIGHT) * self.edge_length_km
         return shortest_route(self.roadmap, w)
 
-    def plan(self, length_weight: float | None = None, name: str = "route", start_path_km=None) -> PlanResult:
+    def refine(self, path_km, length_weight: float, search: str = "nearest") -> np.ndarray:
+        """VVCO alone from ``path_km`` with ``length_weight``: a warm start, for following a
+        route as the weight changes (no Dijkstra, no pruning)."""
+        o = self.opts
+        return vvco(
+            path_km, self.field, self.lo, self.hi, worst=self.worst, length_weight=float(length_weight),
+            rel_tol=o.rel_tol, search=search,
+        ).path_km  # fmt: skip
+
+    def plan(
+        self, length_weight: float | None = None, name: str = "route", start_path_km=None, search: str | None = None
+    ) -> PlanResult:
         """One plan with ``length_weight`` (default: the options'); ``start_path_km``: step 2
-        starts from that route instead of Dijkstra's."""
+        starts from that route instead of Dijkstra's; ``search``: VVCO's step instead of the
+        options' (a range limit's search runs the cheaper "nearest")."""
         opts, field, worst, lo, hi = self.opts, self.field, self.worst, self.lo, self.hi
+        search = opts.search if search is None else search
         lam = float(opts.length_weight if length_weight is None else length_weight)
         t0 = time.perf_counter()
         initial_path = self.step1(lam) if start_path_km is None else np.asarray(start_path_km, dtype=float)
@@ -162,7 +186,7 @@ class RoutePlanner:
             # with pruning to follow, the global scan runs on the pruned route only, a few waypoints
             # instead of some twenty (on paper-400km, scanning this first stage too took the plan
             # from 11 to 22 ms for a J lower by 0.004)
-            first = "nearest" if opts.prune else opts.search
+            first = "nearest" if opts.prune else search
             res = vvco(initial_path, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=first)
             path, sweeps, history = res.path_km, res.sweeps, res.history
         else:
@@ -171,9 +195,9 @@ class RoutePlanner:
         pruned = 0
         if opts.prune:
             pr = prune(path, field, lo, hi, worst=worst, length_weight=lam, tol=opts.prune_tol, rel_tol=opts.rel_tol)
-            if pr.removed or (opts.method == "vvco" and opts.search == "global"):
+            if pr.removed or (opts.method == "vvco" and search == "global"):
                 polished = vvco(
-                    pr.path_km, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=opts.search
+                    pr.path_km, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=search
                 )
                 initial_cost = path_cost(initial_path, field, worst, lam)
                 if polished.cost <= initial_cost:  # pruning never makes the plan worse than step 1
@@ -193,5 +217,6 @@ class RoutePlanner:
             timing_s={"roadmap": step1_s, "optimize": t2 - t1, "total": step1_s + (t2 - t1)},
             roadmap=self.roadmap,
             history=tuple(history),
-            search=opts.search,
+            search=search,
+            length_weight=lam,
         )

@@ -1,0 +1,147 @@
+"""Routes an aircraft can fly: the most survivable route no longer than a range limit, and the
+survivability-length front.
+
+Both search the length weight ``w`` (1/km) of the one objective J = -ln S + w * length_km
+(:class:`~mavplan.planning.pipeline.RoutePlanner`): a larger ``w`` buys a shorter route with a
+lower S. The plan is a Lagrangian relaxation of "maximise S subject to length <= limit":
+
+1. plan with the options' weight; within the limit, that is the plan;
+2. bracket: cheap plans (VVCO "nearest", pruned) at weights growing four-fold from
+   ``J / length`` of the first plan until one is within the limit;
+3. bisect the weight (in log space) between the last weight over the limit and the first within
+   it, with cheap plans;
+4. a full plan (the options' VVCO step) at the smallest weight found within the limit.
+
+Every plan met is kept; the answer is the most survivable one within the limit, never one over
+it. The straight line from start to goal is within any limit not below its length, so there is
+always an answer; a limit below it is an error naming both numbers. Pure: arrays in, arrays out.
+Units: km, 1/km.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..errors import PlanningError
+from .pipeline import PlanResult, RouteEval, RoutePlanner
+
+#: Bracketing stops at this weight (1/km): beyond it every route is the straight line.
+MAX_WEIGHT = 1e3
+
+
+@dataclass(frozen=True)
+class Tried:
+    """One plan of the search: its weight, length (km), S and whether it was a full plan."""
+
+    length_weight: float
+    length_km: float
+    survivability: float
+    full: bool
+
+
+def _eval(result: PlanResult) -> tuple[float, float]:
+    return result.optimized.length_km, result.optimized.survivability
+
+
+def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "route", evaluations: int = 6):
+    """The most survivable route of ``planner`` no longer than ``max_length_km`` (module doc).
+    Returns ``(PlanResult, tried)``: the plan (its ``length_weight`` the weight that made it,
+    ``length_limit_km`` the limit, ``starts`` the plans and refinements made) and every route of
+    the search (:class:`Tried`)."""
+    rm = planner.roadmap
+    start, goal = rm.nodes_km[rm.start], rm.nodes_km[rm.goal]
+    direct_km = float(np.hypot(*(goal - start)))
+    limit = float(max_length_km)
+    if not np.isfinite(limit) or limit < direct_km:
+        raise PlanningError(
+            f"max_length_km: {limit:g} km is shorter than the straight line from start to goal ({direct_km:.3f} km)"
+        )
+    tried: list[Tried] = []
+    within: list = []  # (S, -order, weight, RouteEval, PlanResult or None) of the routes within the limit
+
+    def note(w: float, path, result=None, full=False) -> float:
+        ev = RouteEval.of(path, planner.field, planner.worst, w)
+        tried.append(Tried(w, ev.length_km, ev.survivability, full))
+        if ev.length_km <= limit:
+            within.append((ev.survivability, -len(tried), w, ev, result))
+        return ev.length_km
+
+    w0 = float(planner.opts.length_weight)
+    r0 = planner.plan(w0, name=name)
+    if note(w0, r0.optimized.waypoints_km, r0, True) > limit:
+        # (a) plans afresh (Dijkstra at the weight, VVCO, pruning): the bracket grows four-fold
+        # until a route is within the limit, then bisection in log w (the length can jump where
+        # the route changes family, so no interpolation)
+        over = (w0, r0.optimized.waypoints_km)
+        under = None
+        # first guess: the weight at which the length term is as large as -ln S, scaled by how
+        # much of the first route's excess length over the straight line must go
+        L0, J0 = r0.optimized.length_km, -np.log(max(r0.optimized.survivability, 1e-300))
+        share = (L0 - direct_km) / max(limit - direct_km, 1e-9 * L0)
+        w = max(w0 * 4.0, 1e-6, J0 / max(L0, 1e-9) * min(share, 1e3))
+        for _ in range(evaluations):
+            r = planner.plan(w, name=name)
+            L = note(w, r.optimized.waypoints_km, r)
+            if L <= limit:
+                under = w
+                if L >= 0.99 * limit:
+                    break
+            else:
+                over = (w, r.optimized.waypoints_km)
+            if under is None:
+                w *= 4.0
+                if w > MAX_WEIGHT:
+                    break
+            else:
+                w = float(np.sqrt(over[0] * under)) if over[0] > 0 else under / 4.0
+        # (b) follow the route just over the limit as the weight grows (VVCO warm-started): it
+        # often stays in a better family than Dijkstra's route at that weight
+        if under is not None:
+            w_lo, w_hi, path = over[0], under, over[1]
+            for _ in range(3):
+                w = float(np.sqrt(w_lo * w_hi)) if w_lo > 0 else w_hi / 4.0
+                P = planner.refine(path, w)
+                if note(w, P) <= limit:
+                    w_hi = w
+                else:
+                    w_lo, path = w, P
+        if within:  # (c) the best route within, polished by a full plan at its weight
+            _, _, w, ev, _ = max(within, key=lambda b: b[:2])
+            r = planner.plan(w, name=name, start_path_km=ev.waypoints_km)
+            note(w, r.optimized.waypoints_km, r, True)
+        else:  # the straight line, within any limit not below it
+            note(MAX_WEIGHT, np.vstack([start, goal]))
+    _, _, w, ev, result = max(within, key=lambda b: b[:2])
+    result = replace(result or r0, optimized=ev)
+    return replace(result, length_weight=w, length_limit_km=limit, starts=len(tried)), tuple(tried)
+
+
+def pareto_front(planner: RoutePlanner, n: int, *, name: str = "route") -> list[PlanResult]:
+    """``n`` (>= 2) routes along the survivability-length front, shortest last: full plans at
+    weights from the options' (the most survivable route) up to the first weight whose route is
+    within 2 % of the straight line, spaced evenly in log weight; routes another one dominates
+    (shorter and at least as survivable) are dropped. Each result carries its ``length_weight``."""
+    if int(n) < 2:
+        raise PlanningError(f"pareto: need at least 2 routes, got {n}")
+    start, goal = planner.roadmap.nodes_km[planner.roadmap.start], planner.roadmap.nodes_km[planner.roadmap.goal]
+    direct_km = float(np.hypot(*(goal - start)))
+    w0 = float(planner.opts.length_weight)
+    r0 = planner.plan(w0, name=name)
+    L0, S0 = _eval(r0)
+    w_max = max(w0, 1e-6, -np.log(max(S0, 1e-300)) / max(L0, 1e-9))
+    while w_max < MAX_WEIGHT and _eval(planner.plan(w_max, name=name, search="nearest"))[0] > 1.02 * direct_km:
+        w_max *= 4.0
+    w_min = max(w0, w_max * 1e-3)
+    weights = np.geomspace(w_min, w_max, int(n) - 1)
+    results = [replace(r0, length_weight=w0)]
+    results += [replace(planner.plan(float(w), name=name), length_weight=float(w)) for w in weights]
+    evals = [_eval(r) for r in results]
+    keep = [
+        i
+        for i, (L, S) in enumerate(evals)
+        if not any((L2 < L - 1e-9 and S2 >= S) or (L2 <= L and S2 > S + 1e-12) for L2, S2 in evals)
+    ]
+    keep.sort(key=lambda i: -evals[i][0])
+    return [results[i] for i in keep]
