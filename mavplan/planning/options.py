@@ -14,6 +14,9 @@ METHODS = ("vvco", "simultaneous")
 SEARCHES = ("nearest", "global")
 #: Pruning drops a waypoint when that raises J by less than this.
 DEFAULT_PRUNE_TOL = 1e-3
+#: Step 1 routes the plan starts from by default: Dijkstra's alone (``--starts N`` adds others
+#: round the threats, each planned through, the lowest J kept).
+DEFAULT_STARTS = 1
 
 
 @dataclass(frozen=True)
@@ -24,7 +27,8 @@ class PlanOptions:
     ``search``: VVCO's per-waypoint step, "global" (default) or "nearest" (the paper's section
     2.4.3 exactly), see :mod:`mavplan.planning.vvco`; with pruning, the first VVCO runs "nearest" and the
     pruned route is polished with ``search`` (with ``method="simultaneous"``, VVCO polishes the
-    pruned route when pruning removed waypoints)."""
+    pruned route when pruning removed waypoints); ``starts``: how many step 1 routes the plan starts
+    from (:func:`mavplan.planning.roadmap.diverse_routes`; default 1)."""
 
     method: str = "vvco"
     paper: bool = False
@@ -35,6 +39,7 @@ class PlanOptions:
     prune_tol: float = DEFAULT_PRUNE_TOL
     slsqp_jac: bool | str = True
     search: str = "global"
+    starts: int | None = None
 
     def resolved(self) -> PlanOptions:
         if self.method not in METHODS:
@@ -43,6 +48,9 @@ class PlanOptions:
             raise PlanningError(f"search must be one of {SEARCHES}, got {self.search!r}")
         edge = self.edge_cost or ("length" if self.paper else "exposure")
         pr = (not self.paper) if self.prune is None else self.prune
+        starts = DEFAULT_STARTS if self.starts is None else int(self.starts)
+        if starts < 1:
+            raise PlanningError(f"starts must be at least 1, got {self.starts!r}")
         return PlanOptions(
             self.method,
             self.paper,
@@ -53,4 +61,5 @@ class PlanOptions:
             self.prune_tol,
             self.slsqp_jac,
             self.search,
+            starts,
         )

@@ -23,7 +23,7 @@ import numpy as np
 
 from .options import PlanOptions
 from .prune import prune
-from .roadmap import EXPOSURE_LENGTH_WEIGHT, Roadmap, build_roadmap, edge_costs, shortest_route
+from .roadmap import EXPOSURE_LENGTH_WEIGHT, Roadmap, build_roadmap, diverse_routes, edge_costs, shortest_route
 from .scenario import Scenario
 from .simultaneous import simultaneous
 from .survivability import ThreatField, path_cost, path_segment_costs
@@ -156,10 +156,12 @@ class RoutePlanner:
 
     def step1(self, length_weight: float) -> np.ndarray:
         """Dijkstra's route for this length weight (the paper's ``length`` cost ignores it)."""
+        return shortest_route(self.roadmap, self._step1_weights(length_weight))
+
+    def _step1_weights(self, length_weight: float) -> np.ndarray:
         if self.edge_exposure is None:
-            return shortest_route(self.roadmap, self.edge_length_km)
-        w = self.edge_exposure + (length_weight + EXPOSURE_LENGTH_WEIGHT) * self.edge_length_km
-        return shortest_route(self.roadmap, w)
+            return self.edge_length_km
+        return self.edge_exposure + (length_weight + EXPOSURE_LENGTH_WEIGHT) * self.edge_length_km
 
     def refine(self, path_km, length_weight: float, search: str = "nearest") -> np.ndarray:
         """VVCO alone from ``path_km`` with ``length_weight``: a warm start, for following a
@@ -170,18 +172,9 @@ class RoutePlanner:
             rel_tol=o.rel_tol, search=search,
         ).path_km  # fmt: skip
 
-    def plan(
-        self, length_weight: float | None = None, name: str = "route", start_path_km=None, search: str | None = None
-    ) -> PlanResult:
-        """One plan with ``length_weight`` (default: the options'); ``start_path_km``: step 2
-        starts from that route instead of Dijkstra's; ``search``: VVCO's step instead of the
-        options' (a range limit's search runs the cheaper "nearest")."""
+    def _step2(self, initial_path, lam: float, search: str):
+        """Step 2 and pruning from one step 1 route: (path, sweeps, history, pruned)."""
         opts, field, worst, lo, hi = self.opts, self.field, self.worst, self.lo, self.hi
-        search = opts.search if search is None else search
-        lam = float(opts.length_weight if length_weight is None else length_weight)
-        t0 = time.perf_counter()
-        initial_path = self.step1(lam) if start_path_km is None else np.asarray(start_path_km, dtype=float)
-        t1 = time.perf_counter()
         if opts.method == "vvco":
             # with pruning to follow, the global scan runs on the pruned route only, a few waypoints
             # instead of some twenty (on paper-400km, scanning this first stage too took the plan
@@ -202,6 +195,33 @@ class RoutePlanner:
                 initial_cost = path_cost(initial_path, field, worst, lam)
                 if polished.cost <= initial_cost:  # pruning never makes the plan worse than step 1
                     path, pruned = polished.path_km, pr.removed
+        return path, sweeps, history, pruned
+
+    def plan(
+        self, length_weight: float | None = None, name: str = "route", start_path_km=None, search: str | None = None
+    ) -> PlanResult:
+        """One plan with ``length_weight`` (default: the options'); ``start_path_km``: step 2
+        starts from that route instead of Dijkstra's; ``search``: VVCO's step instead of the
+        options' (a range limit's search runs the cheaper "nearest"). With ``starts`` > 1 in
+        the options (and no ``start_path_km``), step 2 and pruning run from each of that many
+        step 1 routes round the threats (:func:`~mavplan.planning.roadmap.diverse_routes`; the
+        first is Dijkstra's) and the lowest J is kept: never worse than one start."""
+        opts = self.opts
+        search = opts.search if search is None else search
+        lam = float(opts.length_weight if length_weight is None else length_weight)
+        t0 = time.perf_counter()
+        if start_path_km is not None:
+            routes = [np.asarray(start_path_km, dtype=float)]
+        elif opts.starts > 1 and self.edge_exposure is not None:
+            routes = diverse_routes(self.roadmap, self._step1_weights(lam), opts.starts)
+        else:
+            routes = [self.step1(lam)]
+        t1 = time.perf_counter()
+        tries = [self._step2(P, lam, search) for P in routes]
+        best = min(range(len(tries)), key=lambda i: (path_cost(tries[i][0], self.field, self.worst, lam), i))
+        path, sweeps, history, pruned = tries[best]
+        initial_path = routes[best]
+        starts = len(routes)
         t2 = time.perf_counter()
         roadmap_s = 0.0 if self._charged else self.roadmap_s
         self._charged = True
@@ -210,8 +230,8 @@ class RoutePlanner:
             scenario=name,
             method=opts.method,
             paper=opts.paper,
-            initial=RouteEval.of(initial_path, field, worst, lam),
-            optimized=RouteEval.of(path, field, worst, lam),
+            initial=RouteEval.of(initial_path, self.field, self.worst, lam),
+            optimized=RouteEval.of(path, self.field, self.worst, lam),
             sweeps=int(sweeps),
             pruned=int(pruned),
             timing_s={"roadmap": step1_s, "optimize": t2 - t1, "total": step1_s + (t2 - t1)},
@@ -219,4 +239,5 @@ class RoutePlanner:
             history=tuple(history),
             search=search,
             length_weight=lam,
+            starts=starts,
         )

@@ -150,6 +150,31 @@ def edge_costs(
 
 def shortest_route(roadmap: Roadmap, weights: np.ndarray) -> np.ndarray:
     """Dijkstra from start to goal over the roadmap; the route's nodes as (n, 2) km, start and goal included."""
+    return roadmap.nodes_km[shortest_path_nodes(roadmap, weights)]
+
+
+def diverse_routes(roadmap: Roadmap, weights: np.ndarray, k: int, penalty: float = 1.0) -> list[np.ndarray]:
+    """``k`` routes from start to goal: Dijkstra's, then each next one Dijkstra's with every edge
+    the earlier routes used costing ``1 + penalty`` times more per use, so that they take other
+    ways round the threats (other basins for step 2). Routes as (n, 2) km; repeats dropped."""
+    w = np.asarray(weights, dtype=float)
+    key = {(int(min(a, b)), int(max(a, b))): i for i, (a, b) in enumerate(roadmap.edges)}
+    used = np.zeros(len(w))
+    routes: list[np.ndarray] = []
+    seen = set()
+    for _ in range(int(k)):
+        ids = shortest_path_nodes(roadmap, w * (1.0 + penalty * used))
+        for a, b in zip(ids[:-1], ids[1:]):
+            used[key[(int(min(a, b)), int(max(a, b)))]] += 1.0
+        t = tuple(int(i) for i in ids)
+        if t not in seen:
+            seen.add(t)
+            routes.append(roadmap.nodes_km[ids])
+    return routes
+
+
+def shortest_path_nodes(roadmap: Roadmap, weights: np.ndarray) -> np.ndarray:
+    """Dijkstra from start to goal over the roadmap; the route's node ids, start and goal included."""
     n = len(roadmap.nodes_km)
     # strictly positive weights: csgraph treats explicit zeros as missing edges
     w = np.maximum(np.asarray(weights, dtype=float), 1e-300)
@@ -162,7 +187,7 @@ def shortest_route(roadmap: Roadmap, weights: np.ndarray) -> np.ndarray:
     route = [roadmap.goal]
     while route[-1] != roadmap.start:
         route.append(int(pred[route[-1]]))
-    return roadmap.nodes_km[np.array(route[::-1])]
+    return np.array(route[::-1], dtype=np.int64)
 
 
 # --------------------------------------------------------------------------- geometry helpers
