@@ -344,8 +344,8 @@ class Replanner:
                     reason = "timeout"
                     break
                 self.step()
-        except KeyboardInterrupt:
-            self.finish("interrupted")  # the operator still gets the summary
+        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM in the CLI
+            self.interrupted_result = self.finish("interrupted")  # the operator still gets the summary
             raise
         if self.goal_reached:
             self.inbox.pump(0.0)
