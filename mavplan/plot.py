@@ -4,6 +4,7 @@ initial and optimised routes. Needs matplotlib (``pip install mavplan[plot]``). 
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import numpy as np
 
@@ -23,6 +24,30 @@ def pyplot():
     except ImportError:
         raise InputError("--plot", None, "needs matplotlib: pip install 'mavplan[plot]'") from None
     return plt
+
+
+#: Figure formats by suffix: matplotlib writes PNG, PDF and SVG itself; JPEG needs Pillow
+#: (which matplotlib itself requires, so it is there unless removed).
+FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg", ".jpg": "jpeg", ".jpeg": "jpeg"}
+
+
+def plot_suffixes() -> tuple[str, ...]:
+    """The figure suffixes that can be written here: .png, .pdf, .svg, and .jpg/.jpeg with Pillow."""
+    try:
+        import PIL  # noqa: F401
+    except ImportError:
+        return (".png", ".pdf", ".svg")
+    return tuple(FORMATS)
+
+
+def figure_format(path) -> str:
+    """matplotlib's format name for ``path``'s suffix; InputError naming ``--plot`` for one it cannot write."""
+    s = Path(path).suffix.lower()
+    if s not in plot_suffixes():
+        raise InputError(
+            "--plot", str(path), f"unknown figure suffix {s or '(none)'!r}: use {', '.join(plot_suffixes())}"
+        )
+    return FORMATS[s]
 
 
 def kill_probability_grid(field: ThreatField, lower_km, upper_km, n: int = 300, worst: bool = False):
@@ -51,7 +76,8 @@ def field_axes(plt, field: ThreatField, scenario, label: str = "kill probability
 
 def save_map(plt, fig, ax, scenario, title: str, path) -> str:
     """Mark start and goal, frame the area (km, equal aspect), title and legend, and write the
-    figure to ``path`` as PNG, atomically."""
+    figure to ``path`` atomically, in the format its suffix names (:data:`FORMATS`)."""
+    fmt = figure_format(path)
     lo, hi = scenario.area.lower_km, scenario.area.upper_km
     ax.plot(*scenario.route.start_km, "r*", ms=14)
     ax.plot(*scenario.route.goal_km, "r*", ms=14)
@@ -63,7 +89,7 @@ def save_map(plt, fig, ax, scenario, title: str, path) -> str:
     ax.set_title(title)
     ax.legend(loc="upper left", fontsize=8)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
+    fig.savefig(buf, format=fmt, bbox_inches="tight")
     plt.close(fig)
     write_atomic(path, buf.getvalue())
     return str(path)

@@ -12,6 +12,7 @@ import sys
 from ..errors import InputError, MavplanError
 from ..mission.flavour import LAYOUT_NAMES
 from ..planning.options import SEARCHES
+from .outputs import check_events, check_plot
 
 
 def register(sub) -> None:
@@ -53,7 +54,9 @@ def register(sub) -> None:
         help="a second link where mavplan answers as a vehicle and takes THREAT messages and "
         "FENCE uploads of exclusion circles, e.g. udpin:127.0.0.1:14551",
     )
-    p.add_argument("--events", metavar="FILE.jsonl", help="write every event as one JSON object a line")
+    p.add_argument(
+        "--events", metavar="FILE.jsonl", help="write every event as one JSON object a line (.jsonl or .ndjson)"
+    )
     p.add_argument(
         "--speedup",
         type=float,
@@ -73,7 +76,11 @@ def register(sub) -> None:
         metavar="FILE",
         help="MAVLink 2 signing key file (64 hex digits or 32 bytes); default $MAVPLAN_SIGNING_KEY",
     )
-    p.add_argument("--plot", metavar="FILE.png", help="draw the flown track, the routes and the threats")
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        help="draw the flown track, the routes and the threats (.png, .pdf, .svg or .jpg, from the suffix)",
+    )
     p.add_argument(
         "--timeout",
         type=float,
@@ -169,12 +176,12 @@ def run(args) -> int:
         _positive("--timeout", args.timeout)
     if not (math.isfinite(args.length_weight) and args.length_weight >= 0.0):
         raise InputError("--length-weight", args.length_weight, "must be a number >= 0")
+    if args.plot:
+        check_plot(args.plot)  # now (exit 2), not after the flight
+    if args.events:
+        check_events(args.events)
     scenario = load_scenario(args.scenario)
     key = load_key(args.signing_key)
-    if args.plot:
-        from ..plot import pyplot
-
-        pyplot()  # fail now (exit 2) rather than after the flight if matplotlib is missing
     sitl = _sitl(args, scenario, speedup)
     timeout_s = args.timeout or _default_timeout_s(scenario, 1.0 if args.connect else speedup)
     say = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
@@ -200,16 +207,23 @@ def run(args) -> int:
         sim_kw={"vehicle": args.vehicle} if args.vehicle and sitl is None else None,
         connect_timeout_s=30.0 if sitl is not None else 10.0,
     )
+    interrupted = None
     with session:
         e = events.of("connected")[-1]
         say(
             f"mavplan fly: {scenario.name}, vehicle {e['vehicle']} ({e['flavour']}"
             f"{', embedded, x' + format(speedup, 'g') if e['embedded'] else ''}"
             f"{', ' + e['sitl'] + ' x' + format(speedup, 'g') if e['sitl'] else ''})"
-            + (f", threats link {e['threats_address']}" if args.threats else "")
+            + (f", threats link {args.threats} (senders connect to {e['threats_address']})" if args.threats else "")
             + (", signed" if key is not None else "")
         )
-        result = session.fly()
+        try:
+            result = session.fly()
+        except KeyboardInterrupt as stop:  # Ctrl-C or SIGTERM: the flight's summary, events and plot all the same
+            result = getattr(session.replanner, "interrupted_result", None)
+            if result is None:
+                raise
+            interrupted = stop
     s = result.summary
     lat = s["latency_s"]
     print(
@@ -226,6 +240,8 @@ def run(args) -> int:
         print(f"wrote {args.plot}")
     if args.events:
         print(f"wrote {args.events}")
+    if interrupted is not None:
+        raise interrupted  # exit 130 (Ctrl-C) or 143 (SIGTERM)
     if not s["goal_reached"]:
         raise MavplanError(f"the vehicle did not reach the goal ({s['reason']} after {timeout_s:g} s)")
     return 0

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 
 from ..mission.flavour import LAYOUT_NAMES
 from ..planning.options import METHODS, SEARCHES
+from .outputs import check_outputs, check_plot
 
 
 def register(sub) -> None:
@@ -37,7 +39,11 @@ def register(sub) -> None:
         "the local minimum nearest it, section 2.4.3, as the paper)",
     )
     p.add_argument("--json", action="store_true", help="print the plan as one JSON object")
-    p.add_argument("--plot", metavar="FILE.png", help="draw the threat field, roadmap and routes")
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        help="draw the threat field, roadmap and routes (.png, .pdf, .svg or .jpg, from the suffix)",
+    )
     p.add_argument(
         "--length-weight",
         type=float,
@@ -65,13 +71,17 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..errors import InputError
+    from ..missionfiles import SUFFIXES
     from ..planning.options import PlanOptions
     from ..planning.pipeline import plan, warm_up
     from ..planning.report import plan_table
     from ..planning.scenario import load_scenario
 
-    if not (args.length_weight >= 0.0):
-        raise InputError("--length-weight", args.length_weight, "must be a number >= 0")
+    if not (math.isfinite(args.length_weight) and args.length_weight >= 0.0):
+        raise InputError("--length-weight", args.length_weight, "must be a finite number >= 0")
+    check_outputs((path, "--output", SUFFIXES) for path in args.output)  # every one, before any work
+    if args.plot:
+        check_plot(args.plot)
     scenario = load_scenario(args.scenario)
     warm_up()  # timings in the report are of the planning, not of loading compiled code
     result = plan(

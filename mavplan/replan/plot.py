@@ -12,7 +12,7 @@ from .track import field_of
 
 
 def plot_flight(path, scenario, result) -> str:
-    """Draw ``result`` (a :class:`~.loop.FlightResult`) of ``scenario`` to ``path`` (PNG, atomic)."""
+    """Draw ``result`` (a :class:`~.loop.FlightResult`) of ``scenario`` to ``path`` (atomic, in its suffix's format)."""
     plt = pyplot()
     fig, ax = field_axes(plt, field_of(result.threats), scenario, "kill probability (final threats)", n=250)
     initial = {(t.x_km, t.y_km, t.sigma_km) for t in scenario.threats}
