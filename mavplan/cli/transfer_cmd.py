@@ -133,23 +133,32 @@ def _prepare(args):
     kind = _source_kind(args.source)
     if kind == "scenario":
         from ..planning.pipeline import plan
+        from ..planning.report import format_survivability
         from ..planning.scenario import load_scenario
 
         scenario = load_scenario(args.source)
-        result = plan(scenario)
-        route = result.optimized.waypoints_km
         if args.rally:
             raise InputError("--rally", args.source, "a scenario has no rally points; use a .plan file")
+        fence = fence_from_scenario(scenario) if args.fence else None
+        if fence is not None and not len(fence):
+            raise InputError(
+                "--fence",
+                args.source,
+                "the scenario has no threats above the fence level (kill probability 0.05), so no fence to "
+                "send; sending an empty one would clear the vehicle's",
+            )
+        result = plan(scenario)
+        route = result.optimized.waypoints_km
 
         def build(flavour):
             missions = [build_mission(route, scenario, flavour.layout)]
-            if args.fence:
-                missions.append(fence_from_scenario(scenario))
+            if fence is not None:
+                missions.append(fence)
             return missions
 
         label = (
             f"scenario {scenario.name!r}: planned route of {len(route)} points, "
-            f"survivability {result.optimized.survivability:.4f}"
+            f"survivability {format_survivability(result.optimized.survivability)}"
         )
         return build, label
     from ..mission.layout import to_vehicle
@@ -251,17 +260,10 @@ def _fence_shapes(fence: Mission):
 
 def run_download(args) -> int:
     from ..mission.layout import add_home, to_file
-    from ..missionfiles import MissionFile, suffix_of, write_mission_file
+    from ..missionfiles import MissionFile, write_mission_file
+    from .outputs import check_output
 
-    suffix = suffix_of(args.output, "--output")
-    if suffix not in _DOWNLOAD_SUFFIXES[args.mission_type]:
-        raise InputError(
-            "--output",
-            args.output,
-            f"a {args.mission_type} download is written as {' or '.join(_DOWNLOAD_SUFFIXES[args.mission_type])}",
-        )
-    if not Path(args.output).resolve().parent.is_dir():
-        raise InputError("--output", args.output, "its folder does not exist")
+    check_output(args.output, "--output", _DOWNLOAD_SUFFIXES[args.mission_type], f"a {args.mission_type} download")
     link, client = _open(args)
     with link:
         mt = TYPES[args.mission_type]
