@@ -34,8 +34,26 @@ class InputError(MavplanError):
         self.field = field
         self.value = value
         self.problem = problem
-        shown = "" if value is None else f" (got {value!r})"
+        shown = "" if value is None else f" (got {shown_value(value)})"
         super().__init__(f"{field}: {problem}{shown}")
+
+
+#: The longest value an error message shows (a value from a file may be anything).
+MAX_SHOWN = 120
+
+
+def shown_value(value: object) -> str:
+    """``repr(value)``, cut to :data:`MAX_SHOWN` characters; a value too deeply nested to show
+    is said to be so.
+
+    >>> shown_value("x" * 200)[-5:], shown_value(1.5)
+    ('xx...', '1.5')
+    """
+    try:
+        text = repr(value)
+    except RecursionError:
+        return f"a {type(value).__name__} nested too deeply to show"
+    return text if len(text) <= MAX_SHOWN else text[: MAX_SHOWN - 3] + "..."
 
 
 class ScenarioError(InputError):

@@ -1,8 +1,8 @@
 """Reading mission files as text and JSON: the errors every reader gives the same way.
 
 A file that cannot be read, is not UTF-8, is not JSON (line and column named) or nests too
-deeply becomes a :class:`~mavplan.errors.MissionFileError` naming the file; an error about a
-field inside it is prefixed with the file's name.
+deeply ("malformed JSON (nesting too deep)") becomes a :class:`~mavplan.errors.MissionFileError`
+naming the file; an error about a field inside it is prefixed with the file's name.
 """
 
 from __future__ import annotations
@@ -31,13 +31,15 @@ def parse_json(text: str, source: str, from_dict: Callable[[Any, str], Any]):
     ``source`` (and the line and column) for malformed JSON, and prefixing ``source`` to the
     field of an error ``from_dict`` raises."""
     try:
-        root = json.loads(text)
+        root = json.loads(text, parse_int=_json_int)
     except json.JSONDecodeError as e:
         raise MissionFileError(
             f"{source}: line {e.lineno} column {e.colno}", None, f"malformed JSON: {e.msg}"
         ) from None
     except RecursionError:
         raise MissionFileError(source, None, "malformed JSON (nesting too deep)") from None
+    except ValueError as e:  # what the int hook refuses
+        raise MissionFileError(source, None, f"malformed JSON: {e}") from None
     try:
         return from_dict(root, source)
     except MissionFileError as e:
@@ -46,3 +48,9 @@ def parse_json(text: str, source: str, from_dict: Callable[[Any, str], Any]):
         raise MissionFileError(f"{source}: {e.field}", e.value, e.problem) from None
     except RecursionError:
         raise MissionFileError(source, None, "malformed (nesting too deep)") from None
+
+
+def _json_int(text: str):
+    """JSON integers: beyond 18 digits as floats, which the readers then refuse as out of range
+    or not integers (Python refuses to convert integers of thousands of digits at all)."""
+    return int(text) if len(text.lstrip("-")) <= 18 else float(text)

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,16 @@ from typing import Any
 import numpy as np
 
 from ..errors import ScenarioError
+from .scenario_fields import (
+    MAX_SIGMA_KM,
+    check_area_in_plane,
+    check_point_in_plane,
+    interval,
+    number,
+    point,
+    table,
+    threat_id,
+)
 
 try:  # Python 3.11+
     import tomllib as _toml
@@ -65,6 +74,9 @@ class Area:
         x, y = float(p_km[0]), float(p_km[1])
         return self.x_km[0] <= x <= self.x_km[1] and self.y_km[0] <= y <= self.y_km[1]
 
+
+#: The shortest route (km) from start to goal: 1 m (a mission's positions are degE7, about 1 cm).
+MIN_ROUTE_KM = 0.001
 
 #: The NAV_TAKEOFF altitude above home (m) when the scenario gives none (at most the cruise altitude).
 DEFAULT_TAKEOFF_ALT_M = 30.0
@@ -183,23 +195,35 @@ def load_scenario(path: str | Path) -> Scenario:
         raw = p.read_bytes()
     except OSError as e:
         raise ScenarioError("scenario", str(p), f"cannot read file: {e.strerror or e}") from None
+    kind = "JSON" if p.suffix.lower() == ".json" else "TOML"
     try:
-        if p.suffix.lower() == ".json":
-            data = json.loads(raw.decode("utf-8"))
-        else:
-            data = _toml.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
+        data = json.loads(text, parse_int=_json_int) if kind == "JSON" else _toml.loads(text)
     except UnicodeDecodeError as e:
         raise ScenarioError(str(p), None, f"not UTF-8 text ({e})") from None
     except json.JSONDecodeError as e:
         raise ScenarioError(f"{p}: line {e.lineno} column {e.colno}", None, f"malformed JSON: {e.msg}") from None
     except _toml.TOMLDecodeError as e:
         raise ScenarioError(str(p), None, f"malformed TOML: {e}") from None
-    return scenario_from_dict(data, name=p.stem)
+    except RecursionError:
+        raise ScenarioError(str(p), None, f"malformed {kind} (nesting too deep)") from None
+    except ValueError as e:  # an integer of thousands of digits (Python's int conversion limit)
+        raise ScenarioError(str(p), None, f"malformed {kind}: {e}") from None
+    try:
+        return scenario_from_dict(data, name=p.stem)
+    except RecursionError:
+        raise ScenarioError(str(p), None, f"malformed {kind} (nesting too deep)") from None
+
+
+def _json_int(text: str):
+    """JSON integers: beyond 18 digits as floats (no scenario field needs more, and Python
+    refuses to convert integers of thousands of digits)."""
+    return int(text) if len(text.lstrip("-")) <= 18 else float(text)
 
 
 def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     """Validate a parsed scenario mapping and build a :class:`Scenario`."""
-    top = _table(data, "scenario", required=("origin", "area", "route"), optional=("name", "aggregation", "threats"))
+    top = table(data, "scenario", required=("origin", "area", "route"), optional=("name", "aggregation", "threats"))
     sc_name = top.get("name", name)
     if not isinstance(sc_name, str) or not sc_name:
         raise ScenarioError("name", sc_name, "must be a non-empty string")
@@ -207,29 +231,34 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     if aggregation not in AGGREGATIONS:
         raise ScenarioError("aggregation", aggregation, f"must be one of {', '.join(AGGREGATIONS)}")
 
-    o = _table(top["origin"], "origin", required=("lat_deg", "lon_deg"), optional=("alt_m",))
+    o = table(top["origin"], "origin", required=("lat_deg", "lon_deg"), optional=("alt_m",))
     origin = Origin(
-        lat_deg=_num(o, "lat_deg", "origin", lo=-90.0, hi=90.0),
-        lon_deg=_num(o, "lon_deg", "origin", lo=-180.0, hi=180.0),
-        alt_m=_num(o, "alt_m", "origin", default=0.0),
+        lat_deg=number(o, "lat_deg", "origin", lo=-90.0, hi=90.0),
+        lon_deg=number(o, "lon_deg", "origin", lo=-180.0, hi=180.0),
+        alt_m=number(o, "alt_m", "origin", default=0.0, lo=-1000.0, hi=100_000.0),
     )
 
-    a = _table(top["area"], "area", required=("x_km", "y_km"))
-    area = Area(x_km=_interval(a, "x_km", "area"), y_km=_interval(a, "y_km", "area"))
+    a = table(top["area"], "area", required=("x_km", "y_km"))
+    area = Area(x_km=interval(a, "x_km", "area"), y_km=interval(a, "y_km", "area"))
+    check_area_in_plane(area.x_km, area.y_km)
 
-    r = _table(
+    r = table(
         top["route"],
         "route",
         required=("start_km", "goal_km", "altitude_m"),
         optional=("speed_m_s", "takeoff_alt_m", "acceptance_radius_m", "final_action", "airborne"),
     )
-    start = _point(r, "start_km", "route")
-    goal = _point(r, "goal_km", "route")
+    start = point(r, "start_km", "route")
+    goal = point(r, "goal_km", "route")
     for key, p in (("start_km", start), ("goal_km", goal)):
         if not area.contains(p):
             raise ScenarioError(
                 f"route.{key}", list(p), f"lies outside the area x_km={list(area.x_km)}, y_km={list(area.y_km)}"
             )
+    if math.hypot(goal[0] - start[0], goal[1] - start[1]) < MIN_ROUTE_KM:
+        raise ScenarioError(
+            "route.goal_km", list(goal), f"must be at least {MIN_ROUTE_KM * 1000:g} m from route.start_km {list(start)}"
+        )
     final_action = r.get("final_action", "RTL")
     if not isinstance(final_action, str) or final_action.upper() not in FINAL_ACTIONS:
         raise ScenarioError("route.final_action", final_action, f"must be one of {', '.join(FINAL_ACTIONS)}")
@@ -243,10 +272,10 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     route = Route(
         start_km=start,
         goal_km=goal,
-        altitude_m=_num(r, "altitude_m", "route", lo=0.0, lo_open=True, hi=100_000.0),
-        speed_m_s=_num(r, "speed_m_s", "route", default=None, lo=0.0, lo_open=True, hi=1000.0),
-        takeoff_alt_m=_num(r, "takeoff_alt_m", "route", default=None, lo=0.0, lo_open=True, hi=100_000.0),
-        acceptance_radius_m=_num(r, "acceptance_radius_m", "route", default=50.0, lo=0.0, hi=100_000.0),
+        altitude_m=number(r, "altitude_m", "route", lo=0.0, lo_open=True, hi=100_000.0),
+        speed_m_s=number(r, "speed_m_s", "route", default=None, lo=0.0, lo_open=True, hi=1000.0),
+        takeoff_alt_m=number(r, "takeoff_alt_m", "route", default=None, lo=0.0, lo_open=True, hi=100_000.0),
+        acceptance_radius_m=number(r, "acceptance_radius_m", "route", default=50.0, lo=0.0, hi=100_000.0),
         final_action=final_action.upper(),
         airborne=airborne,
     )
@@ -254,90 +283,19 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     raw_threats = top.get("threats", [])
     if not isinstance(raw_threats, list):
         raise ScenarioError("threats", type(raw_threats).__name__, "must be a list of tables ([[threats]])")
-    threats = []
+    threats, ids = [], {}
     for i, t in enumerate(raw_threats):
         where = f"threats[{i}]"
-        tt = _table(t, where, required=("x_km", "y_km", "sigma_km"), optional=("pk_max", "id"))
-        tid = tt.get("id")
-        if tid is not None and (isinstance(tid, bool) or not isinstance(tid, int)):
-            raise ScenarioError(f"{where}.id", tid, "must be an integer")
-        threats.append(
-            Threat(
-                x_km=_num(tt, "x_km", where),
-                y_km=_num(tt, "y_km", where),
-                sigma_km=_num(tt, "sigma_km", where, lo=0.0, lo_open=True),
-                pk_max=_num(tt, "pk_max", where, default=1.0, lo=0.0, lo_open=True, hi=1.0),
-                id=tid,
-            )
+        tt = table(t, where, required=("x_km", "y_km", "sigma_km"), optional=("pk_max", "id"))
+        threat = Threat(
+            x_km=number(tt, "x_km", where),
+            y_km=number(tt, "y_km", where),
+            sigma_km=number(tt, "sigma_km", where, lo=0.0, lo_open=True, hi=MAX_SIGMA_KM),
+            pk_max=number(tt, "pk_max", where, default=1.0, lo=0.0, lo_open=True, hi=1.0),
+            id=threat_id(tt, i, ids),
         )
+        check_point_in_plane(where, threat.x_km, threat.y_km)
+        threats.append(threat)
     return Scenario(
         name=sc_name, origin=origin, area=area, route=route, threats=tuple(threats), aggregation=aggregation
     )
-
-
-def _table(value: Any, where: str, required: tuple = (), optional: tuple = ()) -> Mapping:
-    if not isinstance(value, Mapping):
-        raise ScenarioError(where, type(value).__name__, "must be a table of keys")
-    unknown = sorted(set(value) - set(required) - set(optional))
-    if unknown:
-        raise ScenarioError(
-            f"{where}.{unknown[0]}" if where != "scenario" else unknown[0],
-            None,
-            f"unknown key (allowed: {', '.join(required + optional)})",
-        )
-    for k in required:
-        if k not in value:
-            raise ScenarioError(f"{where}.{k}" if where != "scenario" else k, None, "is required")
-    return value
-
-
-_MISSING = object()
-
-
-def _num(
-    t: Mapping,
-    key: str,
-    where: str,
-    default: Any = _MISSING,
-    lo: float | None = None,
-    hi: float | None = None,
-    lo_open: bool = False,
-) -> Any:
-    name = f"{where}.{key}"
-    if key not in t:
-        if default is _MISSING:
-            raise ScenarioError(name, None, "is required")
-        return default
-    v = t[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ScenarioError(name, v, "must be a number")
-    v = float(v)
-    if not math.isfinite(v):
-        raise ScenarioError(name, v, "must be finite")
-    if lo is not None and (v < lo or (lo_open and v == lo)):
-        raise ScenarioError(
-            name, v, f"must be {'>' if lo_open else '>='} {lo:g}" + (f" and <= {hi:g}" if hi is not None else "")
-        )
-    if hi is not None and v > hi:
-        raise ScenarioError(name, v, f"must be <= {hi:g}")
-    return v
-
-
-def _point(t: Mapping, key: str, where: str) -> tuple[float, float]:
-    name = f"{where}.{key}"
-    v = t[key]
-    if not isinstance(v, (list, tuple)) or len(v) != 2:
-        raise ScenarioError(name, v, "must be a pair of numbers [x, y]")
-    out = []
-    for i, c in enumerate(v):
-        if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(float(c)):
-            raise ScenarioError(f"{name}[{i}]", c, "must be a finite number")
-        out.append(float(c))
-    return (out[0], out[1])
-
-
-def _interval(t: Mapping, key: str, where: str) -> tuple[float, float]:
-    lo, hi = _point(t, key, where)
-    if not hi > lo:
-        raise ScenarioError(f"{where}.{key}", [lo, hi], "must be [min, max] with max > min")
-    return (lo, hi)
