@@ -3,17 +3,20 @@ dialect) to a planner, e.g. to ``mavplan fly --threats udpin:127.0.0.1:14551`` f
 terminal. Signed with ``--signing-key FILE`` or ``$MAVPLAN_SIGNING_KEY`` when set.
 
 It first sends a GCS HEARTBEAT (so a ``udpin`` planner learns where to answer) and waits up to
-``--wait`` seconds for the planner's HEARTBEAT; none is an error (exit 1) unless ``--wait 0``.
-Exit codes: 0 sent; 1 no planner answered; 2 bad input.
+``--wait`` seconds for the planner's HEARTBEAT; none is an error (exit 1) unless ``--wait 0``,
+and so are HEARTBEATs that fail the signature check (the planner signs with another key, or
+not at all) and signed HEARTBEATs when we have no key (the planner would refuse an unsigned
+THREAT). Exit codes: 0 sent; 1 no planner answered, or the signing does not match; 2 bad input.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import time
 
 from ..errors import InputError, MavplanError
+
+FLOAT32_MAX = 3.4028234663852886e38
 
 
 def register(sub) -> None:
@@ -79,15 +82,45 @@ def _check(args) -> None:
             raise InputError("--lat", args.lat, "must be within [-90, 90] degrees")
         if not (math.isfinite(args.lon) and -180 <= args.lon <= 180):
             raise InputError("--lon", args.lon, "must be within [-180, 180] degrees")
-        if not (math.isfinite(args.sigma_m) and args.sigma_m > 0):
-            raise InputError("--sigma-m", args.sigma_m, "must be a finite number > 0")
+        if not (math.isfinite(args.sigma_m) and 0 < args.sigma_m <= FLOAT32_MAX):
+            raise InputError("--sigma-m", args.sigma_m, "must be a finite number > 0 that THREAT.sigma (float32) holds")
         if not (math.isfinite(args.pk_max) and 0 < args.pk_max <= 1):
             raise InputError("--pk-max", args.pk_max, "must be in (0, 1]")
 
 
+def _wait_planner(conn, args, signing: bool) -> None:
+    """The planner's HEARTBEAT, or MavplanError (exit 1) saying why none came: none at all, or
+    HEARTBEATs that failed the signature check (another key), or signed ones while we have no
+    key (the planner refuses unsigned THREATs)."""
+    from ..mavlink.connection import wait_autopilot
+    from ..mavlink.signing import guard_of
+
+    hb = wait_autopilot(conn, args.wait)
+    if hb is None:
+        guard = guard_of(conn)
+        refused = [r for r in guard.recent if r.msg_id == 0] if guard is not None else []  # HEARTBEAT is id 0
+        if refused and refused[-1].reason == "unsigned":
+            raise MavplanError(
+                f"HEARTBEATs came on {args.connect} unsigned, and a signed link refuses them: the planner does "
+                "not sign (give it the same key, or send without one)"
+            )
+        if refused:
+            raise MavplanError(
+                f"HEARTBEATs came on {args.connect} but failed the signature check ({refused[-1].reason}): "
+                "the planner signs with another key (check --signing-key / MAVPLAN_SIGNING_KEY)"
+            )
+        raise MavplanError(f"no HEARTBEAT from a planner on {args.connect} within {args.wait:g} s")
+    buf = bytes(hb.get_msgbuf())
+    if not signing and len(buf) > 2 and buf[0] == 0xFD and buf[2] & 0x01:  # MAVLINK_IFLAG_SIGNED
+        raise MavplanError(
+            f"the planner on {args.connect} signs its messages and would refuse an unsigned THREAT: nothing "
+            "sent; give its key with --signing-key FILE or MAVPLAN_SIGNING_KEY"
+        )
+
+
 def run(args) -> int:
     from ..mavlink import dialect
-    from ..mavlink.connection import open_mavfile, parse_connection, wait_autopilot
+    from ..mavlink.connection import open_mavfile, parse_connection
     from ..mavlink.signing import load_key, setup_signing
 
     _check(args)
@@ -98,16 +131,7 @@ def run(args) -> int:
         if key is not None:
             setup_signing(conn, key)
         if args.wait > 0:
-            hb = wait_autopilot(conn, args.wait)
-            if hb is None:
-                raise MavplanError(f"no HEARTBEAT from a planner on {args.connect} within {args.wait:g} s")
-            buf = bytes(hb.get_msgbuf())
-            if key is None and len(buf) > 2 and buf[0] == 0xFD and buf[2] & 0x01:  # MAVLINK_IFLAG_SIGNED
-                print(
-                    "mavplan threat: warning: the planner signs its messages; an unsigned THREAT will be "
-                    "refused (give --signing-key or set MAVPLAN_SIGNING_KEY)",
-                    file=sys.stderr,
-                )
+            _wait_planner(conn, args, key is not None)
         action = {
             "add": dialect.THREAT_ADD,
             "update": dialect.THREAT_UPDATE,

@@ -40,7 +40,15 @@ from ..geo import enu_km_to_geodetic, geodetic_to_enu_km
 from ..mission.flavour import LAYOUT_NAMES, Flavour
 from ..mission.items import MISSION, Mission, MissionItem, command_name, frame_name
 from ..planning.threat_model import DEFAULT_FENCE_PK
-from .model import FenceCircle, FencePolygon, MissionFile, check_item_numbers, position_from_file
+from .model import (
+    FenceCircle,
+    FencePolygon,
+    MissionFile,
+    check_item_numbers,
+    position_from_file,
+    wire_float,
+    wire_int32,
+)
 from .textio import parse_json, read_text
 
 CIRCLE_VERTICES = 72
@@ -174,7 +182,7 @@ def _float(props: dict, key: str, where: str, nullable: bool = True) -> float:
         return math.nan
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise MissionFileError(f"{where}.{key}", v, "must be a number" + (" or null" if nullable else ""))
-    return float(v)
+    return wire_float(float(v), f"{where}.{key}")
 
 
 def _point(geom: Any, where: str) -> tuple[float, float]:
@@ -221,7 +229,8 @@ def geojson_from_dict(root: Any, source: str = "<geojson>") -> MissionFile:
                 lat, lon = _point(f.get("geometry"), where)
                 x, y = position_from_file(frame, lat, lon, f"{where}.geometry")
             else:
-                x, y = _int(props, "x", pw, 0), _int(props, "y", pw, 0)
+                x = wire_int32(_int(props, "x", pw, 0), f"{pw}.x")
+                y = wire_int32(_int(props, "y", pw, 0), f"{pw}.y")
             z = _float(props, "altitude_m", pw)
             by_seq[seq] = MissionItem(
                 seq=seq,
@@ -264,6 +273,8 @@ def geojson_from_dict(root: Any, source: str = "<geojson>") -> MissionFile:
                 verts = tuple((float(c[1]), float(c[0])) for c in ring)
             except (TypeError, KeyError, IndexError, ValueError):
                 raise MissionFileError(f"{where}.geometry", None, "must be a Polygon") from None
+            for k, (la, lo) in enumerate(verts):
+                position_from_file(mavlink.MAV_FRAME_GLOBAL, la, lo, f"{where}.geometry.coordinates[0][{k}]")
             if len(verts) > 1 and verts[0] == verts[-1]:
                 verts = verts[:-1]
             polygons.append(FencePolygon(vertices_deg=verts, inclusion=bool(props.get("inclusion", True))))

@@ -10,6 +10,7 @@ gets the mission without it (the link layer drops it, as QGroundControl does).
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -198,8 +199,8 @@ def position_from_file(frame: int, p5: float, p6: float, where: str) -> tuple[in
         return deg_to_e7(p5), deg_to_e7(p6)
     scale = 1e4 if frame in _LOCAL_FRAMES else 1.0
     x, y = round(p5 * scale), round(p6 * scale)
-    if max(abs(x), abs(y)) > 2**31 - 1:
-        raise MissionFileError(where, [p5, p6], "position out of range for MISSION_ITEM_INT")
+    if max(x, y) > 2**31 - 1 or min(x, y) < -(2**31):
+        raise MissionFileError(where, [p5, p6], "position out of range for MISSION_ITEM_INT's int32")
     return int(x), int(y)
 
 
@@ -215,6 +216,24 @@ _LOCAL_FRAMES = frozenset(
         mavlink.MAV_FRAME_LOCAL_FLU,
     }
 )
+
+
+def wire_float(v: float, where: str) -> float:
+    """``v`` when MAVLink's float (float32) carries it: NaN and infinities pass (the protocol
+    has them; NaN is "unset" in a mission item's params), a finite value beyond float32's range
+    (about 3.4e38) is refused, as the wire could not carry it."""
+    try:
+        struct.pack("<f", v)
+    except OverflowError:
+        raise MissionFileError(where, v, "out of range for MAVLink's float32 (|value| <= 3.4028235e38)") from None
+    return v
+
+
+def wire_int32(v: int, where: str) -> int:
+    """``v`` when it fits MISSION_ITEM_INT's int32 x/y."""
+    if not -(2**31) <= v <= 2**31 - 1:
+        raise MissionFileError(where, v, "out of range for MISSION_ITEM_INT's int32")
+    return v
 
 
 def check_item_numbers(frame: int, command: int, current: int, autocontinue: int, where: str) -> None:
@@ -240,4 +259,6 @@ __all__ = [
     "flavour_of_firmware",
     "position_to_file",
     "position_from_file",
+    "wire_float",
+    "wire_int32",
 ]

@@ -48,6 +48,7 @@ from .model import (
     flavour_of_firmware,
     position_from_file,
     position_to_file,
+    wire_float,
 )
 from .textio import parse_json, read_text
 
@@ -163,7 +164,7 @@ def _param(v, name: str) -> float:
         return math.nan
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise MissionFileError(name, v, "must be a number or null")
-    return float(v)
+    return wire_float(float(v), name)
 
 
 def _latlon(v, name: str, need_alt: bool) -> tuple[float, ...]:
@@ -204,6 +205,7 @@ def plan_from_dict(root: Any, source: str = "<plan>") -> MissionFile:
     cruise = _get(m, "cruiseSpeed", "mission", "number", required=False)
     hover = _get(m, "hoverSpeed", "mission", "number", required=False)
     hlat, hlon, halt = _latlon(_get(m, "plannedHomePosition", "mission", list), "mission.plannedHomePosition", True)
+    wire_float(halt, "mission.plannedHomePosition[2]")
     home_x, home_y = position_from_file(mavlink.MAV_FRAME_GLOBAL, hlat, hlon, "mission.plannedHomePosition")
     items = [
         MissionItem(
@@ -273,6 +275,7 @@ def plan_from_dict(root: Any, source: str = "<plan>") -> MissionFile:
             radius = float(_get(circ, "radius", f"{where}.circle", "number"))
             if not math.isfinite(radius) or radius < 0:
                 raise MissionFileError(f"{where}.circle.radius", radius, "must be a finite number >= 0")
+            wire_float(radius, f"{where}.circle.radius")
             extra = c.get("mavplan_threat") if isinstance(c.get("mavplan_threat"), dict) else {}
             circles.append(
                 FenceCircle(
@@ -301,6 +304,7 @@ def plan_from_dict(root: Any, source: str = "<plan>") -> MissionFile:
             raise MissionFileError("rallyPoints.version", rversion, "unsupported rallyPoints version (2 is supported)")
         for i, pt in enumerate(_get(rally_obj, "points", "rallyPoints", list, required=False, default=[])):
             rally.append(_latlon(pt, f"rallyPoints.points[{i}]", True))
+            wire_float(rally[-1][2], f"rallyPoints.points[{i}][2]")
 
     return MissionFile(
         mission=Mission(tuple(items), MISSION),

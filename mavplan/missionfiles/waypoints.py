@@ -28,10 +28,12 @@ from pymavlink.dialects.v20 import common as mavlink
 from ..atomic import write_atomic
 from ..errors import MissionFileError
 from ..mission.items import MISSION, Mission, MissionItem
-from .model import MissionFile, check_item_numbers, position_from_file, position_to_file
+from .model import MissionFile, check_item_numbers, position_from_file, position_to_file, wire_float
 from .textio import read_text
 
 HEADER = "QGC WPL 110"
+_FLOAT_COLUMNS = ("param1", "param2", "param3", "param4", "z (altitude)")
+_FLOAT_COLUMN_NUMBERS = (5, 6, 7, 8, 11)
 
 
 def _num(v: float) -> str:
@@ -119,6 +121,8 @@ def parse_waypoints(text: str, source: str = "<text>") -> MissionFile:
             command = mavlink.MAV_CMD_NAV_WAYPOINT
         if math.isinf(p7):
             raise MissionFileError(where, p7, "altitude must be finite")
+        for col, (name, v) in enumerate(zip(_FLOAT_COLUMNS, (p1, p2, p3, p4, p7))):
+            wire_float(v, f"{where}: {name} (column {_FLOAT_COLUMN_NUMBERS[col]})")
         x, y = position_from_file(frame, p5, p6, where)
         items.append(
             MissionItem(
