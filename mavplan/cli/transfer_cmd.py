@@ -192,7 +192,17 @@ def _prepare(args):
     return build, f"{args.source}: {len(mf.mission)} mission items in the file (home included)"
 
 
+def _check_link_options(args) -> None:
+    """The connection string and the times, before any work (exit 2)."""
+    from ..mavlink.connection import parse_connection
+
+    parse_connection(args.connect, "--connect")
+    check_positive("--wait", args.wait)
+    check_positive("--timeout", args.timeout)
+
+
 def run_upload(args) -> int:
+    _check_link_options(args)
     build, label = _prepare(args)
     link, client = _open(args)
     with link:
@@ -263,6 +273,7 @@ def run_download(args) -> int:
     from ..missionfiles import MissionFile, write_mission_file
     from .outputs import check_output
 
+    _check_link_options(args)
     check_output(args.output, "--output", _DOWNLOAD_SUFFIXES[args.mission_type], f"a {args.mission_type} download")
     link, client = _open(args)
     with link:

@@ -7,7 +7,11 @@ Connection strings are pymavlink's (as MAVProxy's ``--master`` takes them):
   ``--listen udpin:127.0.0.1:14550`` is reached with ``udpout:127.0.0.1:14550``);
 - ``tcp:HOST:PORT``    connect to a TCP server (ArduPilot SITL: ``tcp:127.0.0.1:5760``);
 - ``tcpin:HOST:PORT``  accept one TCP client;
-- ``serial:DEVICE[:BAUD]`` or a plain device path (``/dev/ttyACM0``, ``COM3``) for a serial port.
+- ``serial:DEVICE[:BAUD]`` or a plain device path (``/dev/ttyACM0``, ``COM3``) for a serial port
+  (pyserial, 57600 baud unless given).
+
+Strings are parsed and checked by :mod:`mavplan.mavlink.endpoint` (re-exported here:
+:class:`Endpoint`, :func:`parse_connection`) before anything is opened.
 
 MAVLink 2 is forced: ``MAVLINK20`` is set before pymavlink's ``mavutil`` is imported (and the
 dialect reloaded if ``mavutil`` was imported earlier without it), so every message goes out as
@@ -34,6 +38,7 @@ from dataclasses import dataclass, field
 
 from ..errors import InputError, MavplanError
 from ..mission.flavour import Flavour
+from .endpoint import Endpoint, parse_connection
 from .signing import setup_signing
 
 os.environ["MAVLINK20"] = "1"
@@ -55,68 +60,19 @@ class LinkError(MavplanError):
     """The link could not be opened, or no autopilot answered on it (exit code 1)."""
 
 
-@dataclass(frozen=True)
-class Endpoint:
-    """A parsed connection string: ``kind`` is udpin, udpout, tcp, tcpin or serial."""
-
-    kind: str
-    host: str = ""
-    port: int = 0
-    device: str = ""
-    baud: int = 57600
-
-    def device_string(self) -> str:
-        """The string pymavlink's ``mavlink_connection`` takes."""
-        if self.kind == "serial":
-            return self.device
-        return f"{self.kind}:{self.host}:{self.port}"
-
-
-def parse_connection(text: str, field_name: str = "connect", baud: int = 57600) -> Endpoint:
-    """Parse a connection string (see the module doc); a malformed one raises InputError."""
-    if not isinstance(text, str) or not text.strip():
-        raise InputError(field_name, text, "empty connection string")
-    text = text.strip()
-    kind, sep, rest = text.partition(":")
-    if sep and kind in ("udpin", "udpout", "udp", "tcp", "tcpin"):
-        host, sep2, port_s = rest.rpartition(":")
-        if not sep2 or not host:
-            raise InputError(field_name, text, f"expected {kind}:HOST:PORT")
-        try:
-            port = int(port_s)
-        except ValueError:
-            raise InputError(field_name, text, "the port is not a number") from None
-        if not 0 <= port <= 65535:
-            raise InputError(field_name, text, "the port must be in 0..65535")
-        if kind == "udp":  # pymavlink's legacy form: listen
-            kind = "udpin"
-        return Endpoint(kind, host, port)
-    if sep and kind == "serial":
-        dev, _, b = rest.rpartition(":")
-        if dev and b.isdigit():
-            return Endpoint("serial", device=dev, baud=int(b))
-        return Endpoint("serial", device=rest, baud=baud)
-    if text.startswith("/dev/") or text.upper().startswith("COM") or os.path.exists(text):
-        dev, _, b = text.partition(",")
-        return Endpoint("serial", device=dev, baud=int(b) if b.isdigit() else baud)
-    raise InputError(
-        field_name,
-        text,
-        "unknown connection string; use udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
-        "tcpin:HOST:PORT or serial:DEVICE[:BAUD]",
-    )
-
-
 def open_mavfile(
     endpoint: Endpoint | str,
     *,
     source_system: int = GCS_SYSTEM_ID,
     source_component: int = GCS_COMPONENT_ID,
     dialect=None,
+    field_name: str = "connect",
 ) -> mavutil.mavfile:
     """A pymavlink connection for ``endpoint``, MAVLink 2. ``dialect`` is an optional generated
-    dialect module (pymavlink mavgen output) to encode and decode with instead of ardupilotmega."""
-    ep = parse_connection(endpoint) if isinstance(endpoint, str) else endpoint
+    dialect module (pymavlink mavgen output) to encode and decode with instead of ardupilotmega.
+    A port that cannot be opened is a LinkError naming it (exit 1); a device that is no serial
+    port (not a terminal) an InputError naming ``field_name``."""
+    ep = parse_connection(endpoint, field_name) if isinstance(endpoint, str) else endpoint
     if ep.kind == "udpin" and ep.port:
         _check_udp_free(ep)
     try:
@@ -129,6 +85,8 @@ def open_mavfile(
                 ep.device_string(), source_system=source_system, source_component=source_component, retries=3
             )
     except (OSError, ValueError) as e:
+        if ep.kind == "serial":
+            raise _serial_error(ep, e, field_name) from None
         raise LinkError(f"cannot open {ep.device_string()}: {e}") from None
     if dialect is not None:
         conn.mav = dialect.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
@@ -136,6 +94,27 @@ def open_mavfile(
     conn.WIRE_PROTOCOL_VERSION = "2.0"
     conn.first_byte = False  # no auto-switching: we speak MAVLink 2 from the first byte
     return conn
+
+
+def _serial_error(ep: Endpoint, e: Exception, field_name: str) -> MavplanError:
+    """What pyserial's failure to open ``ep`` means: no such port (exit 1), or a device that is
+    not a terminal (exit 2: pyserial cannot configure it, "Inappropriate ioctl for device")."""
+    errno_ = getattr(e, "errno", None)
+    if errno_ is None and not os.path.exists(ep.device):
+        errno_ = 2
+    if errno_ is not None:
+        return LinkError(f"cannot open serial port {ep.device}: {os.strerror(errno_)}")
+    try:
+        fd = os.open(ep.device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    except OSError as oe:
+        return LinkError(f"cannot open serial port {ep.device}: {oe.strerror or oe}")
+    try:
+        tty = os.isatty(fd)
+    finally:
+        os.close(fd)
+    if not tty:
+        return InputError(field_name, ep.device, f"{ep.device} is not a serial device (not a terminal)")
+    return LinkError(f"cannot open serial port {ep.device}: {e}")
 
 
 def _check_udp_free(ep: Endpoint) -> None:
@@ -327,7 +306,9 @@ def open_link(
     (:func:`mavplan.mavlink.signing.setup_signing`). Raises InputError for a malformed string (naming
     ``field_name``) and LinkError when the port cannot be opened or no autopilot answers in time."""
     ep = parse_connection(connect, field_name, baud=baud)
-    conn = open_mavfile(ep, source_system=source_system, source_component=source_component, dialect=dialect)
+    conn = open_mavfile(
+        ep, source_system=source_system, source_component=source_component, dialect=dialect, field_name=field_name
+    )
     try:
         if signing_key is not None:
             setup_signing(conn, signing_key)
