@@ -69,7 +69,7 @@ def field_axes(plt, field: ThreatField, scenario, label: str = "kill probability
     lo, hi = scenario.area.lower_km, scenario.area.upper_km
     fig, ax = plt.subplots(figsize=(8, 8), dpi=100)
     X, Y, P = kill_probability_grid(field, lo, hi, n=n, worst=scenario.aggregation == "worst")
-    im = ax.pcolormesh(X, Y, P, shading="auto", cmap="Greys", vmin=0, vmax=1)
+    im = ax.pcolormesh(X, Y, P, shading="auto", cmap="Greys", vmin=0, vmax=1, rasterized=True)  # PDF, SVG: one image
     fig.colorbar(im, ax=ax, shrink=0.8, label=label)
     return fig, ax
 
