@@ -142,3 +142,21 @@ def test_the_cli_builds_its_parser_without_loading_the_planning_kernels():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"
+
+
+def test_plan_table_shows_small_survivabilities_so_they_can_be_compared(tmp_path, capsys):
+    """A route through a field of sure kills: S far below 0.0001 is printed with 4 significant
+    digits (9.000e-37), not as 0.0000."""
+    grid = "".join(
+        f"[[threats]]\nx_km = {x}\ny_km = {y}\nsigma_km = 4.0\npk_max = 0.95\n"
+        for x in range(0, 31, 5)
+        for y in range(0, 31, 5)
+    )
+    p = write(tmp_path, GOOD.split("[[threats]]")[0] + grid)
+    assert main(["plan", str(p), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)["optimized"]["survivability"]
+    assert 0.0 < s < 1e-4
+    assert main(["plan", str(p)]) == 0
+    total = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("Total"))
+    before, after = (float(v) for v in total.split()[1:])
+    assert "0.0000" not in total and after == pytest.approx(s, rel=1e-3) and before > 0
