@@ -1,7 +1,9 @@
 """``mavplan fly SCENARIO``: plan, upload, fly, and replan live on threat messages (docs/fly.md).
 
 Exit codes: 0 the vehicle reached the goal; 1 a link or runtime failure, or the goal not
-reached within ``--timeout``; 2 bad input (scenario, options, key).
+reached within ``--timeout``; 2 bad input (scenario, options, key, an output path that cannot
+be written: ``--plot`` and ``--events`` are checked before anything starts); 130 Ctrl-C and 143
+SIGTERM, after the summary, the events and the plot are written.
 """
 
 from __future__ import annotations

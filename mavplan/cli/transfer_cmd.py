@@ -11,8 +11,10 @@
 - ``mavplan clear --connect STR [--type mission|fence|rally|all]``.
 
 Exit codes: 0 done; 1 the transfer or the link failed (the message names the TransferResult,
-e.g. ``TIMEOUT``, or says that no autopilot answered); 2 usage or input error (a bad
-connection string, a bad or unknown file, a bad value), naming the field and the value.
+e.g. ``TIMEOUT``, or says that no autopilot answered, or names the serial port that is not
+there); 2 usage or input error (a bad connection string, a bad or unknown file, a bad value,
+an output path that cannot be written), naming the field and the value, checked before the
+link is opened; 130 Ctrl-C, 143 SIGTERM (the link closed, no file half written).
 """
 
 from __future__ import annotations
