@@ -22,7 +22,9 @@ second afterwards whenever the link is read, it sends a GCS HEARTBEAT, which als
 
 A :class:`Link` is used from one thread at a time (pymavlink's encoder is not thread-safe).
 Messages the caller does not ask for still pass through pymavlink's ``message_hooks`` and its
-``messages`` table, so telemetry can be followed during a transfer.
+``messages`` table, so telemetry can be followed during a transfer. No message ends a read: an
+exception raised in pymavlink's parser or a message hook is counted in ``Link.errors``
+(:mod:`.handler_errors`), logged once per kind, and reading goes on.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from dataclasses import dataclass, field
 
 from ..errors import InputError, MavplanError
 from ..mission.flavour import Flavour
+from .handler_errors import HandlerErrors, recv_guarded
 from .signing import setup_signing
 
 os.environ["MAVLINK20"] = "1"
@@ -168,6 +171,7 @@ class Link:
     ``target_system`` / ``target_component`` come from the autopilot's HEARTBEAT; ``autopilot``
     and ``mav_type`` are its MAV_AUTOPILOT and MAV_TYPE values. ``watch`` (a
     :class:`~.watch.VehicleWatch`, set by :func:`open_link`) follows what the autopilot reports.
+    ``errors`` counts the exceptions of message handlers caught on this link.
     """
 
     conn: mavutil.mavfile
@@ -179,6 +183,11 @@ class Link:
     heartbeat_period_s: float = HEARTBEAT_PERIOD_S
     _next_heartbeat: float = field(default=0.0, repr=False)
     watch: object = field(default=None, repr=False)
+    errors: HandlerErrors = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if self.errors is None:
+            self.errors = HandlerErrors(f"link {self.description or 'to the vehicle'}")
 
     @property
     def flavour(self) -> Flavour:
@@ -229,7 +238,7 @@ class Link:
             now = time.monotonic()
             self.heartbeat_tick(now)
             try:
-                m = self.conn.recv_msg()
+                m = recv_guarded(self.conn, self.errors)
             except OSError as e:
                 raise LinkError(f"{self.description or 'link'}: {e}") from None
             if m is None:
@@ -255,7 +264,7 @@ class Link:
         n = 0
         while True:
             try:
-                m = self.conn.recv_msg()
+                m = recv_guarded(self.conn, self.errors)
             except OSError:
                 return n
             if m is None:
@@ -286,12 +295,13 @@ def wait_autopilot(conn, timeout_s: float, target_system: int | None = None, hea
     A GCS HEARTBEAT goes out every ``heartbeat_period_s`` meanwhile."""
     deadline = time.monotonic() + timeout_s
     next_hb = 0.0
+    errors = HandlerErrors("waiting for the autopilot")
     while True:
         now = time.monotonic()
         if now >= next_hb:
             send_gcs_heartbeat(conn)
             next_hb = now + heartbeat_period_s
-        m = conn.recv_msg()
+        m = recv_guarded(conn, errors)
         if m is None:
             remaining = deadline - time.monotonic()
             if remaining <= 0:

@@ -7,8 +7,13 @@ decodes, also those read while a transfer or a command owns the link. Units: deg
 (altitudes AMSL unless named ``_rel_``), seconds of the monotonic clock.
 
 STATUSTEXT: PX4 sends a long text in 50-character chunks with the same ``id``; they are joined
-(the MAVLink STATUSTEXT definition). PX4 sends STATUSTEXT only once it has heard a ground
-station's HEARTBEAT on the link (``STATUSTEXT.hpp``), which :class:`~.connection.Link` sends.
+(the MAVLink STATUSTEXT definition), at most :data:`MAX_OPEN_TEXTS` texts at a time. PX4 sends
+STATUSTEXT only once it has heard a ground station's HEARTBEAT on the link (``STATUSTEXT.hpp``),
+which :class:`~.connection.Link` sends.
+
+Positions out of range (a latitude beyond 90 degrees, a longitude beyond 180) are not positions
+and are ignored. The hook's exceptions are counted in the link's ``errors``
+(:mod:`.handler_errors`), never raised into the read.
 """
 
 from __future__ import annotations
@@ -20,6 +25,13 @@ from dataclasses import dataclass
 from .modes import mode_table
 
 SAFETY_ARMED = 128  # MAV_MODE_FLAG_SAFETY_ARMED
+#: Chunked STATUSTEXTs being joined at a time (a flood of ids cannot grow memory).
+MAX_OPEN_TEXTS = 16
+
+
+def in_range(lat_e7: int, lon_e7: int) -> bool:
+    """Whether degE7 ``lat_e7``, ``lon_e7`` are within +-90 and +-180 degrees."""
+    return abs(lat_e7) <= 900_000_000 and abs(lon_e7) <= 1_800_000_000
 
 
 @dataclass(frozen=True)
@@ -59,11 +71,12 @@ class VehicleWatch:
         self.position: tuple[float, float, float] | None = None  # lat_deg, lon_deg, alt_rel_m
         self.texts: deque[StatusText] = deque(maxlen=keep_texts)
         self._chunks: dict[int, list[str]] = {}
-        link.conn.message_hooks.append(self._hook)
+        self._guarded = link.errors.hook(self._hook)
+        link.conn.message_hooks.append(self._guarded)
 
     def detach(self) -> None:
         try:
-            self.link.conn.message_hooks.remove(self._hook)
+            self.link.conn.message_hooks.remove(self._guarded)
         except ValueError:
             pass
 
@@ -98,10 +111,10 @@ class VehicleWatch:
                 getattr(m, "mission_mode", None),
                 now,
             )
-        elif t == "HOME_POSITION":
+        elif t == "HOME_POSITION" and in_range(m.latitude, m.longitude):
             self.home = (m.latitude / 1e7, m.longitude / 1e7, m.altitude / 1000.0)
             self.home_s = now
-        elif t == "GLOBAL_POSITION_INT" and (m.lat or m.lon):  # 0, 0: no position yet
+        elif t == "GLOBAL_POSITION_INT" and (m.lat or m.lon) and in_range(m.lat, m.lon):  # 0, 0: no fix yet
             self.position = (m.lat / 1e7, m.lon / 1e7, m.relative_alt / 1000.0)
         elif t == "STATUSTEXT":
             self._text(m, now)
@@ -111,6 +124,8 @@ class VehicleWatch:
         text = text.rstrip("\x00")
         tid, chunk = getattr(m, "id", 0), getattr(m, "chunk_seq", 0)
         if tid:
+            if tid not in self._chunks and len(self._chunks) >= MAX_OPEN_TEXTS:
+                del self._chunks[next(iter(self._chunks))]  # the oldest text still open
             parts = self._chunks.setdefault(tid, [])
             if chunk == 0:
                 parts.clear()

@@ -4,18 +4,25 @@ vehicle, the lossy relay and the replanner's threats link share.
 A subclass sets ``self._stop = threading.Event()`` and ``self._conn`` (or overrides
 :meth:`_close` for other sockets), opens its sockets in ``start`` and then calls
 :meth:`_spawn`; its ``_run`` loops until ``self._stop`` is set. :meth:`stop` joins the thread
-and closes what it holds, so nothing is left behind; ``with`` starts and stops it.
-:class:`EndpointWorker` adds the reading side of an endpoint that answers as a vehicle.
+and closes what it holds, so nothing is left behind; ``with`` starts and stops it. Should
+``_run`` ever raise, the thread ends with the exception in :attr:`ThreadWorker.error` (and
+logged): :attr:`ThreadWorker.running` is then False, which is how an owner notices.
+:class:`EndpointWorker` adds the reading side of an endpoint that answers as a vehicle: no
+message ends its loop (:mod:`.handler_errors`).
 """
 
 from __future__ import annotations
 
+import logging
 import select
 import socket
 import threading
 import time
 
 from .connection import Endpoint
+from .handler_errors import HandlerErrors, recv_guarded
+
+log = logging.getLogger(__name__)
 
 
 def peer_connect_string(endpoint: Endpoint, address: tuple[str, int] | None) -> str:
@@ -36,11 +43,21 @@ class ThreadWorker:
 
     _thread: threading.Thread | None = None
     _conn = None
+    #: the exception that ended the thread, if one did
+    error: BaseException | None = None
 
     def _spawn(self, name: str) -> None:
         self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self.error = None
+        self._thread = threading.Thread(target=self._main, name=name, daemon=True)
         self._thread.start()
+
+    def _main(self) -> None:
+        try:
+            self._run()
+        except BaseException as e:  # reported through .error and .running
+            self.error = e
+            log.error("%s stopped: %s: %s", threading.current_thread().name, type(e).__name__, e, exc_info=e)
 
     @property
     def running(self) -> bool:
@@ -74,22 +91,32 @@ class EndpointWorker(ThreadWorker):
     simulated vehicle, the threats link). :meth:`_read_all` hands every waiting message to
     ``self._handle(m)`` and greets a new ground station at once with ``self._send_heartbeat()``;
     on ``tcpin`` a client that went away is dropped so that the next one is accepted
-    (pymavlink's tcpin does not notice). A subclass sets ``self.endpoint`` (an Endpoint) and
-    defines ``_handle`` and ``_send_heartbeat``."""
+    (pymavlink's tcpin does not notice). An exception raised while a message is read or handled
+    is counted in :attr:`handler_errors` and logged once per kind; the loop goes on. A subclass
+    sets ``self.endpoint`` (an Endpoint) and defines ``_handle`` and ``_send_heartbeat``."""
 
     _known_clients = 0
+    _handler_errors: HandlerErrors | None = None
+
+    @property
+    def handler_errors(self) -> HandlerErrors:
+        """The errors of message handlers caught in this loop (:class:`~.handler_errors.HandlerErrors`)."""
+        if self._handler_errors is None:
+            self._handler_errors = HandlerErrors(f"{type(self).__name__}[{self.endpoint.device_string()}]")
+        return self._handler_errors
 
     def _read_all(self, conn, limit: int = 1000) -> None:
         if self.endpoint.kind == "tcpin":
             self._tcp_eof_check(conn)
+        errors = self.handler_errors
         for _ in range(limit):
             try:
-                m = conn.recv_msg()
+                m = recv_guarded(conn, errors)
             except OSError:
                 break
             if m is None:
                 break
-            self._handle(m)
+            errors.call(self._handle, m)
         if self.endpoint.kind == "tcpin":
             clients = 0 if getattr(conn, "port", None) is None else 1
         else:

@@ -72,7 +72,6 @@ class ThreatLink(EndpointWorker):
         self.store = MissionStore()
         self.queue: deque = deque()
         self.dropped = 0
-        self.error: BaseException | None = None
         self.address = None
         self.server: MissionServer | None = None
         self._wake_r, self._wake_w = socket.socketpair()
@@ -149,18 +148,15 @@ class ThreatLink(EndpointWorker):
     def _run(self) -> None:
         conn = self._conn
         next_hb = 0.0
-        try:
-            while not self._stop.is_set():
-                self._read_all(conn)
-                self._signing_rejections()
-                now = time.monotonic()
-                if now >= next_hb:
-                    self._send_heartbeat()
-                    next_hb = now + self.heartbeat_period_s
-                self.server.tick(now)
-                self._wait(conn, 0.02)
-        except BaseException as e:  # pragma: no cover - reported through .error
-            self.error = e
+        while not self._stop.is_set():
+            self._read_all(conn)
+            self._signing_rejections()
+            now = time.monotonic()
+            if now >= next_hb:
+                self._send_heartbeat()
+                next_hb = now + self.heartbeat_period_s
+            self.server.tick(now)
+            self._wait(conn, 0.02)
 
     def _signing_rejections(self) -> None:
         g = guard_of(self._conn)
@@ -193,7 +189,7 @@ class ThreatLink(EndpointWorker):
         if cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             result, version = mavlink.MAV_RESULT_ACCEPTED, True
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            wanted = int(m.param1)
+            wanted = m.param1  # a float (NaN matches nothing)
             if wanted == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
                 result, version = mavlink.MAV_RESULT_ACCEPTED, True
             elif wanted == mavlink.MAVLINK_MSG_ID_HEARTBEAT:

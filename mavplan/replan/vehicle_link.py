@@ -5,7 +5,9 @@ The Inbox is a pymavlink message hook, so it sees every message the connection d
 including those read while a mission transfer owns the link (the transfer client drops what it
 did not ask for, the hook still has it): the vehicle's GLOBAL_POSITION_INT, MISSION_CURRENT and
 MISSION_ITEM_REACHED, and THREAT messages from anyone on the link, queued (bounded) with their
-receive time for the replan loop.
+receive time for the replan loop. A position out of range is not a position and is ignored; the
+hook's exceptions are counted in the link's ``errors`` and logged once per kind
+(:mod:`mavplan.mavlink.handler_errors`), never raised into a read.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import time
 from collections import deque
 
 from ..mavlink.connection import Link
+from ..mavlink.handler_errors import recv_guarded
+from ..mavlink.watch import in_range
 from .track import Track
 
 
@@ -41,11 +45,12 @@ class Inbox:
         #: the flown track is recorded from the mission's start (before it, an ArduPlane without
         #: a GPS fix reports positions near 0, 0)
         self.recording = False
-        link.conn.message_hooks.append(self._hook)
+        self._guarded = link.errors.hook(self._hook)
+        link.conn.message_hooks.append(self._guarded)
 
     def detach(self) -> None:
         try:
-            self.link.conn.message_hooks.remove(self._hook)
+            self.link.conn.message_hooks.remove(self._guarded)
         except ValueError:
             pass
 
@@ -61,8 +66,8 @@ class Inbox:
             return
         self.last_rx_s = self.clock()
         if t == "GLOBAL_POSITION_INT":
-            if m.lat == 0 and m.lon == 0:
-                return  # no position yet (ArduPlane reports 0, 0 before its GPS fix)
+            if (m.lat == 0 and m.lon == 0) or not in_range(m.lat, m.lon):
+                return  # no position yet (ArduPlane reports 0, 0 before its GPS fix), or none at all
             lat, lon = m.lat / 1e7, m.lon / 1e7
             self.position_deg = (lat, lon)
             if self.recording:
@@ -90,7 +95,7 @@ class Inbox:
             except (OSError, ValueError):  # pragma: no cover
                 time.sleep(wait_s)
         for _ in range(10_000):
-            if conn.recv_msg() is None:
+            if recv_guarded(conn, self.link.errors) is None:
                 break
 
     def take_threats(self) -> list:

@@ -2,17 +2,30 @@
 COMMAND_ACK), SET_MODE, MISSION_SET_CURRENT and the parameter requests, as a mixin of
 :class:`~.vehicle.SimVehicle`. What each command does is the autopilot's
 (:class:`~.behaviour.Behaviour`: :mod:`.ardupilot`, :mod:`.px4`); this module decodes and
-answers. Commands it does not know are answered MAV_RESULT_UNSUPPORTED.
+answers. Commands it does not know are answered MAV_RESULT_UNSUPPORTED; a parameter that must
+be a number and is not (NaN, infinite, or beyond what its field can hold: a message id, a base
+mode, an altitude) makes the command MAV_RESULT_DENIED, "supported but with invalid
+parameters", before anything changes.
 """
 
 from __future__ import annotations
 
+import math
+
 from ..mavlink.connection import mavlink
+from ..mavlink.server_rules import ALT_MAX_M
 from ..mission.flavour import Flavour
 from .behaviour import ACCEPTED, DENIED, FAILED, FORCE_MAGIC, MISSION_ITEM_REACHED, UNSUPPORTED
 from .flight import Home
 
 _C = mavlink
+#: The largest MAVLink 2 message id (24 bits).
+MAX_MSG_ID = 2**24 - 1
+
+
+def whole(v: float, lo: int, hi: int) -> int | None:
+    """``v`` as an int when it is a finite number in [lo, hi], else None."""
+    return int(v) if math.isfinite(v) and lo <= v <= hi else None
 
 
 class VehicleCommands:
@@ -39,14 +52,16 @@ class VehicleCommands:
         ap, f = self.ap, self.flight
         after = None
         if cmd == _C.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = int(p[1]) == FORCE_MAGIC
-            result = ap.arm(force) if p[0] >= 0.5 else ap.disarm(force)
+            force = p[1] == FORCE_MAGIC
+            result = DENIED if not math.isfinite(p[0]) else ap.arm(force) if p[0] >= 0.5 else ap.disarm(force)
         elif cmd == _C.MAV_CMD_DO_SET_MODE:
-            result = ap.set_mode(int(p[0]), p[1], p[2])
+            base = whole(p[0], 0, 255)
+            ok = base is not None and math.isfinite(p[1]) and math.isfinite(p[2])
+            result = ap.set_mode(base, p[1], p[2]) if ok else DENIED
         elif cmd == _C.MAV_CMD_MISSION_START:
             result = ap.mission_start(p[0], p[1])
         elif cmd == _C.MAV_CMD_DO_SET_MISSION_CURRENT:
-            result = ap.do_set_mission_current(p[0], p[1])
+            result = ap.do_set_mission_current(p[0], p[1]) if math.isfinite(p[0]) else DENIED
             if result == ACCEPTED:
                 after = self.send_mission_current
         elif cmd == _C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
@@ -56,16 +71,20 @@ class VehicleCommands:
         elif cmd == _C.MAV_CMD_GET_HOME_POSITION:
             result, after = (ACCEPTED if f.home else FAILED), self.send_home
         elif cmd == _C.MAV_CMD_REQUEST_MESSAGE:
-            after = self._requestable().get(int(p[0]))
+            msg_id = whole(p[0], 0, MAX_MSG_ID)
+            after = self._requestable().get(msg_id)
             result = ACCEPTED if after is not None else (FAILED if self.flavour is Flavour.ARDUPILOT else UNSUPPORTED)
+            result = DENIED if msg_id is None else result
         elif cmd == _C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             result, after = ACCEPTED, self.send_version
         elif cmd == _C.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self.set_interval(int(p[0]), p[1])
+            msg_id = whole(p[0], 0, MAX_MSG_ID)
+            result = DENIED if msg_id is None else self.set_interval(msg_id, p[1])
         elif cmd == _C.MAV_CMD_GET_MESSAGE_INTERVAL:
-            msg_id = int(p[0])
-            result = ACCEPTED
-            after = lambda: self._conn.mav.message_interval_send(msg_id, self.interval_us(msg_id))
+            msg_id = whole(p[0], 0, 65535)  # MESSAGE_INTERVAL.message_id is a uint16
+            result = ACCEPTED if msg_id is not None else DENIED
+            if msg_id is not None:
+                after = lambda: self._conn.mav.message_interval_send(msg_id, self.interval_us(msg_id))
         else:
             result = UNSUPPORTED
         self._ack_command(m, cmd, result)
@@ -89,7 +108,7 @@ class VehicleCommands:
         f = self.flight
         if p[0] >= 0.5 and f.has_position:
             f.set_home(Home(f.lat_deg, f.lon_deg, (f.home.alt_m if f.home else 0.0)))
-        elif p[0] < 0.5 and abs(p[4]) <= 90 and abs(p[5]) <= 180 and (p[4] or p[5]):
+        elif p[0] < 0.5 and abs(p[4]) <= 90 and abs(p[5]) <= 180 and (p[4] or p[5]) and abs(p[6]) < ALT_MAX_M:
             f.set_home(Home(float(p[4]), float(p[5]), float(p[6])))
         else:
             return DENIED

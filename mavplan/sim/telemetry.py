@@ -83,9 +83,9 @@ class VehicleTelemetry:
         return mavlink.MAV_RESULT_ACCEPTED
 
     def interval_us(self, msg_id: int) -> int:
-        """MESSAGE_INTERVAL's interval: -1 when not sent."""
+        """MESSAGE_INTERVAL's interval: -1 when not sent (at most what its int32 holds)."""
         sim = self._intervals.get(msg_id)
-        return -1 if sim is None else int(round(sim * 1e6))
+        return -1 if sim is None else min(int(round(sim * 1e6)), 2**31 - 1)
 
     def _on_request_data_stream(self, m) -> None:
         """ArduPilot's REQUEST_DATA_STREAM: a rate in Hz for a group of messages, or stop."""

@@ -198,7 +198,6 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
         self._stop = threading.Event()
         self._started = threading.Event()
         self.address: tuple[str, int] | None = None
-        self.error: BaseException | None = None
         self._gcs_seen = False
         self._text_id = 0
         self._boot = time.monotonic()
@@ -351,26 +350,23 @@ class SimVehicle(VehicleCommands, VehicleTelemetry, EndpointWorker):
         now = time.monotonic()
         last_step = now
         self._started.set()
-        try:
-            while not self._stop.is_set():
-                self._read_all(conn)
-                now = time.monotonic()
-                with self._lock:
-                    self.ap.tick()
-                    if now - last_step >= self.step_period_s:
-                        events = self.flight.step((now - last_step) * self.speedup)
-                        last_step = now
-                        for ev in events:
-                            self.ap.on_event(ev)
-                    self._send_streams(now)
-                    self.server.tick(now)
-                    wake = min(self._next_stream_due(), last_step + self.step_period_s)
-                    due = self.server.next_deadline()
-                if due is not None:
-                    wake = min(wake, due)
-                self._wait(conn, max(0.0, min(wake - time.monotonic(), 0.05)))
-        except BaseException as e:  # pragma: no cover - reported through .error
-            self.error = e
+        while not self._stop.is_set():
+            self._read_all(conn)
+            now = time.monotonic()
+            with self._lock:
+                self.ap.tick()
+                if now - last_step >= self.step_period_s:
+                    events = self.flight.step((now - last_step) * self.speedup)
+                    last_step = now
+                    for ev in events:
+                        self.ap.on_event(ev)
+                self._send_streams(now)
+                self.server.tick(now)
+                wake = min(self._next_stream_due(), last_step + self.step_period_s)
+                due = self.server.next_deadline()
+            if due is not None:
+                wake = min(wake, due)
+            self._wait(conn, max(0.0, min(wake - time.monotonic(), 0.05)))
 
     # -- messages --------------------------------------------------------------------------
     def _handle(self, m) -> None:
