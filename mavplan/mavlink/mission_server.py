@@ -7,6 +7,10 @@ home as item 0 of a download) or PX4's (``src/modules/mavlink/mavlink_mission.cp
 MISSION_REQUEST_INT, one transfer at a time for every type and for downloads, atomic commit,
 no commit of an unchanged mission, silent give-up); row by row in ``docs/link.md``.
 
+A mission type other than MISSION, FENCE and RALLY is answered as ArduPilot answers it, for
+every flavour (:func:`~.server_rules.unknown_type_answer`): MISSION_ACK MAV_MISSION_UNSUPPORTED,
+or nothing to a request for an item.
+
 Used by the simulated vehicle and the threats link; it owns no socket: it reads messages given
 to :meth:`MissionServer.handle`, sends with a pymavlink encoder, and keeps time in :meth:`tick`
 (in its clock's seconds: timers given here are already divided by any speedup). Items are
@@ -21,22 +25,31 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import replace
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..mission.flavour import Flavour
 from ..mission.items import MISSION, Mission, MissionItem
-from ..mission.wire import MISSION_TYPES, item_float_fields, item_from_message, item_int_fields
+from ..mission.wire import MISSION_TYPES, item_from_message
 from .mission_store import Download, MissionStore, ServerStats, Upload, same_items
-from .server_rules import NO_DEVIATIONS, Deviations, OneTransfer, check_item, rules_of
+from .server_download import DownloadSide
+from .server_rules import (
+    NO_DEVIATIONS,
+    Deviations,
+    OneTransfer,
+    check_item,
+    check_legacy_xy,
+    known_mission_type,
+    rules_of,
+    unknown_type_answer,
+)
 
 DEFAULT_MAX_ITEMS = 10000
 log = logging.getLogger(__name__)
 _OK, _ERR = mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_ERROR
 
 
-class MissionServer(OneTransfer):
+class MissionServer(DownloadSide, OneTransfer):
     """The vehicle's mission protocol endpoint (see the module doc).
 
     ``mav``: a pymavlink encoder; ``system_id``/``component_id``: the vehicle's ids (only
@@ -104,14 +117,24 @@ class MissionServer(OneTransfer):
     # -- dispatch --------------------------------------------------------------------------
     def handle(self, m) -> bool:
         """Take one received message; True when it belonged to the mission protocol."""
-        handler = _HANDLERS.get(m.get_type())
+        t = m.get_type()
+        handler = _HANDLERS.get(t)
         if handler is None:
             return False
         if getattr(m, "target_system", 0) not in (0, self.system_id):
             return True
         if getattr(m, "target_component", 0) not in (0, self.component_id):
             return True
-        handler(self, m, (m.get_srcSystem(), m.get_srcComponent()), self.clock())
+        sender, mt = (m.get_srcSystem(), m.get_srcComponent()), getattr(m, "mission_type", MISSION)
+        if t == "MISSION_ITEM" and (bad := check_legacy_xy(m)) != _OK:
+            self._ack(sender, bad, mt)  # convert_MISSION_ITEM_to_MISSION_ITEM_INT: before anything else
+            return True
+        if not known_mission_type(t, mt):
+            answer = unknown_type_answer(t)
+            if answer is not None:
+                self._ack(sender, answer, mt)
+            return True
+        handler(self, m, sender, self.clock())
         return True
 
     @property
@@ -302,68 +325,6 @@ class MissionServer(OneTransfer):
     def _on_ack(self, m, sender, now) -> None:
         if self.rules.cancel_by_ack:  # (ArduPilot: "not used", GCS_MAVLINK::handle_common_mission_message)
             self._one_ack(m, getattr(m, "mission_type", MISSION), sender, now)
-
-    # -- download --------------------------------------------------------------------------
-    def _item_at(self, mission: Mission, seq: int) -> MissionItem | None:
-        if self.rules.home_at_seq0 and mission.mission_type == MISSION and seq == 0:
-            home = self.home_item()
-            if home is None:
-                home = MissionItem(0, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT)
-            return replace(home, seq=0, current=0, autocontinue=1)
-        return mission[seq] if seq < len(mission) else None
-
-    def _on_request_list(self, m, sender, now) -> None:
-        mt = getattr(m, "mission_type", MISSION)
-        if mt not in MISSION_TYPES:
-            return self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mt)
-        if not self.rules.one_transfer and mt in self._uploads:
-            return self._deny(sender, mt)
-        if self.rules.one_transfer and self._busy_list(mt, sender):
-            return
-        if not self.deviations.take_list(mt):
-            return
-        d = Download(self.store.get(mt), now, sender)
-        if self.rules.one_transfer:
-            self._sendlist = (mt, d)
-            self._done = (sender, mt, 0)
-        else:
-            self._downloads[(sender, mt)] = d
-        self.stats.downloads += 1
-        self.mav.mission_count_send(sender[0], sender[1], len(d.mission), mt)
-
-    def _on_request(self, m, sender, now) -> None:
-        mt = getattr(m, "mission_type", MISSION)
-        seq = m.seq
-        if self.rules.one_transfer:
-            d = self._one_request(mt, seq, sender, now)
-            if d is None:
-                return
-        else:
-            if mt in self._uploads:
-                return self._deny(sender, mt)
-            d = self._downloads.get((sender, mt))
-            if d is None:
-                d = self._downloads[(sender, mt)] = Download(self.store.get(mt), now, sender)
-            d.mission = self.store.get(mt)  # ArduPilot reads its storage at each request
-            d.last_rx = now
-        how = self.deviations.read(seq, d)
-        if how == "ignore":
-            return
-        if how == "error":
-            if self.rules.one_transfer:
-                self._sendlist = None  # PX4 goes idle whenever it answers a download with an error
-            return self._ack(sender, self.deviations.fail_result, mt)
-        if isinstance(how, int):
-            seq = min(how, max(len(d.mission) - 1, 0))
-        it = self._item_at(d.mission, seq)
-        if it is None:
-            return self._ack(sender, mavlink.MAV_MISSION_INVALID_SEQUENCE, mt)
-        if m.get_type() == "MISSION_REQUEST":
-            if self.rules.home_at_seq0 and seq == 0:
-                self.text(mavlink.MAV_SEVERITY_WARNING, "got MISSION_REQUEST; use MISSION_REQUEST_INT!")
-            self.mav.mission_item_send(sender[0], sender[1], *item_float_fields(it))
-        else:
-            self.mav.mission_item_int_send(sender[0], sender[1], *item_int_fields(it))
 
     # -- clear -----------------------------------------------------------------------------
     def _on_clear(self, m, sender, now) -> None:

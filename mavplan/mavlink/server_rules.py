@@ -1,18 +1,21 @@
 """The rules of a vehicle's side of the mission protocol: :class:`ProtocolRules`, what each
-autopilot does (ArduPilot's and PX4's, from their source and measured on their SITL), the item
-checks (:func:`check_item`), and :class:`Deviations`, the points where
+autopilot does (ArduPilot's and PX4's, from their source and measured on their SITL), the
+answer to a mission type it does not know (:func:`known_mission_type`,
+:func:`unknown_type_answer`), the item checks
+(:func:`check_item`, :func:`check_legacy_xy`), and :class:`Deviations`, the points where
 :class:`~.mission_server.MissionServer` asks whether to bend them. The default bends none; the
 simulated vehicle's failure modes (:mod:`mavplan.sim.faults`) do.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..mission.items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, MissionItem
-from ..mission.wire import item_from_message
+from ..mission.wire import MISSION_TYPES, item_from_message, legacy_xy_scale
 
 FENCE_COMMANDS = frozenset(
     {
@@ -70,11 +73,81 @@ class Deviations:
 
 NO_DEVIATIONS = Deviations()
 
+#: Mission messages that ArduPilot leaves unanswered when their ``mission_type`` is none it
+#: knows (``GCS_Common.cpp``: ``handle_mission_request_int`` / ``handle_mission_request`` return
+#: when ``get_prot_for_mission_type`` finds no protocol; MISSION_ACK is not used).
+_UNKNOWN_TYPE_IGNORED = frozenset({"MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"})
+
+
+def known_mission_type(msg_type: str, mission_type: int) -> bool:
+    """Whether ``mission_type`` is MISSION, FENCE or RALLY (or MAV_MISSION_TYPE_ALL in a
+    MISSION_CLEAR_ALL): the types the protocol takes."""
+    if msg_type == "MISSION_CLEAR_ALL" and mission_type == mavlink.MAV_MISSION_TYPE_ALL:
+        return True
+    return mission_type in MISSION_TYPES
+
+
+def unknown_type_answer(msg_type: str) -> int | None:
+    """The MISSION_ACK result for a mission message ``msg_type`` whose mission type is not
+    :func:`known_mission_type`, or None when it is ignored. As ArduPilot (``GCS_Common.cpp``,
+    ``get_prot_for_mission_type`` returns nullptr): MISSION_COUNT, MISSION_REQUEST_LIST,
+    MISSION_CLEAR_ALL, MISSION_WRITE_PARTIAL_LIST and MISSION_ITEM(_INT) are answered
+    MAV_MISSION_UNSUPPORTED; a request for an item and MISSION_ACK are ignored."""
+    return None if msg_type in _UNKNOWN_TYPE_IGNORED else mavlink.MAV_MISSION_UNSUPPORTED
+
+
+def check_legacy_xy(m) -> int:
+    """MAV_MISSION_ACCEPTED when the float x/y of a legacy MISSION_ITEM ``m`` convert to
+    MISSION_ITEM_INT's int32 (:func:`~mavplan.mission.wire.legacy_xy_scale`), else the result
+    that rejects it: as ArduPilot's ``convert_MISSION_ITEM_to_MISSION_ITEM_INT`` (before anything
+    else is looked at), a latitude outside [-90, 90] (NaN too) is INVALID_PARAM5_X, a longitude
+    outside [-180, 180] INVALID_PARAM6_Y; in the other frames x/y must be finite and fit int32."""
+    scale = legacy_xy_scale(m.frame)
+    limits = (90.0, 180.0) if scale == 1e7 else ((2**31 - 1) / scale,) * 2
+    for v, limit, bad in zip((m.x, m.y), limits, _XY_RESULTS):
+        if not abs(v) <= limit:  # NaN fails too
+            return bad
+    return mavlink.MAV_MISSION_ACCEPTED
+
+
+_XY_RESULTS = (mavlink.MAV_MISSION_INVALID_PARAM5_X, mavlink.MAV_MISSION_INVALID_PARAM6_Y)
+#: AP_Mission::sanity_check_params: the params (1-4) that may be NaN, per command; none may be
+#: infinite, and every other NaN is refused with MAV_MISSION_INVALID_PARAM<n>.
+_NAN_PARAMS = {
+    mavlink.MAV_CMD_NAV_WAYPOINT: (4,),
+    mavlink.MAV_CMD_NAV_LAND: (4,),
+    mavlink.MAV_CMD_NAV_TAKEOFF: (4,),
+    mavlink.MAV_CMD_NAV_VTOL_TAKEOFF: (4,),
+    mavlink.MAV_CMD_NAV_VTOL_LAND: (3, 4),
+}
+_PARAM_RESULTS = (
+    mavlink.MAV_MISSION_INVALID_PARAM1,
+    mavlink.MAV_MISSION_INVALID_PARAM2,
+    mavlink.MAV_MISSION_INVALID_PARAM3,
+    mavlink.MAV_MISSION_INVALID_PARAM4,
+)
+#: AP_Mission::mavlink_int_to_mission_cmd: an altitude (z) that is NaN or at least this far from 0
+#: (m, LOCATION_ALT_MAX_M) is MAV_MISSION_INVALID_PARAM7.
+ALT_MAX_M = 83000.0
+
+
+def _check_params(it: MissionItem) -> int:
+    """ArduPilot's check of a MISSION item's params 1-4 (``AP_Mission::sanity_check_params``)."""
+    nan_ok = _NAN_PARAMS.get(it.command, ())
+    for i, v in enumerate((it.param1, it.param2, it.param3, it.param4), 1):
+        if math.isinf(v) or (math.isnan(v) and i not in nan_ok):
+            return _PARAM_RESULTS[i - 1]
+    return mavlink.MAV_MISSION_ACCEPTED
+
 
 def check_item(it: MissionItem, strict: bool = False) -> int:
     """MAV_MISSION_ACCEPTED, or the result that rejects the item. ``strict`` adds PX4's checks
     (``handle_mission_item_both``): a fence or rally command in a MISSION, a fence polygon of
-    fewer than 3 vertices ("Fence: too few vertices") are MAV_MISSION_ERROR."""
+    fewer than 3 vertices ("Fence: too few vertices") are MAV_MISSION_ERROR. The numbers of a
+    MISSION item are checked as ArduPilot does, for every flavour (params 1-4:
+    :func:`_check_params`, before the command; a positioned item's altitude after its position):
+    PX4 stores what it gets (read: ``parse_mavlink_mission_item``), but an infinite speed or a NaN
+    altitude has no place in the simulator's flight."""
     if strict and it.mission_type == MISSION and it.command in FENCE_COMMANDS | RALLY_COMMANDS:
         return mavlink.MAV_MISSION_ERROR
     if strict and it.mission_type == FENCE and it.command in _POLYGONS and it.param1 < 3:
@@ -83,6 +156,8 @@ def check_item(it: MissionItem, strict: bool = False) -> int:
         return mavlink.MAV_MISSION_UNSUPPORTED
     if it.mission_type == RALLY and it.command not in RALLY_COMMANDS:
         return mavlink.MAV_MISSION_UNSUPPORTED
+    if it.mission_type == MISSION and (result := _check_params(it)) != mavlink.MAV_MISSION_ACCEPTED:
+        return result
     if it.command not in mavlink.enums["MAV_CMD"]:
         return mavlink.MAV_MISSION_UNSUPPORTED
     if it.frame not in mavlink.enums["MAV_FRAME"] or it.frame == mavlink.MAV_FRAME_ENUM_END:
@@ -92,6 +167,8 @@ def check_item(it: MissionItem, strict: bool = False) -> int:
             return mavlink.MAV_MISSION_INVALID_PARAM5_X
         if abs(it.y) > 1_800_000_000:
             return mavlink.MAV_MISSION_INVALID_PARAM6_Y
+        if it.mission_type == MISSION and not abs(it.z) < ALT_MAX_M:  # NaN fails too
+            return mavlink.MAV_MISSION_INVALID_PARAM7
     return mavlink.MAV_MISSION_ACCEPTED
 
 
