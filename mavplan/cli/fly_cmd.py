@@ -227,5 +227,7 @@ def run(args) -> int:
     if args.events:
         print(f"wrote {args.events}")
     if not s["goal_reached"]:
-        raise MavplanError(f"the vehicle did not reach the goal ({s['reason']} after {timeout_s:g} s)")
+        failed = "; ".join(f"the {f['link']} link failed: {f['reason']}" for f in s.get("link_failed") or ())
+        why = f"{s['reason']} after {timeout_s:g} s" if s["reason"] == "timeout" else failed or s["reason"]
+        raise MavplanError(f"the vehicle did not reach the goal ({why})")
     return 0

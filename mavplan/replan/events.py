@@ -147,6 +147,9 @@ def status_line(e: dict) -> str | None:
         return f"{t} no message from the vehicle for {e['silent_s']:.1f} s"
     if k == "link_restored":
         return f"{t} the vehicle is heard again"
+    if k == "link_failed":
+        then = "the flight ends" if e.get("fatal") else "the flight goes on without it"
+        return f"{t} the {e['link']} link failed ({e['reason']}); {then}"
     if k == "mission_complete":
         return f"{t} goal reached" if e.get("goal_reached") else f"{t} flight ended: {e.get('reason')}"
     if k == "summary":

@@ -35,31 +35,30 @@ import numpy as np
 from ..errors import MavplanError
 from ..geo import geodetic_to_enu_km
 from ..mavlink import commands
-from ..mavlink.signing import guard_of
 from ..mavlink.transfer import MissionClient
 from ..planning.pipeline import plan_route, warm_up
-from ..planning.survivability import path_cost, path_survivability
+from ..planning.survivability import path_cost
 from ..threats.feed import ThreatFeed
 from .events import EventLog
+from .health import LinkHealth
 from .intake import ThreatIntake
 from .options import FlightResult, FlyOptions
 from .preflight import check_home
 from .splice import FlyingPlan, initial_plan, route_distance_km, splice
-from .track import field_of, simplify_km, track_survivability
+from .summary import summary_fields
+from .track import field_of
 from .vehicle_link import Inbox
 from .writer import MissionWriter
 
 log = logging.getLogger(__name__)
 
 
-def _percentile(xs, q):
-    return float(np.percentile(np.asarray(xs, dtype=float), q)) if xs else None
-
-
 class Replanner:
     """Flies ``scenario`` over ``link`` (see the module doc). ``threat_link``: an optional
-    started :class:`~.threat_link.ThreatLink`; ``events``: an EventLog. :meth:`run` flies it all;
-    :meth:`start`, :meth:`step` and :meth:`finish` are its parts, for a caller that acts between turns."""
+    started :class:`~.threat_link.ThreatLink`; ``vehicle``: the embedded simulated vehicle, if
+    it flies (its thread is watched, :mod:`.health`); ``events``: an EventLog. :meth:`run`
+    flies it all; :meth:`start`, :meth:`step` and :meth:`finish` are its parts, for a caller
+    that acts between turns."""
 
     def __init__(
         self,
@@ -68,6 +67,7 @@ class Replanner:
         *,
         events: EventLog,
         threat_link=None,
+        vehicle=None,
         options: FlyOptions | None = None,
         clock=time.monotonic,
     ):
@@ -89,6 +89,8 @@ class Replanner:
         self.writer = MissionWriter(self.client, clock)
         self.inbox = Inbox(link, clock=clock)
         self.intake = ThreatIntake(self.feed, events, self.inbox, link, threat_link, clock=clock)
+        workers = {"threats": threat_link, "vehicle": vehicle}
+        self.health = LinkHealth(events, self.inbox, link_lost_s=self.opt.link_lost_s, clock=clock, workers=workers)
         self.plan: FlyingPlan | None = None
         self.routes: list = []
         #: the last missions uploaded and accepted (the vehicle holds one of them)
@@ -104,7 +106,6 @@ class Replanner:
         self._retried_at_once = False
         self._initial_route = None
         self.goal_reached = False
-        self._link_lost = False
 
     # -- positions ----------------------------------------------------------------------------
     def _position_km(self) -> np.ndarray | None:
@@ -305,15 +306,6 @@ class Replanner:
             self.goal_reached = True
         return self.goal_reached
 
-    def _watch_link(self) -> None:
-        silent_s = self.clock() - self.inbox.last_rx_s
-        if not self._link_lost and silent_s > self.opt.link_lost_s:
-            self._link_lost = True
-            self.events.emit("link_lost", silent_s=silent_s)
-        elif self._link_lost and silent_s <= self.opt.link_lost_s:
-            self._link_lost = False
-            self.events.emit("link_restored")
-
     def step(self) -> None:
         """One turn of the loop: read, take threats, replan when due, retry when due."""
         wait = self.opt.poll_s
@@ -321,7 +313,7 @@ class Replanner:
         if due is not None:
             wait = min(wait, due)
         self.inbox.pump(wait, wake=self.threat_link.wake if self.threat_link is not None else None)
-        self._watch_link()
+        self.health.check()
         if self.intake.take():
             self.feed.seen()  # a burst read late (the loop was busy) is still one batch
         batch = self.feed.poll()
@@ -334,12 +326,17 @@ class Replanner:
             self._replan("retry", self._pending)
 
     def run(self) -> FlightResult:
-        """Fly until the goal is reached or ``timeout_s``; returns the FlightResult."""
+        """Fly until the goal is reached, ``timeout_s`` or the embedded vehicle fails; returns the
+        FlightResult. A run-time error is raised after the links' health is logged, so a failed
+        link is named before the error it caused."""
         t_end = self.clock() + self.opt.timeout_s
-        self.start()
         reason = "goal reached"
         try:
+            self.start()
             while not self._done():
+                if self.health.fatal:
+                    reason = "link failed"
+                    break
                 if self.clock() > t_end:
                     reason = "timeout"
                     break
@@ -347,53 +344,20 @@ class Replanner:
         except KeyboardInterrupt:
             self.finish("interrupted")  # the operator still gets the summary
             raise
+        except MavplanError:
+            self.health.check()
+            raise
         if self.goal_reached:
             self.inbox.pump(0.0)
         return self.finish(reason)
 
     def finish(self, reason: str) -> FlightResult:
-        s = self.scenario
         self.intake.flush()
+        self.health.check()
         threats = self.feed.threats
-        fld = field_of(threats)
-        track = self.inbox.track.km(s.origin)
-        if self.goal_reached and len(track):
-            track = np.vstack([track, np.asarray(s.route.goal_km, dtype=float)[None]])
         self.events.emit(
             "mission_complete", goal_reached=self.goal_reached, reason=reason, current_seq=self.inbox.current_seq
         )
-        legs = simplify_km(track, self.track_tol_km)
-        flown = track_survivability(legs, fld, self.worst, self.track_tol_km)
-        init_s = (
-            path_survivability(self._initial_route, fld, self.worst)[0] if self._initial_route is not None else None
-        )
-        g = guard_of(self.link.conn)
-        tc = self.threat_link.signing_counters if self.threat_link is not None else None
-        summary = self.events.emit(
-            "summary",
-            goal_reached=self.goal_reached,
-            reason=reason,
-            flown_survivability=flown,
-            initial_route_survivability=init_s,
-            threats_final=len(threats),
-            track_points=len(track),
-            track_legs=len(legs) - 1,
-            replans=self.replans,
-            replans_uploaded=len(self.latencies),
-            uploads=self.uploads,
-            upload_failures=self.upload_failures,
-            inconsistent_s={"total": self.writer.inconsistent_total_s, "max": self.writer.inconsistent_max_s},
-            latency_s={
-                "median": _percentile(self.latencies, 50),
-                "p95": _percentile(self.latencies, 95),
-                "max": max(self.latencies) if self.latencies else None,
-                "n": len(self.latencies),
-            },
-            feed=self.feed.stats.as_dict(),
-            signing={"vehicle": g.counters.as_dict() if g else None, "threats": tc.as_dict() if tc else None},
-            dropped={
-                "vehicle": self.inbox.dropped,
-                "threats": self.threat_link.dropped if self.threat_link is not None else 0,
-            },
-        )
+        fields, track = summary_fields(self, reason, threats)
+        summary = self.events.emit("summary", **fields)
         return FlightResult(summary, track, list(self.routes), threats, self.goal_reached)

@@ -100,7 +100,12 @@ class FlySession:
             if self.status is not None:
                 self.events.listen(self._status)
             self.replanner = Replanner(
-                self.scenario, self.link, events=self.events, threat_link=self.threat_link, options=self.options
+                self.scenario,
+                self.link,
+                events=self.events,
+                threat_link=self.threat_link,
+                vehicle=self.sim,
+                options=self.options,
             )
             self.events.emit(
                 "connected",
