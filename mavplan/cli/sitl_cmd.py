@@ -3,7 +3,11 @@ line a second and one per event (``mavplan sitl [--listen STR] [--flavour ardupi
 [--vehicle copter|plane] [--fail MODE] [--speedup X] [--home LAT,LON,ALT] [--no-readiness]``).
 The default vehicle is a plane for ArduPilot and a copter for PX4 (PX4 SIH's quad).
 
-Exit codes: 0 stopped by a signal; 1 the vehicle failed; 2 usage or input error.
+No packet ends it: a message whose handling raises is logged (once per kind) and counted
+(``N bad messages`` on the status line), and the vehicle goes on.
+
+Exit codes: 0 stopped by a signal; 1 the vehicle's thread failed (not a packet: a bug); 2 usage
+or input error.
 """
 
 from __future__ import annotations
@@ -46,10 +50,12 @@ def _status_line(v, s) -> str:
         if not math.isfinite(s.lat_deg)
         else f"{s.lat_deg:.6f},{s.lon_deg:.6f} {s.alt_m:.0f} m {s.groundspeed_m_s:.0f} m/s"
     )
+    bad = v.handler_errors.total
     return (
         f"t={s.sim_time_s:7.1f}s {s.mode:<7} {'ARMED' if s.armed else 'disarmed':<8} "
         f"item {s.current_seq}/{len(m)} {s.mission_state:<11} {pos} | mission v{s.mission_versions[0]} "
         f"({len(m)}) fence {len(v.mission(FENCE))} rally {len(v.mission(RALLY))}"
+        + (f" | {bad} bad messages" if bad else "")
     )
 
 
@@ -86,8 +92,9 @@ def run_sitl(args) -> int:
         )
         last_key, next_line = None, 0.0
         while not stop.is_set():
-            if vehicle.error is not None:
-                print(f"mavplan sitl: error: {vehicle.error}", file=sys.stderr, flush=True)
+            if not vehicle.running:
+                why = f"{type(vehicle.error).__name__}: {vehicle.error}" if vehicle.error else "its thread ended"
+                print(f"mavplan sitl: error: the vehicle stopped ({why})", file=sys.stderr, flush=True)
                 return 1
             s = vehicle.state()
             key = (s.mode, s.armed, s.current_seq, s.mission_state, s.mission_versions)
