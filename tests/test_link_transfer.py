@@ -5,6 +5,7 @@ scripted peer that breaks the protocol in ways the SimVehicle does not (no pymav
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from dataclasses import replace
@@ -254,12 +255,13 @@ def test_mission_file_to_px4_and_back():
 # -- a scripted peer for what the simulated vehicle never does -------------------------------
 class ScriptedVehicle:
     """A minimal autopilot on loopback (pymavlink, real sockets) whose answer to an upload is a
-    script: ``on_count(conn, msg)`` and ``on_item(conn, msg)`` send what they like."""
+    script: ``on_count(conn, msg)`` and ``on_item(conn, msg)`` send what they like, and
+    ``on_other(conn, msg)`` answers any other message."""
 
-    def __init__(self, on_count, on_item=lambda conn, m: None):
+    def __init__(self, on_count, on_item=lambda conn, m: None, on_other=lambda conn, m: None):
         self.conn = open_mavfile("udpin:127.0.0.1:0", source_system=1, source_component=1)
         self.port = self.conn.port.getsockname()[1]
-        self.on_count, self.on_item = on_count, on_item
+        self.on_count, self.on_item, self.on_other = on_count, on_item, on_other
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="ScriptedVehicle", daemon=True)
 
@@ -292,6 +294,8 @@ class ScriptedVehicle:
                 self.on_count(self.conn, m)
             elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
                 self.on_item(self.conn, m)
+            else:
+                self.on_other(self.conn, m)
 
 
 @pytest.mark.timeout(10)
@@ -308,6 +312,25 @@ def test_request_out_of_range_is_a_protocol_error():
                 MissionClient(link, **FAST_CLIENT).upload(sample_mission(5))
     assert e.value.result is TransferResult.PROTOCOL_ERROR
     assert "item 99" in str(e.value)
+
+
+@pytest.mark.timeout(10)
+def test_a_downloaded_item_that_cannot_be_read_is_a_protocol_error():
+    """A legacy MISSION_ITEM whose x is NaN (no int32 degE7) fails the download, named, instead
+    of raising out of the client (issue 11)."""
+
+    def on_other(conn, m):
+        if m.get_type() == "MISSION_REQUEST_LIST":
+            conn.mav.mission_count_send(255, 190, 2, m.mission_type)
+        elif m.get_type() == "MISSION_REQUEST_INT":
+            conn.mav.mission_item_send(255, 190, m.seq, 0, 16, 0, 1, 0, 0, 0, 0, math.nan, 8.5, 50, m.mission_type)
+
+    with ScriptedVehicle(lambda conn, m: None, on_other=on_other) as sv:
+        with open_link(f"udpout:127.0.0.1:{sv.port}", timeout_s=5) as link:
+            with pytest.raises(MissionTransferError) as e:
+                MissionClient(link, **FAST_CLIENT).download(MISSION)
+    assert e.value.result is TransferResult.PROTOCOL_ERROR
+    assert "item 0 cannot be read" in str(e.value)
 
 
 @pytest.mark.timeout(10)

@@ -31,7 +31,8 @@ expect (a duplicate) while the transfer goes on, so it is noted and the transfer
 MISSION_COUNT) is answered or dropped as the protocol implies. Requests may come in any order (a
 client that answers what
 is asked survives a vehicle's wrong-sequence request); an item answered with the wrong
-sequence on download is a PROTOCOL_ERROR.
+sequence on download, or one that cannot be read (a legacy MISSION_ITEM whose x/y are NaN or
+beyond int32), is a PROTOCOL_ERROR.
 
 Read-back verification (``upload(..., verify=True)``) downloads the mission again and compares
 it on the wire (:mod:`.compare`); for an ArduPilot MISSION only the command of item 0 is
@@ -129,7 +130,10 @@ class MissionClient(Uploader):
                         f"the vehicle answered the request for item {seq} with item {m.seq}",
                     )
                 self._answered(ex, time.monotonic())
-                items.append(item_from_message(m))
+                try:
+                    items.append(item_from_message(m))
+                except ValueError as e:  # a legacy MISSION_ITEM whose x/y do not fit int32 (NaN, too large)
+                    self._fail(TransferResult.PROTOCOL_ERROR, mt, f"item {seq} cannot be read: {e}")
                 break
             if progress is not None:
                 progress(_phase, seq + 1, n)

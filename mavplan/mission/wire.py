@@ -27,10 +27,13 @@ def legacy_xy_scale(frame: int) -> float:
 
 def item_from_message(m) -> MissionItem:
     """A MissionItem from a MISSION_ITEM_INT (or a legacy float MISSION_ITEM, converted with
-    :func:`legacy_xy_scale`, as MISSION_ITEM_INT defines x/y)."""
+    :func:`legacy_xy_scale`, as MISSION_ITEM_INT defines x/y; ValueError when its x or y do not
+    convert to an int32: NaN, infinite or too large)."""
     x, y = m.x, m.y
     if m.get_type() == "MISSION_ITEM":
         scale = legacy_xy_scale(m.frame)
+        if not (abs(x * scale) < 2**31 and abs(y * scale) < 2**31):  # NaN fails too
+            raise ValueError(f"MISSION_ITEM x/y {x!r}, {y!r} do not fit MISSION_ITEM_INT's int32")
         x, y = round(x * scale), round(y * scale)
     return MissionItem(
         seq=m.seq,
