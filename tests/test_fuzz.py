@@ -500,6 +500,9 @@ def test_fuzz_a_ground_station_link_with_the_autopilots_ids():
             for p in (link.watch.position, inbox.position_deg, link.watch.home):
                 assert p is None or (abs(p[0]) <= 90 and abs(p[1]) <= 180), p
             assert len(link.watch._chunks) <= MAX_OPEN_TEXTS and len(inbox.threats) > 0
+            # pymavlink's tables of named messages (PARAM_VALUE, NAMED_VALUE_*) do not grow
+            assert all(not ps.params for ps in link.conn.param_state.values())
+            assert "NAMED_VALUE_FLOAT" not in link.conn.sysid_state[1].messages
             m = sample_mission(10, offset=3_000)
             assert MissionClient(link, timeout_s=0.3, retries=3).upload(m, verify=True).verified
             inbox.detach()

@@ -97,14 +97,37 @@ def _type_of(msg) -> str:
         return type(msg).__name__
 
 
+#: Messages pymavlink keeps per name in its tables, without bound: PARAM_VALUE (``param_state``)
+#: and the instance messages keyed by a 10-character name. mavplan reads neither table.
+_NAMED = frozenset({"PARAM_VALUE", "NAMED_VALUE_FLOAT", "NAMED_VALUE_INT", "DEBUG_VECT"})
+
+
 def recv_guarded(conn, errors: HandlerErrors):
     """``conn.recv_msg()``: the next message, or None when nothing is waiting. An exception
     other than OSError (raised in the parser or a message hook) is recorded in ``errors`` and a
-    BAD_DATA message is returned in place of the message, so the caller reads on."""
+    BAD_DATA message is returned in place of the message, so the caller reads on. What pymavlink
+    keeps of the messages in :data:`_NAMED` is forgotten at once: a flood of random names would
+    otherwise grow its tables without bound."""
     try:
-        return conn.recv_msg()
+        m = conn.recv_msg()
     except OSError:
         raise
     except Exception as e:
         errors.record(e)
         return mavlink.MAVLink_bad_data(b"", f"mavplan: {type(e).__name__}: {e}")
+    if m is not None and m.get_type() in _NAMED:
+        _forget(conn, m)
+    return m
+
+
+def _forget(conn, m) -> None:
+    src = (m.get_srcSystem(), m.get_srcComponent())
+    try:
+        if m.get_type() == "PARAM_VALUE":
+            state = conn.param_state.get(src)
+            if state is not None:
+                state.params.clear()
+        else:
+            conn.sysid_state[src[0]].messages.pop(m.get_type(), None)
+    except (AttributeError, KeyError):  # pragma: no cover - another pymavlink's tables
+        pass
