@@ -315,6 +315,21 @@ def test_request_out_of_range_is_a_protocol_error():
 
 
 @pytest.mark.timeout(10)
+def test_an_ack_result_out_of_the_enum_is_error():
+    """MISSION_ACK with a MAV_MISSION_RESULT the enum does not have (200) fails the upload as
+    ERROR, named, instead of raising (issue 11)."""
+
+    def on_count(conn, m):
+        conn.mav.mission_ack_send(255, 190, 200, m.mission_type)
+
+    with ScriptedVehicle(on_count) as sv:
+        with open_link(f"udpout:127.0.0.1:{sv.port}", timeout_s=5) as link:
+            with pytest.raises(MissionTransferError) as e:
+                MissionClient(link, **FAST_CLIENT).upload(sample_mission(3))
+    assert e.value.result is TransferResult.ERROR and "before item 0" in str(e.value)
+
+
+@pytest.mark.timeout(10)
 def test_a_downloaded_item_that_cannot_be_read_is_a_protocol_error():
     """A legacy MISSION_ITEM whose x is NaN (no int32 degE7) fails the download, named, instead
     of raising out of the client (issue 11)."""
