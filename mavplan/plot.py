@@ -64,10 +64,10 @@ def kill_probability_grid(field: ThreatField, lower_km, upper_km, n: int = 300, 
     return X, Y, (worst_pk if worst else 1.0 - np.exp(logS))
 
 
-def field_axes(plt, field: ThreatField, scenario, label: str = "kill probability", n: int = 300):
-    """A figure and axes with the kill-probability field of ``field`` over the scenario's area."""
+def field_axes(plt, field: ThreatField, scenario, label: str = "kill probability", n: int = 300, fig_ax=None):
+    """A figure and axes (new, or ``fig_ax``) with the kill-probability field of ``field`` over the scenario's area."""
     lo, hi = scenario.area.lower_km, scenario.area.upper_km
-    fig, ax = plt.subplots(figsize=(8, 8), dpi=100)
+    fig, ax = fig_ax or plt.subplots(figsize=(8, 8), dpi=100)
     X, Y, P = kill_probability_grid(field, lo, hi, n=n, worst=scenario.aggregation == "worst")
     im = ax.pcolormesh(X, Y, P, shading="auto", cmap="Greys", vmin=0, vmax=1, rasterized=True)  # PDF, SVG: one image
     fig.colorbar(im, ax=ax, shrink=0.8, label=label)
@@ -121,3 +121,31 @@ def plot_plan(path, scenario, result, extra_routes=(), title: str | None = None)
     return save_map(
         plt, fig, ax, scenario, title or f"{scenario.name}: {result.method}{' (paper)' if result.paper else ''}", path
     )
+
+
+def plot_pareto(path, scenario, front, length_limit_km=None) -> str:
+    """The survivability-length front (:func:`mavplan.planning.range_limit.pareto_front`): S
+    against length (km) on the left, each route on the threat field on the right, numbered as
+    in the table of ``mavplan plan --pareto``; the range limit as a dashed line when set."""
+    plt = pyplot()
+    field = ThreatField.from_scenario(scenario)
+    fig, (ax_s, ax) = plt.subplots(1, 2, figsize=(15, 7), dpi=100, gridspec_kw={"width_ratios": [1, 1.15]})
+    field_axes(plt, field, scenario, fig_ax=(fig, ax))
+    colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, len(front)))
+    L = [r.optimized.length_km for r in front]
+    S = [r.optimized.survivability for r in front]
+    ax_s.plot(L, S, "-", color="0.6", lw=1)
+    for i, (r, c) in enumerate(zip(front, colours), 1):
+        P = r.optimized.waypoints_km
+        lab = f"{i}: {L[i - 1]:.1f} km, S = {S[i - 1]:.4f}"
+        ax.plot(P[:, 0], P[:, 1], "-o", color=c, lw=2, ms=3, label=lab)
+        ax_s.plot(L[i - 1], S[i - 1], "o", color=c, ms=8)
+        ax_s.annotate(str(i), (L[i - 1], S[i - 1]), textcoords="offset points", xytext=(6, 4))
+    if length_limit_km is not None:
+        ax_s.axvline(length_limit_km, color="tab:red", ls="--", lw=1, label=f"range limit {length_limit_km:.1f} km")
+        ax_s.legend(loc="lower right", fontsize=8)
+    ax_s.set_xlabel("route length (km)")
+    ax_s.set_ylabel("survivability S")
+    ax_s.grid(alpha=0.3)
+    ax_s.set_title("what each km buys")
+    return save_map(plt, fig, ax, scenario, f"{scenario.name}: {len(front)} routes along the front", path)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mavplan.errors import PlanningError
+from mavplan.errors import PlanningError, ScenarioError
 from mavplan.planning.pipeline import RoutePlanner, plan
 from mavplan.planning.range_limit import pareto_front, plan_within
 from mavplan.planning.scenario import scenario_from_dict
@@ -84,3 +84,51 @@ def test_the_front_trades_survivability_for_length(seed):
     assert all(a >= b for a, b in zip(S, S[1:])), S  # ... and never more survivable
     assert w == sorted(w)
     assert L[-1] <= 1.02 * direct_km(s) + 1e-9  # it reaches (nearly) the straight line
+
+
+def limited(**route):
+    s = field(2)
+    d = s.to_dict()
+    d["route"].update(route)
+    return scenario_from_dict(d)
+
+
+def test_the_scenario_limit_is_planned_within_and_reported():
+    free = plan(field(2)).optimized
+    limit = round(0.97 * free.length_km, 3)  # the free route is over it
+    assert limit > direct_km(field(2))
+    r = plan(limited(max_length_km=limit))
+    assert r.length_limit_km == limit and r.optimized.length_km <= limit
+    assert r.length_weight > 0 and r.starts > 1
+    d = r.to_dict()
+    assert d["length_limit_km"] == limit and d["optimized"]["length_km"] <= limit
+    # an option given overrides the scenario's limit
+    r2 = plan(limited(max_length_km=limit), max_length_km=free.length_km + 5)
+    assert r2.length_limit_km == free.length_km + 5 and r2.length_weight == 0.0
+
+
+def test_endurance_at_speed_less_the_reserve_is_the_limit():
+    s = limited(endurance_s=1200.0, speed_m_s=150.0, reserve_fraction=0.25)
+    assert s.route.length_limit_km == pytest.approx(1200 * 0.150 * 0.75)
+    s = limited(endurance_s=1200.0, speed_m_s=150.0, max_length_km=150.0)
+    assert s.route.length_limit_km == 150.0  # the shorter of the two
+    again = scenario_from_dict(s.to_dict())  # the fields survive a round trip
+    assert (again.route.max_length_km, again.route.endurance_s) == (150.0, 1200.0)
+
+
+def test_range_fields_are_checked_naming_the_field_and_both_numbers():
+    with pytest.raises(ScenarioError) as e:
+        limited(endurance_s=600.0)
+    assert "route.endurance_s" in str(e.value) and "speed_m_s" in str(e.value)
+    d = direct_km(field(2))
+    with pytest.raises(ScenarioError) as e:
+        limited(max_length_km=100.0)
+    msg = str(e.value)
+    assert "route.max_length_km" in msg and "100" in msg and f"{d:.3f}" in msg
+    with pytest.raises(ScenarioError) as e:
+        limited(endurance_s=600.0, speed_m_s=100.0, reserve_fraction=0.5)  # 30 km
+    assert "route.endurance_s" in str(e.value) and "30.000 km" in str(e.value)
+    for bad in ({"max_length_km": -1}, {"max_length_km": 0}, {"reserve_fraction": 0.95}, {"endurance_s": "x"}):
+        with pytest.raises(ScenarioError) as e:
+            limited(speed_m_s=100.0, **bad)
+        assert f"route.{next(iter(bad))}" in str(e.value)

@@ -109,7 +109,7 @@ def test_plan_table_and_plot(tmp_path, capsys):
     png = tmp_path / "p.png"
     assert main(["plan", str(MISSIONS / "paper-30km.toml"), "--method", "simultaneous", "--plot", str(png)]) == 0
     out = capsys.readouterr().out
-    assert "Total" in out and "Seg. 1" in out
+    assert "Totals" in out and "S leg" in out and "\n   1  " in out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -157,6 +157,6 @@ def test_plan_table_shows_small_survivabilities_so_they_can_be_compared(tmp_path
     s = json.loads(capsys.readouterr().out)["optimized"]["survivability"]
     assert 0.0 < s < 1e-4
     assert main(["plan", str(p)]) == 0
-    total = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("Total"))
-    before, after = (float(v) for v in total.split()[1:])
+    total = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("S "))
+    after, before = (float(v) for v in total.split()[1:])
     assert "0.0000" not in total and after == pytest.approx(s, rel=1e-3) and before > 0

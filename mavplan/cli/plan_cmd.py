@@ -51,6 +51,26 @@ def register(sub) -> None:
         metavar="PER_KM",
         help="weight (1/km) of path length added to -ln S (default 0)",
     )
+    p.add_argument(
+        "--max-length-km",
+        type=float,
+        metavar="KM",
+        help="range limit: the most survivable route no longer than KM (overrides the scenario's "
+        "route.max_length_km / endurance_s)",
+    )
+    p.add_argument(
+        "--pareto",
+        type=int,
+        metavar="N",
+        help="N (2-32) routes along the survivability-length front: a table, a JSON list, and with "
+        "--plot S against length beside the routes on the field",
+    )
+    p.add_argument(
+        "--starts",
+        type=int,
+        metavar="N",
+        help="plan from N step 1 routes round the threats and keep the best (default 1: Dijkstra's)",
+    )
     p.add_argument("--no-prune", action="store_true", help="keep every waypoint")
     p.add_argument(
         "-o",
@@ -69,31 +89,75 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
+def check_args(args) -> None:
+    """The numeric options, before any work (exit 2 naming the option and the value)."""
     from ..errors import InputError
+
+    if not (math.isfinite(args.length_weight) and args.length_weight >= 0.0):
+        raise InputError("--length-weight", args.length_weight, "must be a finite number >= 0")
+    if args.max_length_km is not None and not (math.isfinite(args.max_length_km) and args.max_length_km > 0):
+        raise InputError("--max-length-km", args.max_length_km, "must be a finite number > 0")
+    if args.pareto is not None and not 2 <= args.pareto <= 32:
+        raise InputError("--pareto", args.pareto, "must be from 2 to 32 routes")
+    if args.pareto is not None and args.output:
+        raise InputError("--output", args.output[0], "--pareto gives several routes: write one with --max-length-km")
+    if args.starts is not None and not 1 <= args.starts <= 64:
+        raise InputError("--starts", args.starts, "must be from 1 to 64")
+
+
+def check_limit(scenario, max_length_km) -> None:
+    """``--max-length-km`` must leave the straight line from start to goal (both numbers named)."""
+    from ..errors import InputError
+
+    direct_km = math.dist(scenario.route.start_km, scenario.route.goal_km)
+    if max_length_km is not None and max_length_km < direct_km:
+        raise InputError(
+            "--max-length-km",
+            max_length_km,
+            f"is shorter than the straight line from start to goal ({direct_km:.3f} km)",
+        )
+
+
+def report(result, speed_m_s) -> dict:
+    """The JSON report of one plan: the planner's, with the route's length, its flight time at
+    the scenario's speed (None without one) and its legs (:func:`mavplan.planning.report.legs`)."""
+    from ..planning.report import flight_time_s, legs
+
+    d = result.to_dict()
+    d["length_km"] = result.optimized.length_km
+    d["speed_m_s"] = speed_m_s
+    d["flight_time_s"] = flight_time_s(result.optimized.length_km, speed_m_s)
+    d["legs"] = legs(result.optimized, speed_m_s)
+    return d
+
+
+def run(args) -> int:
     from ..missionfiles import SUFFIXES
     from ..planning.options import PlanOptions
     from ..planning.pipeline import plan, warm_up
     from ..planning.report import plan_table
     from ..planning.scenario import load_scenario
 
-    if not (math.isfinite(args.length_weight) and args.length_weight >= 0.0):
-        raise InputError("--length-weight", args.length_weight, "must be a finite number >= 0")
+    check_args(args)
     check_outputs((path, "--output", SUFFIXES) for path in args.output)  # every one, before any work
     if args.plot:
         check_plot(args.plot)
     scenario = load_scenario(args.scenario)
-    warm_up()  # timings in the report are of the planning, not of loading compiled code
-    result = plan(
-        scenario,
-        PlanOptions(
-            method=args.method,
-            paper=args.paper,
-            length_weight=args.length_weight,
-            search=args.search,
-            prune=False if args.no_prune else None,
-        ),
+    check_limit(scenario, args.max_length_km)
+    options = PlanOptions(
+        method=args.method,
+        paper=args.paper,
+        length_weight=args.length_weight,
+        search=args.search,
+        prune=False if args.no_prune else None,
+        starts=args.starts,
+        max_length_km=args.max_length_km,
     )
+    speed = scenario.route.speed_m_s
+    warm_up()  # timings in the report are of the planning, not of loading compiled code
+    if args.pareto is not None:
+        return run_pareto(args, scenario, options, speed)
+    result = plan(scenario, options)
     if args.output:
         from ..missionfiles import export_route
 
@@ -104,12 +168,56 @@ def run(args) -> int:
 
         plot_plan(args.plot, scenario, result)
     if args.json:
-        json.dump(result.to_dict(), sys.stdout)
+        json.dump(report(result, speed), sys.stdout)
         sys.stdout.write("\n")
     else:
-        print(plan_table(result))
+        print(plan_table(result, speed))
         for path in args.output:
             print(f"wrote {path}")
+        if args.plot:
+            print(f"wrote {args.plot}")
+    return 0
+
+
+def run_pareto(args, scenario, options, speed) -> int:
+    """``--pareto N``: the routes along the front, most survivable first (the scenario's or
+    ``--max-length-km``'s range limit is marked, not applied: the front shows what it costs)."""
+    import time
+    from dataclasses import replace
+
+    from ..planning.pipeline import RoutePlanner
+    from ..planning.range_limit import pareto_front
+    from ..planning.report import pareto_table
+    from ..planning.survivability import ThreatField
+
+    limit = options.max_length_km if options.max_length_km is not None else scenario.route.length_limit_km
+    t0 = time.perf_counter()
+    planner = RoutePlanner(
+        ThreatField.from_scenario(scenario),
+        scenario.area.lower_km,
+        scenario.area.upper_km,
+        scenario.route.start_km,
+        scenario.route.goal_km,
+        worst=scenario.aggregation == "worst",
+        options=replace(options, max_length_km=None),
+    )
+    front = pareto_front(planner, args.pareto, name=scenario.name)
+    total_s = time.perf_counter() - t0
+    if args.plot:
+        from ..plot import plot_pareto
+
+        plot_pareto(args.plot, scenario, front, limit)
+    if args.json:
+        out = {"scenario": scenario.name, "length_limit_km": limit, "total_s": total_s}
+        out["pareto"] = [report(r, speed) for r in front]
+        json.dump(out, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(
+            f"scenario {scenario.name}: {len(front)} routes along the survivability-length front "
+            f"({args.pareto} asked; dominated ones dropped), {total_s * 1e3:.0f} ms"
+        )
+        print(pareto_table(front, speed, limit))
         if args.plot:
             print(f"wrote {args.plot}")
     return 0

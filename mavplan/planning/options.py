@@ -28,7 +28,9 @@ class PlanOptions:
     2.4.3 exactly), see :mod:`mavplan.planning.vvco`; with pruning, the first VVCO runs "nearest" and the
     pruned route is polished with ``search`` (with ``method="simultaneous"``, VVCO polishes the
     pruned route when pruning removed waypoints); ``starts``: how many step 1 routes the plan starts
-    from (:func:`mavplan.planning.roadmap.diverse_routes`; default 1)."""
+    from (:func:`mavplan.planning.roadmap.diverse_routes`; default 1); ``max_length_km``: the
+    range limit (km): the most survivable route no longer than it
+    (:func:`mavplan.planning.range_limit.plan_within`; None: no limit, or the scenario's)."""
 
     method: str = "vvco"
     paper: bool = False
@@ -40,6 +42,7 @@ class PlanOptions:
     slsqp_jac: bool | str = True
     search: str = "global"
     starts: int | None = None
+    max_length_km: float | None = None
 
     def resolved(self) -> PlanOptions:
         if self.method not in METHODS:
@@ -51,6 +54,8 @@ class PlanOptions:
         starts = DEFAULT_STARTS if self.starts is None else int(self.starts)
         if starts < 1:
             raise PlanningError(f"starts must be at least 1, got {self.starts!r}")
+        if self.max_length_km is not None and not float(self.max_length_km) > 0.0:
+            raise PlanningError(f"max_length_km must be a number > 0, got {self.max_length_km!r}")
         return PlanOptions(
             self.method,
             self.paper,
@@ -62,4 +67,5 @@ class PlanOptions:
             self.slsqp_jac,
             self.search,
             starts,
+            None if self.max_length_km is None else float(self.max_length_km),
         )

@@ -16,7 +16,7 @@ True
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from dataclasses import field as dc_field
 
 import numpy as np
@@ -101,8 +101,12 @@ def warm_up() -> None:
 
 
 def plan(scenario: Scenario, options: PlanOptions | None = None, **kw) -> PlanResult:
-    """Plan the scenario's route: Voronoi + Dijkstra, then VVCO (or SLSQP), then pruning."""
+    """Plan the scenario's route: Voronoi + Dijkstra, then VVCO (or SLSQP), then pruning; within
+    the options' ``max_length_km`` if set, else the scenario's range limit
+    (:attr:`~mavplan.planning.scenario.Route.length_limit_km`), if any."""
     opts = (options or PlanOptions(**kw)).resolved()
+    if opts.max_length_km is None and scenario.route.length_limit_km is not None:
+        opts = replace(opts, max_length_km=scenario.route.length_limit_km)
     field = ThreatField.from_scenario(scenario)
     return plan_route(
         field,
@@ -127,8 +131,20 @@ def plan_route(
     options: PlanOptions | None = None,
     name: str = "route",
 ) -> PlanResult:
-    """The array-level pipeline (used by :func:`plan` and by replanning from a new start)."""
-    return RoutePlanner(field, lower_km, upper_km, start_km, goal_km, worst=worst, options=options).plan(name=name)
+    """The array-level pipeline (used by :func:`plan` and by replanning from a new start). With
+    the options' ``max_length_km``, the most survivable route within it
+    (:func:`~mavplan.planning.range_limit.plan_within`); its ``timing_s`` then covers the whole
+    search."""
+    t0 = time.perf_counter()
+    planner = RoutePlanner(field, lower_km, upper_km, start_km, goal_km, worst=worst, options=options)
+    if planner.opts.max_length_km is None:
+        return planner.plan(name=name)
+    from .range_limit import plan_within  # it builds on this module
+
+    result, _ = plan_within(planner, planner.opts.max_length_km, name=name)
+    total_s = time.perf_counter() - t0
+    roadmap_s = planner.roadmap_s
+    return replace(result, timing_s={"roadmap": roadmap_s, "optimize": total_s - roadmap_s, "total": total_s})
 
 
 class RoutePlanner:

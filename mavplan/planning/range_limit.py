@@ -114,7 +114,7 @@ def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "rou
         else:  # the straight line, within any limit not below it
             note(MAX_WEIGHT, np.vstack([start, goal]))
     _, _, w, ev, result = max(within, key=lambda b: b[:2])
-    result = replace(result or r0, optimized=ev)
+    result = replace(result or r0, initial=r0.initial, optimized=ev)  # initial: step 1 at the options' weight
     return replace(result, length_weight=w, length_limit_km=limit, starts=len(tried)), tuple(tried)
 
 

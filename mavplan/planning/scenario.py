@@ -91,6 +91,9 @@ class Route:
     NAV_TAKEOFF); a vehicle that starts on the ground needs one (``docs/conventions.md``).
     ``acceptance_radius_m``: NAV_WAYPOINT acceptance radius (param2), m.
     ``final_action``: what the mission ends with after the goal: RTL, LAND or LOITER.
+    Range (km): ``max_length_km``, and ``endurance_s`` (s, with ``speed_m_s``) less
+    ``reserve_fraction`` of it; the plan is the most survivable route within the shorter of the
+    two (:attr:`length_limit_km`, :mod:`mavplan.planning.range_limit`).
     """
 
     start_km: tuple[float, float]
@@ -101,6 +104,18 @@ class Route:
     acceptance_radius_m: float = 50.0
     final_action: str = "RTL"
     airborne: bool = False
+    max_length_km: float | None = None
+    endurance_s: float | None = None
+    reserve_fraction: float = 0.0
+
+    @property
+    def length_limit_km(self) -> float | None:
+        """The route's length limit (km): ``max_length_km`` and what ``endurance_s`` at
+        ``speed_m_s`` flies less the reserve, the shorter; None without either."""
+        limits = [] if self.max_length_km is None else [self.max_length_km]
+        if self.endurance_s is not None and self.speed_m_s is not None:
+            limits.append(self.endurance_s * self.speed_m_s / 1000.0 * (1.0 - self.reserve_fraction))
+        return min(limits) if limits else None
 
     @property
     def takeoff_altitude_m(self) -> float | None:
@@ -169,6 +184,11 @@ class Scenario:
             route["takeoff_alt_m"] = self.route.takeoff_alt_m
         if self.route.airborne:
             route["airborne"] = True
+        for key in ("max_length_km", "endurance_s"):
+            if getattr(self.route, key) is not None:
+                route[key] = getattr(self.route, key)
+        if self.route.reserve_fraction:
+            route["reserve_fraction"] = self.route.reserve_fraction
         threats = []
         for t in self.threats:
             d = {"x_km": t.x_km, "y_km": t.y_km, "sigma_km": t.sigma_km, "pk_max": t.pk_max}
@@ -221,6 +241,22 @@ def _json_int(text: str):
     return int(text) if len(text.lstrip("-")) <= 18 else float(text)
 
 
+def check_range(route: Route) -> None:
+    """A range limit must leave the straight line from start to goal (ScenarioError naming the
+    field and both numbers); an endurance needs a speed."""
+    if route.endurance_s is not None and route.speed_m_s is None:
+        raise ScenarioError("route.endurance_s", route.endurance_s, "needs route.speed_m_s to give a range")
+    limit = route.length_limit_km
+    direct = math.hypot(route.goal_km[0] - route.start_km[0], route.goal_km[1] - route.start_km[1])
+    if limit is not None and limit < direct:
+        key = "max_length_km" if route.max_length_km == limit else "endurance_s"
+        raise ScenarioError(
+            f"route.{key}",
+            getattr(route, key),
+            f"allows {limit:.3f} km, shorter than the straight line from start to goal ({direct:.3f} km)",
+        )
+
+
 def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     """Validate a parsed scenario mapping and build a :class:`Scenario`."""
     top = table(data, "scenario", required=("origin", "area", "route"), optional=("name", "aggregation", "threats"))
@@ -246,7 +282,16 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
         top["route"],
         "route",
         required=("start_km", "goal_km", "altitude_m"),
-        optional=("speed_m_s", "takeoff_alt_m", "acceptance_radius_m", "final_action", "airborne"),
+        optional=(
+            "speed_m_s",
+            "takeoff_alt_m",
+            "acceptance_radius_m",
+            "final_action",
+            "airborne",
+            "max_length_km",
+            "endurance_s",
+            "reserve_fraction",
+        ),  # fmt: skip
     )
     start = point(r, "start_km", "route")
     goal = point(r, "goal_km", "route")
@@ -278,7 +323,11 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
         acceptance_radius_m=number(r, "acceptance_radius_m", "route", default=50.0, lo=0.0, hi=100_000.0),
         final_action=final_action.upper(),
         airborne=airborne,
+        max_length_km=number(r, "max_length_km", "route", default=None, lo=0.0, lo_open=True, hi=1e6),
+        endurance_s=number(r, "endurance_s", "route", default=None, lo=0.0, lo_open=True, hi=1e7),
+        reserve_fraction=number(r, "reserve_fraction", "route", default=0.0, lo=0.0, hi=0.9),
     )
+    check_range(route)
 
     raw_threats = top.get("threats", [])
     if not isinstance(raw_threats, list):
