@@ -48,7 +48,7 @@ def test_a_plan_is_never_longer_than_its_limit(seed):
         limit = factor * direct_km(s)
         r, tried = plan_within(planner(s), limit)
         assert r.optimized.length_km <= limit + 1e-9, (factor, r.optimized.length_km, limit)
-        assert r.length_limit_km == limit and r.starts == len(tried) >= 1
+        assert r.length_limit_km == limit and r.starts == sum(not t.shrunk for t in tried) >= 1
         # the most survivable route the search met within the limit
         ok = [t.survivability for t in tried if t.length_km <= limit]
         assert r.optimized.survivability == pytest.approx(max(ok))

@@ -98,6 +98,13 @@ def register(sub) -> None:
         help="weight (1/km) of path length added to -ln S, as in `mavplan plan` (default 0)",
     )
     p.add_argument(
+        "--max-length-km",
+        type=float,
+        metavar="KM",
+        help="range limit (overrides the scenario's): the first plan within KM, each replan within "
+        "what is left of it after the track flown",
+    )
+    p.add_argument(
         "--search",
         choices=SEARCHES,
         default="global",
@@ -159,6 +166,7 @@ def run(args) -> int:
     from ..planning.pipeline import PlanOptions
     from ..planning.scenario import load_scenario
     from ..replan import EventLog, FlyOptions, FlySession
+    from .plan_cmd import check_limit
 
     given = [f for f, v in (("--connect", args.connect), ("--ardupilot-sitl", args.ardupilot_sitl),
                             ("--px4-sitl", args.px4_sitl)) if v is not None]  # fmt: skip
@@ -182,7 +190,10 @@ def run(args) -> int:
         check_plot(args.plot)  # now (exit 2), not after the flight
     if args.events:
         check_events(args.events)
+    if args.max_length_km is not None and not (math.isfinite(args.max_length_km) and args.max_length_km > 0):
+        raise InputError("--max-length-km", args.max_length_km, "must be a finite number > 0")
     scenario = load_scenario(args.scenario)
+    check_limit(scenario, args.max_length_km)
     key = load_key(args.signing_key)
     sitl = _sitl(args, scenario, speedup)
     timeout_s = args.timeout or _default_timeout_s(scenario, 1.0 if args.connect else speedup)
@@ -191,7 +202,7 @@ def run(args) -> int:
     options = FlyOptions(
         replan=not args.no_replan,
         timeout_s=timeout_s,
-        plan=PlanOptions(length_weight=args.length_weight, search=args.search),
+        plan=PlanOptions(length_weight=args.length_weight, search=args.search, max_length_km=args.max_length_km),
         home_tolerance_m=args.home_tolerance,
         arm_wait_s=args.arm_wait,
     )

@@ -6,11 +6,14 @@ Both search the length weight ``w`` (1/km) of the one objective J = -ln S + w * 
 lower S. The plan is a Lagrangian relaxation of "maximise S subject to length <= limit":
 
 1. plan with the options' weight; within the limit, that is the plan;
-2. bracket: cheap plans (VVCO "nearest", pruned) at weights growing four-fold from
-   ``J / length`` of the first plan until one is within the limit;
-3. bisect the weight (in log space) between the last weight over the limit and the first within
-   it, with cheap plans;
-4. a full plan (the options' VVCO step) at the smallest weight found within the limit.
+2. bracket: full plans at weights growing four-fold from a first guess (``J / length`` of the
+   first plan, scaled by how much of its excess length must go) until one is within the limit,
+   then bisection in log w (the length jumps where the route changes family: no interpolation);
+3. follow the route just over the limit as the weight grows (VVCO warm-started from it): it
+   often stays in a better family than Dijkstra's route at that weight;
+4. every route over the limit is also drawn in to it (:func:`shrink_to`, same side of every
+   threat), so that a detour too long for the range still gives one that goes round;
+5. the best route within the limit is polished by a full plan at its weight.
 
 Every plan met is kept; the answer is the most survivable one within the limit, never one over
 it. The straight line from start to goal is within any limit not below its length, so there is
@@ -33,12 +36,43 @@ MAX_WEIGHT = 1e3
 
 @dataclass(frozen=True)
 class Tried:
-    """One plan of the search: its weight, length (km), S and whether it was a full plan."""
+    """One route of the search: its weight, length (km), S, whether it was a full plan, and
+    whether it is another route drawn in to the limit (:func:`shrink_to`)."""
 
     length_weight: float
     length_km: float
     survivability: float
     full: bool
+    shrunk: bool = False
+
+
+def shrink_to(path_km, limit_km: float) -> np.ndarray:
+    """``path_km`` drawn towards the straight line from its first to its last point until it is
+    ``limit_km`` long: each waypoint moves to ``line + a * (waypoint - line)`` (its own point on
+    the line, at the same fraction of the way), ``a`` in [0, 1] found by bisection (the length
+    is convex in ``a``, smallest at the line). The route keeps its side of every threat, so a
+    detour over the limit gives one within it that still goes round. A path within the limit is
+    returned as it is.
+
+    >>> shrink_to([[0, 0], [5, 5], [10, 0]], 12.0).round(3).tolist()
+    [[0.0, 0.0], [5.0, 3.317], [10.0, 0.0]]
+    """
+    P = np.asarray(path_km, dtype=float)
+    d = np.diff(P, axis=0)
+    if np.hypot(d[:, 0], d[:, 1]).sum() <= limit_km or len(P) < 3:
+        return P
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
+    line = P[0] + (cum / cum[-1])[:, None] * (P[-1] - P[0])
+
+    def length(a: float) -> float:
+        q = np.diff(line + a * (P - line), axis=0)
+        return float(np.hypot(q[:, 0], q[:, 1]).sum())
+
+    lo, hi = 0.0, 1.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if length(mid) <= limit_km else (lo, mid)
+    return line + lo * (P - line)
 
 
 def _eval(result: PlanResult) -> tuple[float, float]:
@@ -66,6 +100,11 @@ def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "rou
         tried.append(Tried(w, ev.length_km, ev.survivability, full))
         if ev.length_km <= limit:
             within.append((ev.survivability, -len(tried), w, ev, result))
+        elif len(ev.waypoints_km) > 2:  # the same detour drawn in to the limit is within it
+            sh = RouteEval.of(shrink_to(ev.waypoints_km, limit), planner.field, planner.worst, w)
+            tried.append(Tried(w, sh.length_km, sh.survivability, False, True))
+            if sh.length_km <= limit:
+                within.append((sh.survivability, -len(tried), w, sh, None))
         return ev.length_km
 
     w0 = float(planner.opts.length_weight)
@@ -115,7 +154,8 @@ def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "rou
             note(MAX_WEIGHT, np.vstack([start, goal]))
     _, _, w, ev, result = max(within, key=lambda b: b[:2])
     result = replace(result or r0, initial=r0.initial, optimized=ev)  # initial: step 1 at the options' weight
-    return replace(result, length_weight=w, length_limit_km=limit, starts=len(tried)), tuple(tried)
+    made = sum(not t.shrunk for t in tried)
+    return replace(result, length_weight=w, length_limit_km=limit, starts=made), tuple(tried)
 
 
 def pareto_front(planner: RoutePlanner, n: int, *, name: str = "route") -> list[PlanResult]:

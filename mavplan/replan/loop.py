@@ -37,6 +37,7 @@ from ..geo import geodetic_to_enu_km
 from ..mavlink import commands
 from ..mavlink.transfer import MissionClient
 from ..planning.pipeline import plan_route, warm_up
+from ..planning.polyline import length_km
 from ..planning.survivability import path_cost
 from ..threats.feed import ThreatFeed
 from .events import EventLog
@@ -116,6 +117,18 @@ class Replanner:
         a = self.scenario.area
         return np.clip(np.array([float(e), float(n)]), a.lower_km, a.upper_km)
 
+    def _plan_options(self, pos_km=None):
+        """The plan options and the range they plan within (km, None: no limit): the options'
+        ``max_length_km`` or the scenario's limit; from ``pos_km`` in flight, less the track
+        flown since the mission started, and never below the straight line to the goal (a
+        vehicle short of range is sent the shortest route there is)."""
+        opt = self.opt.plan
+        limit = opt.max_length_km if opt.max_length_km is not None else self.scenario.route.length_limit_km
+        if limit is not None and pos_km is not None:
+            flown_km = length_km(self.inbox.track.km(self.scenario.origin))
+            limit = max(limit - flown_km, math.dist(pos_km, self.scenario.route.goal_km))
+        return replace(opt, max_length_km=limit), limit
+
     def _waypoint_deg(self, seq: int):
         m = self.plan.mission if self.plan else None
         if m is None or not 0 <= seq < len(m):
@@ -134,6 +147,7 @@ class Replanner:
         route's start, arm and start the mission (:func:`mavplan.mavlink.commands.start_flight`)."""
         warm_up()
         s = self.scenario
+        options, limit_km = self._plan_options()
         res = plan_route(
             field_of(self.feed.threats),
             s.area.lower_km,
@@ -141,7 +155,7 @@ class Replanner:
             s.route.start_km,
             s.route.goal_km,
             worst=self.worst,
-            options=self.opt.plan,
+            options=options,
             name=s.name,
         )
         route = res.optimized.waypoints_km
@@ -159,6 +173,8 @@ class Replanner:
             waypoints=len(route),
             route_km=np.round(route, 4),
             survivability=res.optimized.survivability,
+            length_km=res.optimized.length_km,
+            length_limit_km=limit_km,
             plan_s=res.timing_s["total"],
             elapsed_s=done["upload_s"],
             flavour=self.flavour,
@@ -194,15 +210,9 @@ class Replanner:
         t0 = self.clock()
         remaining = self.plan.remaining_km(pos, cur)
         j_before = path_cost(remaining, fld, self.worst)
+        options, limit_km = self._plan_options(pos)
         res = plan_route(
-            fld,
-            s.area.lower_km,
-            s.area.upper_km,
-            pos,
-            s.route.goal_km,
-            worst=self.worst,
-            options=self.opt.plan,
-            name=s.name,
+            fld, s.area.lower_km, s.area.upper_km, pos, s.route.goal_km, worst=self.worst, options=options, name=s.name
         )
         new = res.optimized.waypoints_km
         j_after = path_cost(new, fld, self.worst)
@@ -218,6 +228,7 @@ class Replanner:
             survivability_before=math.exp(-j_before),
             survivability_after=math.exp(-j_after),
             plan_s=plan_s,
+            length_limit_km=limit_km,
         )
         dist = route_distance_km(remaining, new, step_km=max(self.tol_km / 2, 1e-3))
         skipped = None
