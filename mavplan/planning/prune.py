@@ -162,7 +162,7 @@ def _first_crossing(P):
         e = d[js]
         denom = d[i, 0] * e[:, 1] - d[i, 1] * e[:, 0]
         w = a[js] - a[i]
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # parallel: masked below
             s = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / denom
             t = (w[:, 0] * d[i, 1] - w[:, 1] * d[i, 0]) / denom
         hit = (np.abs(denom) > 1e-12) & (s > 1e-9) & (s < 1 - 1e-9) & (t > 1e-9) & (t < 1 - 1e-9)
