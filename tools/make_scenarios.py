@@ -75,6 +75,18 @@ def paper_400km():
     )
 
 
+def paper_400km_uncertain():
+    """paper-400km with every threat's site known to 8 km and its pk_max to 0.1 (one sigma),
+    judged over 200 sampled fields: the example of ``mavplan plan --robust``."""
+    d = paper_400km()
+    d["name"] = "paper-400km-uncertain"
+    for t in d["threats"]:
+        t["position_sigma_km"] = 8.0
+        t["pk_max_sigma"] = 0.1
+    d["uncertainty"] = {"samples": 200, "seed": 1}
+    return d
+
+
 def to_toml(d) -> str:
     def val(v):
         if isinstance(v, str):
@@ -84,7 +96,9 @@ def to_toml(d) -> str:
         return repr(v)
 
     out = [f'name = "{d["name"]}"', 'aggregation = "independent"', ""]
-    for table in ("origin", "area", "route"):
+    for table in ("origin", "area", "route", "uncertainty"):
+        if table not in d:
+            continue
         out.append(f"[{table}]")
         out += [f"{k} = {val(v)}" for k, v in d[table].items()]
         out.append("")
@@ -100,7 +114,7 @@ def main(argv=None) -> int:
     ap.add_argument("--check", action="store_true", help="only compare with the files on disk")
     args = ap.parse_args(argv)
     differ = False
-    for d in (paper_30km(), paper_400km()):
+    for d in (paper_30km(), paper_400km(), paper_400km_uncertain()):
         path = ROOT / "missions" / f"{d['name']}.toml"
         text = to_toml(d)
         if args.check:

@@ -71,6 +71,12 @@ def register(sub) -> None:
         metavar="N",
         help="plan from N step 1 routes round the threats and keep the best (default 1: Dijkstra's)",
     )
+    p.add_argument(
+        "--robust",
+        action="store_true",
+        help="plan for expected survivability under the threats' errors (position_sigma_km, "
+        "pk_max_sigma): in the expected kill-probability field, judged over sampled fields",
+    )
     p.add_argument("--no-prune", action="store_true", help="keep every waypoint")
     p.add_argument(
         "-o",
@@ -131,7 +137,47 @@ def report(result, speed_m_s) -> dict:
     return d
 
 
+def uncertainty_report(scenario, options, result, expected_s) -> dict | None:
+    """The ``uncertainty`` object of the JSON report: the planned route's S over the sampled
+    threat fields (:func:`mavplan.planning.uncertainty.judge`); after ``--robust``, ``robust``,
+    the route's S in the expected field, and the nominal plan judged by the same samples. None
+    when the threats carry no errors and the scenario asks for no samples."""
+    from ..planning.uncertainty import has_uncertainty, judge, threat_arrays
+
+    if scenario.uncertainty is None and not has_uncertainty(*threat_arrays(scenario)[3:]):
+        return None
+    unc = judge(scenario, result.optimized.waypoints_km)
+    unc["robust"] = expected_s is not None
+    if expected_s is not None:
+        from ..planning.pipeline import plan
+
+        nominal = plan(scenario, options).optimized
+        unc["expected_field_survivability"] = expected_s
+        unc["nominal_plan"] = {"survivability": nominal.survivability, "length_km": nominal.length_km}
+        unc["nominal_plan"].update(judge(scenario, nominal.waypoints_km))
+    return unc
+
+
+def uncertainty_lines(unc: dict) -> str:
+    """The table's lines for the uncertainty report."""
+    from ..planning.report import format_survivability as f
+
+    def dist(d):
+        return f"mean {f(d['mean'])}, p5 {f(d['p5'])}, p50 {f(d['p50'])}, p95 {f(d['p95'])}"
+
+    lines = ["", f"over {unc['samples']} sampled threat fields (seed {unc['seed']}):"]
+    lines.append(f"  {'robust route' if unc['robust'] else 'planned route'}  S {dist(unc)}")
+    if unc["robust"]:
+        n = unc["nominal_plan"]
+        lines.append(f"  nominal plan  S {dist(n)}")
+        lines.append(
+            f"  p5 gained by the robust plan: {unc['p5'] - n['p5']:+.4g} ({unc['p5'] / max(n['p5'], 1e-300):.2f}x)"
+        )
+    return "\n".join(lines)
+
+
 def run(args) -> int:
+    from ..errors import InputError
     from ..missionfiles import SUFFIXES
     from ..planning.options import PlanOptions
     from ..planning.pipeline import plan, warm_up
@@ -144,6 +190,13 @@ def run(args) -> int:
         check_plot(args.plot)
     scenario = load_scenario(args.scenario)
     check_limit(scenario, args.max_length_km)
+    if args.robust:
+        from ..planning.uncertainty import has_uncertainty, threat_arrays
+
+        if not has_uncertainty(*threat_arrays(scenario)[3:]):
+            raise InputError(
+                "--robust", None, "the scenario's threats carry no errors (threats[].position_sigma_km, pk_max_sigma)"
+            )
     options = PlanOptions(
         method=args.method,
         paper=args.paper,
@@ -157,7 +210,13 @@ def run(args) -> int:
     warm_up()  # timings in the report are of the planning, not of loading compiled code
     if args.pareto is not None:
         return run_pareto(args, scenario, options, speed)
-    result = plan(scenario, options)
+    if args.robust:
+        from ..planning.uncertainty import plan_robust
+
+        result, expected_s = plan_robust(scenario, options)
+    else:
+        result, expected_s = plan(scenario, options), None
+    unc = uncertainty_report(scenario, options, result, expected_s)
     if args.output:
         from ..missionfiles import export_route
 
@@ -168,10 +227,15 @@ def run(args) -> int:
 
         plot_plan(args.plot, scenario, result)
     if args.json:
-        json.dump(report(result, speed), sys.stdout)
+        d = report(result, speed)
+        if unc is not None:
+            d["uncertainty"] = unc
+        json.dump(d, sys.stdout)
         sys.stdout.write("\n")
     else:
         print(plan_table(result, speed))
+        if unc is not None:
+            print(uncertainty_lines(unc))
         for path in args.output:
             print(f"wrote {path}")
         if args.plot:

@@ -30,6 +30,7 @@ from .scenario_fields import (
     MAX_SIGMA_KM,
     check_area_in_plane,
     check_point_in_plane,
+    check_range,
     interval,
     number,
     point,
@@ -137,6 +138,18 @@ class Threat:
     sigma_km: float
     pk_max: float = 1.0
     id: int | None = None
+    #: how well the threat is known: an isotropic error of its position (km, one sigma) and of
+    #: its pk_max (one sigma, samples clipped to (0, 1]); :mod:`mavplan.planning.uncertainty`
+    position_sigma_km: float = 0.0
+    pk_max_sigma: float = 0.0
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """``[uncertainty]``: how many threat fields to sample to judge a route, and the seed."""
+
+    samples: int
+    seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -147,6 +160,7 @@ class Scenario:
     route: Route
     threats: tuple[Threat, ...] = field(default_factory=tuple)
     aggregation: str = "independent"
+    uncertainty: Uncertainty | None = None
 
     @property
     def threat_xy_km(self) -> np.ndarray:
@@ -194,7 +208,13 @@ class Scenario:
             d = {"x_km": t.x_km, "y_km": t.y_km, "sigma_km": t.sigma_km, "pk_max": t.pk_max}
             if t.id is not None:
                 d["id"] = t.id
+            for key in ("position_sigma_km", "pk_max_sigma"):
+                if getattr(t, key):
+                    d[key] = getattr(t, key)
             threats.append(d)
+        extra = {}
+        if self.uncertainty is not None:
+            extra["uncertainty"] = {"samples": self.uncertainty.samples, "seed": self.uncertainty.seed}
         return {
             "name": self.name,
             "aggregation": self.aggregation,
@@ -202,6 +222,7 @@ class Scenario:
             "area": {"x_km": list(self.area.x_km), "y_km": list(self.area.y_km)},
             "route": route,
             "threats": threats,
+            **extra,
         }
 
 
@@ -241,25 +262,14 @@ def _json_int(text: str):
     return int(text) if len(text.lstrip("-")) <= 18 else float(text)
 
 
-def check_range(route: Route) -> None:
-    """A range limit must leave the straight line from start to goal (ScenarioError naming the
-    field and both numbers); an endurance needs a speed."""
-    if route.endurance_s is not None and route.speed_m_s is None:
-        raise ScenarioError("route.endurance_s", route.endurance_s, "needs route.speed_m_s to give a range")
-    limit = route.length_limit_km
-    direct = math.hypot(route.goal_km[0] - route.start_km[0], route.goal_km[1] - route.start_km[1])
-    if limit is not None and limit < direct:
-        key = "max_length_km" if route.max_length_km == limit else "endurance_s"
-        raise ScenarioError(
-            f"route.{key}",
-            getattr(route, key),
-            f"allows {limit:.3f} km, shorter than the straight line from start to goal ({direct:.3f} km)",
-        )
-
-
 def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     """Validate a parsed scenario mapping and build a :class:`Scenario`."""
-    top = table(data, "scenario", required=("origin", "area", "route"), optional=("name", "aggregation", "threats"))
+    top = table(
+        data,
+        "scenario",
+        required=("origin", "area", "route"),
+        optional=("name", "aggregation", "threats", "uncertainty"),
+    )
     sc_name = top.get("name", name)
     if not isinstance(sc_name, str) or not sc_name:
         raise ScenarioError("name", sc_name, "must be a non-empty string")
@@ -335,16 +345,42 @@ def scenario_from_dict(data: Any, name: str = "scenario") -> Scenario:
     threats, ids = [], {}
     for i, t in enumerate(raw_threats):
         where = f"threats[{i}]"
-        tt = table(t, where, required=("x_km", "y_km", "sigma_km"), optional=("pk_max", "id"))
+        tt = table(
+            t,
+            where,
+            required=("x_km", "y_km", "sigma_km"),
+            optional=("pk_max", "id", "position_sigma_km", "pk_max_sigma"),
+        )
         threat = Threat(
             x_km=number(tt, "x_km", where),
             y_km=number(tt, "y_km", where),
             sigma_km=number(tt, "sigma_km", where, lo=0.0, lo_open=True, hi=MAX_SIGMA_KM),
             pk_max=number(tt, "pk_max", where, default=1.0, lo=0.0, lo_open=True, hi=1.0),
             id=threat_id(tt, i, ids),
+            position_sigma_km=number(tt, "position_sigma_km", where, default=0.0, lo=0.0, hi=MAX_SIGMA_KM),
+            pk_max_sigma=number(tt, "pk_max_sigma", where, default=0.0, lo=0.0, hi=1.0),
         )
         check_point_in_plane(where, threat.x_km, threat.y_km)
         threats.append(threat)
     return Scenario(
-        name=sc_name, origin=origin, area=area, route=route, threats=tuple(threats), aggregation=aggregation
+        name=sc_name,
+        origin=origin,
+        area=area,
+        route=route,
+        threats=tuple(threats),
+        aggregation=aggregation,
+        uncertainty=uncertainty_of(top.get("uncertainty")),
     )
+
+
+def uncertainty_of(raw) -> Uncertainty | None:
+    """``[uncertainty] samples = N (1 .. 100000), seed = S (0 .. 2**53, default 0)``."""
+    if raw is None:
+        return None
+    u = table(raw, "uncertainty", required=("samples",), optional=("seed",))
+    samples = number(u, "samples", "uncertainty", lo=1, hi=100_000)
+    seed = number(u, "seed", "uncertainty", default=0, lo=0, hi=2**53)
+    for key, v in (("samples", samples), ("seed", seed)):
+        if v != int(v):
+            raise ScenarioError(f"uncertainty.{key}", v, "must be a whole number")
+    return Uncertainty(int(samples), int(seed))

@@ -146,3 +146,19 @@ def threat_id(tt: Mapping, index: int, seen: dict) -> int | None:
         raise ScenarioError(f"{where}.id", tid, f"is the id of threats[{seen[tid]}] too: threat ids must be unique")
     seen[tid] = index
     return tid
+
+
+def check_range(route) -> None:
+    """A range limit must leave the straight line from start to goal (ScenarioError naming the
+    field and both numbers); an endurance needs a speed."""
+    if route.endurance_s is not None and route.speed_m_s is None:
+        raise ScenarioError("route.endurance_s", route.endurance_s, "needs route.speed_m_s to give a range")
+    limit = route.length_limit_km
+    direct = math.hypot(route.goal_km[0] - route.start_km[0], route.goal_km[1] - route.start_km[1])
+    if limit is not None and limit < direct:
+        key = "max_length_km" if route.max_length_km == limit else "endurance_s"
+        raise ScenarioError(
+            f"route.{key}",
+            getattr(route, key),
+            f"allows {limit:.3f} km, shorter than the straight line from start to goal ({direct:.3f} km)",
+        )
