@@ -87,7 +87,8 @@ def save_map(plt, fig, ax, scenario, title: str, path) -> str:
     ax.set_xlabel("east (km)")
     ax.set_ylabel("north (km)")
     ax.set_title(title)
-    ax.legend(loc="upper left", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", fontsize=8)
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, bbox_inches="tight")
     plt.close(fig)

@@ -112,3 +112,16 @@ def test_plan_reports_the_distribution_and_robust_gains_p5_on_the_400km_example(
 def test_robust_without_threat_errors_is_exit_2_naming_it(capsys):
     assert main(["plan", str(MISSIONS / "paper-30km.toml"), "--robust"]) == 2
     assert "--robust" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("worst", [False, True])
+def test_the_vectorised_judge_equals_the_kernels_field_by_field(worst):
+    s = load_scenario(MISSIONS / "paper-400km-uncertain.toml")
+    from mavplan.planning.pipeline import plan
+    from mavplan.planning.uncertainty import sampled_survivability, threat_arrays
+
+    route = plan(s).optimized.waypoints_km
+    arrays = threat_arrays(s)
+    fast = sampled_survivability(route, *arrays, 40, 11, worst)
+    slow = survivability_distribution(route, sampled_fields(*arrays, 40, 11), worst)["values"]
+    assert np.max(np.abs(np.log(fast) - np.log(slow))) < 1e-9  # J, each sample: the kernels' cut-off

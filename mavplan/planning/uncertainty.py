@@ -79,18 +79,54 @@ def sampled_fields(xy_km, sigma_km, pk_max, position_sigma_km, pk_max_sigma, sam
     xy, sigma, pk, ps, pks = _arrays(xy_km, sigma_km, pk_max, position_sigma_km, pk_max_sigma)
     if int(samples) < 1:
         raise PlanningError(f"samples must be at least 1, got {samples!r}")
+    sites, p = _draws(xy, pk, ps, pks, samples, seed)
+    return [ThreatField.from_arrays(sites[i], sigma, p[i]) for i in range(len(sites))]
+
+
+def _draws(xy, pk, ps, pks, samples: int, seed: int):
+    """The sampled sites (n, M, 2) and pk_max (n, M): numpy's default_rng(seed), positions first."""
     rng = np.random.default_rng(int(seed))
     n = int(samples)
     e = rng.standard_normal((n, len(xy), 2)) * ps[None, :, None]
     p = np.clip(pk[None, :] + rng.standard_normal((n, len(xy))) * pks[None, :], PK_FLOOR, 1.0)
-    return [ThreatField.from_arrays(xy + e[i], sigma, p[i]) for i in range(n)]
+    return xy[None] + e, p
+
+
+def sampled_survivability(route_km, xy_km, sigma_km, pk_max, position_sigma_km, pk_max_sigma, samples, seed,
+                          worst: bool = False) -> np.ndarray:  # fmt: skip
+    """S of ``route_km`` in each of the fields :func:`sampled_fields` draws (the same draws),
+    computed at once in numpy (closest approach of every segment to every sampled site) instead
+    of one field at a time: the same J to the kernels' cut-off (a pair below Pk 1e-12 counts 0
+    there, its -ln(1 - Pk) here, less than 1e-12 each). Blocks of samples bound the memory."""
+    xy, sigma, pk, ps, pks = _arrays(xy_km, sigma_km, pk_max, position_sigma_km, pk_max_sigma)
+    P = np.asarray(route_km, dtype=float).reshape(-1, 2)
+    sites, pks_s = _draws(xy, pk, ps, pks, samples, seed)
+    a, d = P[:-1], np.diff(P, axis=0)  # (K, 2)
+    L2 = np.maximum((d * d).sum(axis=1), 1e-300)
+    kappa = 1.0 / (2.0 * sigma**2)
+    out = np.empty(len(sites))
+    block = max(1, 2_000_000 // max(1, len(xy) * len(d)))
+    for s0 in range(0, len(sites), block):
+        c = sites[s0 : s0 + block, :, None, :] - a[None, None]  # (b, M, K, 2)
+        t = np.clip((c * d).sum(axis=-1) / L2, 0.0, 1.0)
+        v = c - t[..., None] * d
+        u = pks_s[s0 : s0 + block, :, None] * np.exp(-kappa[None, :, None] * (v * v).sum(axis=-1))
+        J = -np.log1p(-np.minimum(u, 1.0 - 1e-12))  # (b, M, K)
+        seg = J.max(axis=1) if worst else J.sum(axis=1)
+        out[s0 : s0 + block] = np.exp(-seg.sum(axis=1))
+    return out
 
 
 def survivability_distribution(route_km, fields, worst: bool = False) -> dict:
     """S of ``route_km`` in each of ``fields``: ``mean``, ``p5``, ``p50``, ``p95`` and the
     ``values`` (one per field, in order)."""
     P = np.asarray(route_km, dtype=float).reshape(-1, 2)
-    S = np.exp(-np.array([path_cost(P, f, worst) for f in fields]))
+    return summarise(np.exp(-np.array([path_cost(P, f, worst) for f in fields])))
+
+
+def summarise(S) -> dict:
+    """``mean``, ``p5``, ``p50``, ``p95`` and the ``values`` of the survivabilities ``S``."""
+    S = np.asarray(S, dtype=float)
     p5, p50, p95 = np.percentile(S, [5, 50, 95])
     return {"mean": float(S.mean()), "p5": float(p5), "p50": float(p50), "p95": float(p95), "values": S}
 
@@ -122,8 +158,7 @@ def judge(scenario, route_km, samples: int | None = None, seed: int | None = Non
     u = scenario.uncertainty
     n = samples if samples is not None else (u.samples if u else DEFAULT_SAMPLES)
     s = seed if seed is not None else (u.seed if u else DEFAULT_SEED)
-    fields = sampled_fields(*threat_arrays(scenario), n, s)
-    d = survivability_distribution(route_km, fields, scenario.aggregation == "worst")
+    d = summarise(sampled_survivability(route_km, *threat_arrays(scenario), n, s, scenario.aggregation == "worst"))
     d.pop("values")
     return {"samples": int(n), "seed": int(s), **d}
 
