@@ -74,13 +74,15 @@ def field_axes(plt, field: ThreatField, scenario, label: str = "kill probability
     return fig, ax
 
 
-def save_map(plt, fig, ax, scenario, title: str, path) -> str:
-    """Mark start and goal, frame the area (km, equal aspect), title and legend, and write the
-    figure to ``path`` atomically, in the format its suffix names (:data:`FORMATS`)."""
+def save_map(plt, fig, ax, scenario, title: str, path, mark_route: bool = True) -> str:
+    """Mark start and goal (unless not ``mark_route``), frame the area (km, equal aspect), title
+    and legend, and write the figure to ``path`` atomically, in the format its suffix names
+    (:data:`FORMATS`)."""
     fmt = figure_format(path)
     lo, hi = scenario.area.lower_km, scenario.area.upper_km
-    ax.plot(*scenario.route.start_km, "r*", ms=14)
-    ax.plot(*scenario.route.goal_km, "r*", ms=14)
+    if mark_route:
+        ax.plot(*scenario.route.start_km, "r*", ms=14)
+        ax.plot(*scenario.route.goal_km, "r*", ms=14)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")

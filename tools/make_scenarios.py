@@ -87,6 +87,18 @@ def paper_400km_uncertain():
     return d
 
 
+def jobs_400km(n: int = 24) -> str:
+    """A table of start/goal pairs in the paper-400km field for ``mavplan batch`` (CSV text):
+    bases in the south-west, targets in the north-east, every fourth with a range limit."""
+    rng = np.random.default_rng(24)
+    lines = ["job,start_x_km,start_y_km,goal_x_km,goal_y_km,max_length_km"]
+    for i in range(n):
+        a, b = rng.uniform(5, 120, 2).round(3), rng.uniform(280, 395, 2).round(3)
+        limit = round(1.15 * float(np.hypot(*(b - a))), 1) if i % 4 == 3 else ""
+        lines.append(f"target-{i + 1:02d},{a[0]},{a[1]},{b[0]},{b[1]},{limit}")
+    return "\n".join(lines) + "\n"
+
+
 def to_toml(d) -> str:
     def val(v):
         if isinstance(v, str):
@@ -124,6 +136,14 @@ def main(argv=None) -> int:
         else:
             path.write_text(text)
             print(f"wrote {path.relative_to(ROOT)}")
+    jobs = ROOT / "missions" / "jobs-400km.csv"
+    if args.check:
+        if not jobs.exists() or jobs.read_text() != jobs_400km():
+            print(f"{jobs} differs from its generator", file=sys.stderr)
+            differ = True
+    else:
+        jobs.write_text(jobs_400km())
+        print(f"wrote {jobs.relative_to(ROOT)}")
     return 1 if differ else 0
 
 

@@ -46,7 +46,7 @@ def plot_batch(path, outs, base_scenario=None, max_routes: int = 300) -> str:
     plt = pyplot()
     fig, (ax_h, ax) = plt.subplots(1, 2, figsize=(15, 7), dpi=100)
     S = np.array([r["survivability"] for r in ok]) if ok else np.zeros(0)
-    ax_h.hist(S, bins=min(50, max(5, len(S) // 10 or 5)), color="tab:blue", alpha=0.8)
+    ax_h.hist(S, bins=int(np.clip(len(S) // 4, 10, 50)), range=(0.0, 1.0), color="tab:blue", alpha=0.8)
     ax_h.set_xlabel("survivability S of the planned route")
     ax_h.set_ylabel("jobs")
     ax_h.set_title(f"{len(ok)} jobs")
@@ -55,7 +55,10 @@ def plot_batch(path, outs, base_scenario=None, max_routes: int = 300) -> str:
         for r in ok[:max_routes]:
             P = np.asarray(json.loads(r["route_km"]))
             ax.plot(P[:, 0], P[:, 1], "-", color=plt.get_cmap("viridis")(r["survivability"]), lw=1, alpha=0.7)
-        return save_map(plt, fig, ax, base_scenario, f"{base_scenario.name}: routes of the batch (colour: S)", path)
+            ax.plot(*P[0], "o", color="tab:green", ms=4)
+            ax.plot(*P[-1], "x", color="tab:red", ms=6)
+        title = f"{base_scenario.name}: {min(len(ok), max_routes)} routes (colour: S; o start, x goal)"
+        return save_map(plt, fig, ax, base_scenario, title, path, mark_route=False)
     ax.plot([r["length_km"] for r in ok], S, "o", ms=4)
     ax.set_xlabel("route length (km)")
     ax.set_ylabel("S")
