@@ -46,7 +46,7 @@ def test_each_replan_is_within_the_range_left_and_the_flight_within_the_limit(se
     assert flown_before > 2.0
     # the range left: the limit less the track flown (within the track's sampling)
     assert rep["length_limit_km"] == pytest.approx(limit - flown_before, abs=0.3)
-    assert length_km(rep["route_km"]) <= rep["length_limit_km"] + 1e-9
+    assert length_km(rep["route_km"]) <= rep["length_limit_km"] + 1e-3  # route_km is rounded to 0.1 m
     assert rep["survivability_after"] > rep["survivability_before"]
     assert res.goal_reached
     assert length_km(np.asarray(res.summary["track_km"])) <= limit + 0.2  # corners cut, not added

@@ -41,6 +41,6 @@ def test_nothing_cites_a_file_outside_the_repository():
 
 def test_the_packages_follow_the_data_flow():
     packages = sorted(p.parent.name for p in (ROOT / "mavplan").glob("*/__init__.py"))
-    assert packages == ["cli", "mavlink", "mission", "missionfiles", "planning", "replan", "sim", "threats"]
+    assert packages == ["batch", "cli", "mavlink", "mission", "missionfiles", "planning", "replan", "sim", "threats"]
     top = sorted(p.name for p in (ROOT / "mavplan").glob("*.py"))
     assert top == ["__init__.py", "__main__.py", "atomic.py", "enums.py", "errors.py", "geo.py", "plot.py"]
