@@ -275,8 +275,14 @@ def geojson_from_dict(root: Any, source: str = "<geojson>") -> MissionFile:
                 raise MissionFileError(f"{where}.geometry", None, "must be a Polygon") from None
             for k, (la, lo) in enumerate(verts):
                 position_from_file(mavlink.MAV_FRAME_GLOBAL, la, lo, f"{where}.geometry.coordinates[0][{k}]")
-            if len(verts) > 1 and verts[0] == verts[-1]:
-                verts = verts[:-1]
+            if len(verts) < 4 or verts[0] != verts[-1]:
+                raise MissionFileError(
+                    f"{where}.geometry.coordinates[0]",
+                    len(verts),
+                    "the polygon does not close: a ring needs 4 or more positions, "
+                    "the last equal to the first (RFC 7946)",
+                )
+            verts = verts[:-1]
             polygons.append(FencePolygon(vertices_deg=verts, inclusion=bool(props.get("inclusion", True))))
     if not by_seq:
         raise MissionFileError(
