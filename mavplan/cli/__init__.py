@@ -25,7 +25,17 @@ from .. import __version__
 from ..errors import MavplanError
 
 #: Subcommand modules, in the order `mavplan --help` lists them.
-COMMAND_MODULES = ["plan_cmd", "convert_cmd", "show_cmd", "fly_cmd", "threat_cmd", "transfer_cmd", "sitl_cmd"]
+COMMAND_MODULES = [
+    "plan_cmd",
+    "convert_cmd",
+    "show_cmd",
+    "score_cmd",
+    "improve_cmd",
+    "fly_cmd",
+    "threat_cmd",
+    "transfer_cmd",
+    "sitl_cmd",
+]
 
 
 class _Subcommands:
