@@ -304,3 +304,50 @@ def test_improve_keeps_items_in_place_interpolates_altitude_and_honours_seqs(tmp
     capsys.readouterr()
     assert main(["improve", str(src), "--threats-from", threats, "-o", str(out), "--from-seq", "3"]) == 2
     assert "--from-seq" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ plan --threats-from
+
+
+def test_plan_from_a_fence_without_a_scenario(tmp_path, capsys):
+    fence = write_plan(tmp_path / "f.plan", [wp(36.1, 127.1)], circles=[FenceCircle(36.05, 127.05, 2500.0)])
+    out = tmp_path / "p.waypoints"
+    argv = ["plan", "--threats-from", str(fence), "--from=36.0,127.0", "--to", "36.1,127.1", "-o", str(out), "--json"]
+    r = run_json(capsys, argv)
+    assert r["area"]["origin"] == {"lat_deg": 36.0, "lon_deg": 127.0}
+    lo, hi = r["area"]["x_km"]
+    assert lo < 0.0 and hi > 9.0  # the circle and both ends, with a margin
+    assert r["optimized"]["survivability"] > 0.99  # round the drawn zone, which the straight line crosses
+    straight = run_json(capsys, ["score", str(out), "--threats-from", str(fence), "--json"])
+    assert math.isclose(straight["survivability"], r["optimized"]["survivability"], rel_tol=1e-6)
+    capsys.readouterr()
+    assert main(["plan", "--threats-from", str(fence), "--from", "36.0,127.0", "--to", "36.1,127.1"]) == 0
+    assert "area: x_km [" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv, named",
+    [
+        (["plan"], "SCENARIO"),
+        (["plan", str(MISSIONS / "paper-30km.toml"), "--threats-from", str(MISSIONS / "paper-30km.toml")], "SCENARIO"),
+        (
+            ["plan", "--threats-from", str(MISSIONS / "paper-30km.toml"), "--from", "36.0", "--to", "36.1,127.1"],
+            "--from",
+        ),
+        (["plan", "--threats-from", str(MISSIONS / "paper-30km.toml"), "--from", "36.0,127.0"], "--to"),
+        (
+            [
+                "plan",
+                "--threats-from",
+                str(MISSIONS / "paper-30km.toml"),
+                "--ends-of",
+                str(MISSIONS / "paper-30km.toml"),
+            ],
+            "suffix",
+        ),
+    ],
+)
+def test_plan_from_threats_bad_input_exits_2(capsys, argv, named):
+    capsys.readouterr()
+    assert main(argv) == 2
+    assert named in capsys.readouterr().err

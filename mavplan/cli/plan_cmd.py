@@ -17,7 +17,7 @@ def register(sub) -> None:
         help="plan a survivable route through a scenario's threats",
         description="Plan a route: Voronoi + Dijkstra (step 1), VVCO (step 2), pruning.",
     )
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (.toml or .json)")
+    p.add_argument("scenario", metavar="SCENARIO", nargs="?", help="scenario file (.toml or .json)")
     p.add_argument(
         "--method",
         choices=METHODS,
@@ -66,10 +66,17 @@ def register(sub) -> None:
         default="ardupilot",
         help="mission layout for -o files (ArduPilot keeps home at seq 0)",
     )
+    from .plan_threats import add_arguments
+
+    add_arguments(p)  # --threats-from FILE --from LAT,LON --to LAT,LON: no scenario file
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    if args.threats_from is not None or args.scenario is None:
+        from .plan_threats import run_from_threats
+
+        return run_from_threats(args)
     from ..errors import InputError
     from ..missionfiles import SUFFIXES
     from ..planning.options import PlanOptions
