@@ -328,7 +328,6 @@ def test_plan_from_a_fence_without_a_scenario(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv, named",
     [
-        (["plan"], "SCENARIO"),
         (["plan", str(MISSIONS / "paper-30km.toml"), "--threats-from", str(MISSIONS / "paper-30km.toml")], "SCENARIO"),
         (
             ["plan", "--threats-from", str(MISSIONS / "paper-30km.toml"), "--from", "36.0", "--to", "36.1,127.1"],
@@ -348,6 +347,9 @@ def test_plan_from_a_fence_without_a_scenario(tmp_path, capsys):
     ],
 )
 def test_plan_from_threats_bad_input_exits_2(capsys, argv, named):
+    with pytest.raises(SystemExit) as e:  # argparse's usage error
+        main(["plan"])
+    assert e.value.code == 2 and "SCENARIO" in capsys.readouterr().err
     capsys.readouterr()
     assert main(argv) == 2
     assert named in capsys.readouterr().err

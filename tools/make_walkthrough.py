@@ -69,7 +69,8 @@ def field_plan() -> MissionFile:
         item(mav.MAV_CMD_NAV_LOITER_TIME, at=(7.0, 1.5), z=100.0, param1=30.0),
         item(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, frame=mav.MAV_FRAME_MISSION),
     ]
-    circles = tuple(FenceCircle(*deg(*c), r) for c, r in (((1.6, 0.5), 450.0), ((3.6, 0.7), 400.0), ((5.4, 1.4), 350.0)))
+    zones = (((1.6, 0.5), 450.0), ((3.6, 0.7), 400.0), ((5.4, 1.4), 350.0))
+    circles = tuple(FenceCircle(*deg(*c), r) for c, r in zones)
     polygons = (
         FencePolygon(tuple(deg(*v) for v in ((2.3, 1.0), (3.0, 1.0), (3.0, 1.6), (2.3, 1.6))), inclusion=False),
         FencePolygon(tuple(deg(*v) for v in ((-1.0, -2.0), (9.0, -2.0), (9.0, 4.0), (-1.0, 4.0))), inclusion=True),

@@ -15,6 +15,7 @@ from .threats_from import add_threats_from
 
 
 def add_arguments(p) -> None:
+    p.set_defaults(plan_parser=p)  # for a usage error when neither SCENARIO nor --threats-from is given
     add_threats_from(p, required=False)
     p.add_argument(
         "--from",
@@ -80,8 +81,8 @@ def run_from_threats(args) -> int:
 
     if args.scenario is not None:
         raise InputError("--threats-from", args.threats_from, f"give a SCENARIO ({args.scenario}) or --threats-from")
-    if args.threats_from is None:
-        raise InputError("SCENARIO", None, "is required (or --threats-from FILE with --from and --to)")
+    if args.threats_from is None:  # as argparse says it (usage, exit 2)
+        args.plan_parser.error("the following arguments are required: SCENARIO (or --threats-from FILE --from --to)")
     if not (math.isfinite(args.altitude_m) and args.altitude_m > 0):
         raise InputError("--altitude-m", args.altitude_m, "must be a finite number > 0")
     if not (math.isfinite(args.length_weight) and args.length_weight >= 0.0):
