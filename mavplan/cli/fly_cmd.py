@@ -15,6 +15,7 @@ from ..errors import InputError, MavplanError
 from ..mission.flavour import LAYOUT_NAMES
 from ..planning.options import SEARCHES
 from .outputs import check_events, check_plot
+from .threats_from import add_threats_from
 
 
 def register(sub) -> None:
@@ -25,7 +26,12 @@ def register(sub) -> None:
         "the vehicle's position whenever threat messages change the threat set. "
         "Without --connect an embedded simulated vehicle flies it.",
     )
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (.toml or .json)")
+    p.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        help="scenario file (.toml or .json), or a mission file (.plan, .waypoints, .geojson) with --threats-from",
+    )
+    add_threats_from(p, required=False)
     p.add_argument(
         "--connect",
         metavar="STR",
@@ -157,8 +163,8 @@ def _sitl(args, scenario, speedup: float):
 def run(args) -> int:
     from ..mavlink.signing import load_key
     from ..planning.pipeline import PlanOptions
-    from ..planning.scenario import load_scenario
     from ..replan import EventLog, FlyOptions, FlySession
+    from .fly_mission import load_flight
 
     given = [f for f, v in (("--connect", args.connect), ("--ardupilot-sitl", args.ardupilot_sitl),
                             ("--px4-sitl", args.px4_sitl)) if v is not None]  # fmt: skip
@@ -182,7 +188,7 @@ def run(args) -> int:
         check_plot(args.plot)  # now (exit 2), not after the flight
     if args.events:
         check_events(args.events)
-    scenario = load_scenario(args.scenario)
+    scenario, mission_plan = load_flight(args)  # a scenario, or a mission file with --threats-from
     key = load_key(args.signing_key)
     sitl = _sitl(args, scenario, speedup)
     timeout_s = args.timeout or _default_timeout_s(scenario, 1.0 if args.connect else speedup)
@@ -208,6 +214,7 @@ def run(args) -> int:
         sitl=sitl,
         sim_kw={"vehicle": args.vehicle} if args.vehicle and sitl is None else None,
         connect_timeout_s=30.0 if sitl is not None else 10.0,
+        mission_plan=mission_plan,
     )
     interrupted = None
     with session:

@@ -104,12 +104,15 @@ def _fractions(pts: np.ndarray) -> np.ndarray:
     return s / s[-1] if s[-1] > 0 else np.linspace(0.0, 1.0, len(pts))
 
 
-def _section_items(mission, a, b, pos, new_km, origin, home_z) -> list[MissionItem]:
-    """The items strictly between ``a`` and ``b`` with the new route's interior points."""
-    inner = list(mission.items[a + 1 : b])
+def section_items(inner, start: MissionItem, start_km, end: MissionItem, pos, new_km, origin, home_z):
+    """The items of a section with the new route ``new_km`` (from ``start`` at ``start_km`` to
+    ``end``): ``inner`` (the old items between them) less its NAV_WAYPOINTs, with the new route's
+    interior points as NAV_WAYPOINTs (see the module doc). ``pos``: km of the items by seq."""
+    inner = list(inner)
+    a, b = start.seq, end.seq
     movable = [it for it in inner if it.command == mavlink.MAV_CMD_NAV_WAYPOINT and it.seq in pos]
-    ends = [mission[a], *movable, mission[b]]
-    old = np.array([pos[it.seq] for it in ends])
+    ends = [start, *movable, end]
+    old = np.array([start_km, *(pos[it.seq] for it in ends[1:])])
     f_old, g = _fractions(old), _fractions(new_km)
     refs = [_altitude_ref(it, home_z) for it in ends]
     kinds = {k for k, _ in refs}
@@ -132,7 +135,7 @@ def _section_items(mission, a, b, pos, new_km, origin, home_z) -> list[MissionIt
         if movable:
             template = movable[min(j, len(movable)) - 1]
         else:
-            template = MissionItem(0, mission[b].frame, mavlink.MAV_CMD_NAV_WAYPOINT)
+            template = MissionItem(0, end.frame, mavlink.MAV_CMD_NAV_WAYPOINT)
         z = _from_ref(template.frame, float(np.interp(gi, f_old, z_ref)), home_z)
         wp = MissionItem(
             seq=0,
@@ -193,7 +196,7 @@ def improve_mission(
                 new, j_new = cand, j_cand
         replaced = new is not old
         if replaced:
-            items.extend(_section_items(mission, a, b, pos, new, ts.origin, home_z))
+            items.extend(section_items(inner, mission[a], pos[a], mission[b], pos, new, ts.origin, home_z))
         else:
             items.extend(inner)
         items.append(mission[b])

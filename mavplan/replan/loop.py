@@ -70,8 +70,11 @@ class Replanner:
         vehicle=None,
         options: FlyOptions | None = None,
         clock=time.monotonic,
+        mission_plan=None,
     ):
         self.scenario = scenario
+        #: an existing mission to fly (:class:`~.mission_plan.ExistingPlan`), or None: plan the scenario
+        self.mission_plan = mission_plan
         self.link = link
         self.events = events
         self.threat_link = threat_link
@@ -134,18 +137,24 @@ class Replanner:
         route's start, arm and start the mission (:func:`mavplan.mavlink.commands.start_flight`)."""
         warm_up()
         s = self.scenario
-        res = plan_route(
-            field_of(self.feed.threats),
-            s.area.lower_km,
-            s.area.upper_km,
-            s.route.start_km,
-            s.route.goal_km,
-            worst=self.worst,
-            options=self.opt.plan,
-            name=s.name,
-        )
-        route = res.optimized.waypoints_km
-        plan = initial_plan(route, s, self.flavour)
+        if self.mission_plan is None:
+            res = plan_route(
+                field_of(self.feed.threats),
+                s.area.lower_km,
+                s.area.upper_km,
+                s.route.start_km,
+                s.route.goal_km,
+                worst=self.worst,
+                options=self.opt.plan,
+                name=s.name,
+            )
+            route = res.optimized.waypoints_km
+            plan = initial_plan(route, s, self.flavour)
+            s_first, plan_s = res.optimized.survivability, res.timing_s["total"]
+        else:  # the mission as it is
+            plan = self.mission_plan.initial(self.flavour)
+            route = plan.route_km
+            s_first, plan_s = math.exp(-path_cost(route, field_of(self.feed.threats), self.worst)), 0.0
         streams = commands.request_telemetry(self.link)  # ArduCopter sends no position until asked
         done = self.writer.upload(plan.mission, ready_wait_s=self.opt.ready_wait_s, flying=False)
         self._accepted(plan)
@@ -158,8 +167,8 @@ class Replanner:
             items=len(plan.mission),
             waypoints=len(route),
             route_km=np.round(route, 4),
-            survivability=res.optimized.survivability,
-            plan_s=res.timing_s["total"],
+            survivability=s_first,
+            plan_s=plan_s,
             elapsed_s=done["upload_s"],
             flavour=self.flavour,
             vehicle=self.link.profile.name,
@@ -194,18 +203,15 @@ class Replanner:
         t0 = self.clock()
         remaining = self.plan.remaining_km(pos, cur)
         j_before = path_cost(remaining, fld, self.worst)
+        goal, tail = s.route.goal_km, np.zeros((0, 2))
+        if self.mission_plan is not None:  # to the next item that stays, the rest of the route after it
+            _end, goal, tail = self.mission_plan.target(self.plan, cur)
         res = plan_route(
-            fld,
-            s.area.lower_km,
-            s.area.upper_km,
-            pos,
-            s.route.goal_km,
-            worst=self.worst,
-            options=self.opt.plan,
-            name=s.name,
+            fld, s.area.lower_km, s.area.upper_km, pos, goal, worst=self.worst, options=self.opt.plan, name=s.name
         )
         new = res.optimized.waypoints_km
-        j_after = path_cost(new, fld, self.worst)
+        whole = np.vstack([new, tail])
+        j_after = path_cost(whole, fld, self.worst)
         plan_s = self.clock() - t0
         self.replans += 1
         ev = dict(
@@ -219,7 +225,7 @@ class Replanner:
             survivability_after=math.exp(-j_after),
             plan_s=plan_s,
         )
-        dist = route_distance_km(remaining, new, step_km=max(self.tol_km / 2, 1e-3))
+        dist = route_distance_km(remaining, whole, step_km=max(self.tol_km / 2, 1e-3))
         skipped = None
         if dist <= self.tol_km:
             skipped = "same route"
@@ -229,7 +235,10 @@ class Replanner:
             self._pending = None
             self.events.emit("replan", uploaded=False, skipped=skipped, route_change_km=dist, **ev)
             return
-        new_plan, first = splice(self.plan, new, cur, s, self.flavour)
+        if self.mission_plan is None:
+            new_plan, first = splice(self.plan, new, cur, s, self.flavour)
+        else:
+            new_plan, first = self.mission_plan.splice(self.plan, new, cur)
         try:
             done = self.writer.replace(new_plan.mission, first)
         except MavplanError as e:
@@ -263,7 +272,7 @@ class Replanner:
         self._backoff = self.opt.retry_s
         latency = accepted - first_s
         self.latencies.append(latency)
-        self.routes.append((f"replan {self.replans}", new))
+        self.routes.append((f"replan {self.replans}", whole))
         target = first if cur >= new_plan.first_wp_seq else cur  # before the route: keep the takeoff
         set_current_ok = self._go_on(target)
         log.info("replan %d: uploaded %d items, latency %.0f ms", self.replans, len(new_plan.mission), latency * 1e3)
@@ -280,7 +289,7 @@ class Replanner:
             inconsistent_s=done["inconsistent_s"],
             vehicle_mode=self.link.watch.mode,
             in_mission=self.link.watch.in_mission,
-            route_km=np.round(new, 4),
+            route_km=np.round(whole, 4),
             route_change_km=dist,
             **ev,
         )

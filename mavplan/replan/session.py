@@ -45,6 +45,7 @@ class FlySession:
         sitl=None,
         connect_timeout_s: float = 10.0,
         status=None,
+        mission_plan=None,
     ):
         if connect is not None:
             parse_connection(connect, "--connect")
@@ -61,6 +62,7 @@ class FlySession:
         self.sim_kw = dict(sim_kw or {})
         self.connect_timeout_s = connect_timeout_s
         self.status = status
+        self.mission_plan = mission_plan  # an existing mission to fly (:mod:`.mission_plan`), or None
         self.sim: SimVehicle | None = None
         self.sitl = sitl
         self.link = None
@@ -106,6 +108,7 @@ class FlySession:
                 threat_link=self.threat_link,
                 vehicle=self.sim,
                 options=self.options,
+                mission_plan=self.mission_plan,
             )
             self.events.emit(
                 "connected",
