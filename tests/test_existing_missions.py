@@ -353,3 +353,22 @@ def test_plan_from_threats_bad_input_exits_2(capsys, argv, named):
     capsys.readouterr()
     assert main(argv) == 2
     assert named in capsys.readouterr().err
+
+
+def test_improve_refuses_terrain_altitudes_mixed_with_others_naming_the_item(tmp_path, capsys):
+    sc = load_scenario(MISSIONS / "paper-30km.toml")
+    to_deg = lambda e, n: geo.enu_km_to_geodetic(e, n, sc.origin)
+    items = [
+        wp(*to_deg(2.0, 2.0), alt=30.0, cmd=mav.MAV_CMD_NAV_TAKEOFF),
+        wp(*to_deg(15.0, 15.0), alt=120.0, frame=mav.MAV_FRAME_GLOBAL_TERRAIN_ALT),
+        wp(*to_deg(28.0, 28.0), alt=400.0),
+    ]
+    src = write_plan(tmp_path / "m.plan", items)
+    capsys.readouterr()
+    rc = main(
+        ["improve", str(src), "--threats-from", str(MISSIONS / "paper-30km.toml"), "-o", str(tmp_path / "o.plan")]
+    )
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "mission item 2.frame" in err and "GLOBAL_TERRAIN_ALT" in err
+    assert not (tmp_path / "o.plan").exists()

@@ -95,6 +95,21 @@ def _altitude_ref(it: MissionItem, home_z: float) -> tuple[str, float]:
     return "amsl", float(it.z)
 
 
+def check_altitudes(ends, a: int, b: int, home_z: float) -> list[tuple[str, float]]:
+    """The altitude references of a section's items; InputError naming the first item whose
+    altitude cannot be compared with the others' (terrain-relative beside relative or absolute)."""
+    refs = [_altitude_ref(it, home_z) for it in ends]
+    bad = next((it for it, (k, _) in zip(ends, refs) if k != refs[0][0]), None)
+    if bad is not None:
+        raise InputError(
+            f"mission item {bad.seq}.frame",
+            frame_name(bad.frame),
+            f"terrain-relative and other altitudes meet in the section from item {a} to item {b}: "
+            "they cannot be interpolated into one another",
+        )
+    return refs
+
+
 def _from_ref(frame: int, z_ref: float, home_z: float) -> float:
     return float(z_ref - home_z) if frame in _RELATIVE else float(z_ref)
 
@@ -114,16 +129,7 @@ def section_items(inner, start: MissionItem, start_km, end: MissionItem, pos, ne
     ends = [start, *movable, end]
     old = np.array([start_km, *(pos[it.seq] for it in ends[1:])])
     f_old, g = _fractions(old), _fractions(new_km)
-    refs = [_altitude_ref(it, home_z) for it in ends]
-    kinds = {k for k, _ in refs}
-    if len(kinds) > 1:
-        bad = next(it for it, (k, _) in zip(ends, refs) if k != refs[0][0])
-        raise InputError(
-            f"mission item {bad.seq}.frame",
-            frame_name(bad.frame),
-            f"terrain-relative and other altitudes meet in the section from item {a} to item {b}: "
-            "they cannot be interpolated into one another",
-        )
+    refs = check_altitudes(ends, a, b, home_z)
     z_ref = np.array([z for _, z in refs])
     interior = new_km[1:-1]
     lat, lon = enu_km_to_geodetic(interior[:, 0], interior[:, 1], origin) if len(interior) else ([], [])
@@ -162,6 +168,20 @@ def section_items(inner, start: MissionItem, start_km, end: MissionItem, pos, ne
     return [it for _, _, it in placed]
 
 
+def sections_of(mission: Mission, pos: dict, a0: int, b0: int, home_z: float):
+    """The sections of the part ``a0`` .. ``b0``: (start seq, end seq, the items between, their
+    NAV_WAYPOINTs with a position), each checked for altitudes that can be interpolated."""
+    fixed = [s for s in sorted(pos) if a0 < s < b0 and mission[s].command != mavlink.MAV_CMD_NAV_WAYPOINT]
+    anchors = [a0, *fixed, b0]
+    out = []
+    for a, b in zip(anchors[:-1], anchors[1:]):
+        inner = list(mission.items[a + 1 : b])
+        movable = [it for it in inner if it.command == mavlink.MAV_CMD_NAV_WAYPOINT and it.seq in pos]
+        check_altitudes([mission[a], *movable, mission[b]], a, b, home_z)
+        out.append((a, b, inner, movable))
+    return out
+
+
 def improve_mission(
     mission: Mission,
     ts: ThreatSet,
@@ -174,15 +194,11 @@ def improve_mission(
     a0, b0 = part_of(mission, ts.origin, from_seq, to_seq)
     pos = positions_km(mission, ts.origin)
     home_z = float(mission[0].z) if mission[0].is_global else 0.0
-    anchors = [a0] + [s for s in sorted(pos) if a0 < s < b0 and mission[s].command != mavlink.MAV_CMD_NAV_WAYPOINT]
-    anchors.append(b0)
     field = field_of(ts)
     area = area_for(ts, np.array(list(pos.values())))
     items = list(mission.items[: a0 + 1])
     sections = []
-    for a, b in zip(anchors[:-1], anchors[1:]):
-        inner = list(mission.items[a + 1 : b])
-        movable = [it for it in inner if it.command == mavlink.MAV_CMD_NAV_WAYPOINT and it.seq in pos]
+    for a, b, inner, movable in sections_of(mission, pos, a0, b0, home_z):
         old = np.array([pos[a], *(pos[it.seq] for it in movable), pos[b]])
         j_old = path_cost(old, field, ts.worst)
         new, j_new = old, j_old

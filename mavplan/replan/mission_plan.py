@@ -20,7 +20,7 @@ from ..mission.builder import drop_home
 from ..mission.flavour import Flavour
 from ..mission.items import MISSION, Mission, MissionItem
 from ..mission.legs import has_position
-from .improve import part_of, positions_km, section_items
+from .improve import part_of, positions_km, section_items, sections_of
 from .splice import FlyingPlan
 
 
@@ -32,6 +32,9 @@ class ExistingPlan:
         self.mission = mission
         self.part = part_of(mission, origin, from_seq, to_seq)
         self.home_z = float(mission[0].z) if mission[0].is_global else 0.0
+        sections_of(
+            mission, positions_km(mission, origin), *self.part, self.home_z
+        )  # bad altitudes: now, not in flight
         self._shift = 0
 
     def start_goal_km(self) -> tuple[np.ndarray, np.ndarray]:
