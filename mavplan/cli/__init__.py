@@ -30,6 +30,8 @@ COMMAND_MODULES = [
     "batch_cmd",
     "convert_cmd",
     "show_cmd",
+    "score_cmd",
+    "improve_cmd",
     "fly_cmd",
     "threat_cmd",
     "transfer_cmd",

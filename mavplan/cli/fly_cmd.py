@@ -15,6 +15,7 @@ from ..errors import InputError, MavplanError
 from ..mission.flavour import LAYOUT_NAMES
 from ..planning.options import SEARCHES
 from .outputs import check_events, check_plot
+from .threats_from import add_threats_from
 
 
 def register(sub) -> None:
@@ -25,7 +26,12 @@ def register(sub) -> None:
         "the vehicle's position whenever threat messages change the threat set. "
         "Without --connect an embedded simulated vehicle flies it.",
     )
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (.toml or .json)")
+    p.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        help="scenario file (.toml or .json), or a mission file (.plan, .waypoints, .geojson) with --threats-from",
+    )
+    add_threats_from(p, required=False)
     p.add_argument(
         "--connect",
         metavar="STR",
@@ -164,8 +170,8 @@ def _sitl(args, scenario, speedup: float):
 def run(args) -> int:
     from ..mavlink.signing import load_key
     from ..planning.pipeline import PlanOptions
-    from ..planning.scenario import load_scenario
     from ..replan import EventLog, FlyOptions, FlySession
+    from .fly_mission import load_flight
     from .plan_cmd import check_limit
 
     given = [f for f, v in (("--connect", args.connect), ("--ardupilot-sitl", args.ardupilot_sitl),
@@ -192,7 +198,13 @@ def run(args) -> int:
         check_events(args.events)
     if args.max_length_km is not None and not (math.isfinite(args.max_length_km) and args.max_length_km > 0):
         raise InputError("--max-length-km", args.max_length_km, "must be a finite number > 0")
-    scenario = load_scenario(args.scenario)
+    scenario, mission_plan = load_flight(args)  # a scenario, or a mission file with --threats-from
+    if mission_plan is not None and args.max_length_km is not None:
+        raise InputError(
+            "--max-length-km",
+            args.max_length_km,
+            "limits a scenario's route; a mission file is flown as it is laid out",
+        )
     check_limit(scenario, args.max_length_km)
     key = load_key(args.signing_key)
     sitl = _sitl(args, scenario, speedup)
@@ -219,6 +231,7 @@ def run(args) -> int:
         sitl=sitl,
         sim_kw={"vehicle": args.vehicle} if args.vehicle and sitl is None else None,
         connect_timeout_s=30.0 if sitl is not None else 10.0,
+        mission_plan=mission_plan,
     )
     interrupted = None
     with session:

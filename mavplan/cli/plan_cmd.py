@@ -17,7 +17,7 @@ def register(sub) -> None:
         help="plan a survivable route through a scenario's threats",
         description="Plan a route: Voronoi + Dijkstra (step 1), VVCO (step 2), pruning.",
     )
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (.toml or .json)")
+    p.add_argument("scenario", metavar="SCENARIO", nargs="?", help="scenario file (.toml or .json)")
     p.add_argument(
         "--method",
         choices=METHODS,
@@ -92,6 +92,9 @@ def register(sub) -> None:
         default="ardupilot",
         help="mission layout for -o files (ArduPilot keeps home at seq 0)",
     )
+    from .plan_threats import add_arguments
+
+    add_arguments(p)  # --threats-from FILE --from LAT,LON --to LAT,LON: no scenario file
     p.set_defaults(func=run)
 
 
@@ -188,7 +191,12 @@ def run(args) -> int:
     check_outputs((path, "--output", SUFFIXES) for path in args.output)  # every one, before any work
     if args.plot:
         check_plot(args.plot)
-    scenario = load_scenario(args.scenario)
+    if args.threats_from is not None or args.scenario is None:  # a plan without a scenario file
+        from .plan_threats import scenario_from_threats
+
+        scenario, notes, extra = scenario_from_threats(args)
+    else:
+        scenario, notes, extra = load_scenario(args.scenario), [], {}
     check_limit(scenario, args.max_length_km)
     if args.robust:
         from ..planning.uncertainty import has_uncertainty, threat_arrays
@@ -227,13 +235,13 @@ def run(args) -> int:
 
         plot_plan(args.plot, scenario, result)
     if args.json:
-        d = report(result, speed)
+        d = {**report(result, speed), **extra}
         if unc is not None:
             d["uncertainty"] = unc
         json.dump(d, sys.stdout)
         sys.stdout.write("\n")
     else:
-        print(plan_table(result, speed))
+        print("\n".join([*notes, plan_table(result, speed)]))
         if unc is not None:
             print(uncertainty_lines(unc))
         for path in args.output:

@@ -71,8 +71,11 @@ class Replanner:
         vehicle=None,
         options: FlyOptions | None = None,
         clock=time.monotonic,
+        mission_plan=None,
     ):
         self.scenario = scenario
+        #: an existing mission to fly (:class:`~.mission_plan.ExistingPlan`), or None: plan the scenario
+        self.mission_plan = mission_plan
         self.link = link
         self.events = events
         self.threat_link = threat_link
@@ -124,6 +127,8 @@ class Replanner:
         vehicle short of range is sent the shortest route there is)."""
         opt = self.opt.plan
         limit = opt.max_length_km if opt.max_length_km is not None else self.scenario.route.length_limit_km
+        if self.mission_plan is not None:  # a mission file's sections: no range limit (fly refuses one)
+            return replace(opt, max_length_km=None), None
         if limit is not None and pos_km is not None:
             flown_km = length_km(self.inbox.track.km(self.scenario.origin))
             limit = max(limit - flown_km, math.dist(pos_km, self.scenario.route.goal_km))
@@ -148,18 +153,24 @@ class Replanner:
         warm_up()
         s = self.scenario
         options, limit_km = self._plan_options()
-        res = plan_route(
-            field_of(self.feed.threats),
-            s.area.lower_km,
-            s.area.upper_km,
-            s.route.start_km,
-            s.route.goal_km,
-            worst=self.worst,
-            options=options,
-            name=s.name,
-        )
-        route = res.optimized.waypoints_km
-        plan = initial_plan(route, s, self.flavour)
+        if self.mission_plan is None:
+            res = plan_route(
+                field_of(self.feed.threats),
+                s.area.lower_km,
+                s.area.upper_km,
+                s.route.start_km,
+                s.route.goal_km,
+                worst=self.worst,
+                options=options,
+                name=s.name,
+            )
+            route = res.optimized.waypoints_km
+            plan = initial_plan(route, s, self.flavour)
+            s_first, plan_s = res.optimized.survivability, res.timing_s["total"]
+        else:  # the mission as it is
+            plan = self.mission_plan.initial(self.flavour)
+            route = plan.route_km
+            s_first, plan_s = math.exp(-path_cost(route, field_of(self.feed.threats), self.worst)), 0.0
         streams = commands.request_telemetry(self.link)  # ArduCopter sends no position until asked
         done = self.writer.upload(plan.mission, ready_wait_s=self.opt.ready_wait_s, flying=False)
         self._accepted(plan)
@@ -172,10 +183,10 @@ class Replanner:
             items=len(plan.mission),
             waypoints=len(route),
             route_km=np.round(route, 4),
-            survivability=res.optimized.survivability,
-            length_km=res.optimized.length_km,
+            survivability=s_first,
+            length_km=float(np.hypot(*np.diff(route, axis=0).T).sum()),
             length_limit_km=limit_km,
-            plan_s=res.timing_s["total"],
+            plan_s=plan_s,
             elapsed_s=done["upload_s"],
             flavour=self.flavour,
             vehicle=self.link.profile.name,
@@ -210,12 +221,16 @@ class Replanner:
         t0 = self.clock()
         remaining = self.plan.remaining_km(pos, cur)
         j_before = path_cost(remaining, fld, self.worst)
+        goal, tail = s.route.goal_km, np.zeros((0, 2))
+        if self.mission_plan is not None:  # to the next item that stays, the rest of the route after it
+            _end, goal, tail = self.mission_plan.target(self.plan, cur)
         options, limit_km = self._plan_options(pos)
         res = plan_route(
-            fld, s.area.lower_km, s.area.upper_km, pos, s.route.goal_km, worst=self.worst, options=options, name=s.name
+            fld, s.area.lower_km, s.area.upper_km, pos, goal, worst=self.worst, options=options, name=s.name
         )
         new = res.optimized.waypoints_km
-        j_after = path_cost(new, fld, self.worst)
+        whole = np.vstack([new, tail])
+        j_after = path_cost(whole, fld, self.worst)
         plan_s = self.clock() - t0
         self.replans += 1
         ev = dict(
@@ -230,7 +245,7 @@ class Replanner:
             plan_s=plan_s,
             length_limit_km=limit_km,
         )
-        dist = route_distance_km(remaining, new, step_km=max(self.tol_km / 2, 1e-3))
+        dist = route_distance_km(remaining, whole, step_km=max(self.tol_km / 2, 1e-3))
         skipped = None
         if dist <= self.tol_km:
             skipped = "same route"
@@ -240,7 +255,10 @@ class Replanner:
             self._pending = None
             self.events.emit("replan", uploaded=False, skipped=skipped, route_change_km=dist, **ev)
             return
-        new_plan, first = splice(self.plan, new, cur, s, self.flavour)
+        if self.mission_plan is None:
+            new_plan, first = splice(self.plan, new, cur, s, self.flavour)
+        else:
+            new_plan, first = self.mission_plan.splice(self.plan, new, cur)
         try:
             done = self.writer.replace(new_plan.mission, first)
         except MavplanError as e:
@@ -274,7 +292,7 @@ class Replanner:
         self._backoff = self.opt.retry_s
         latency = accepted - first_s
         self.latencies.append(latency)
-        self.routes.append((f"replan {self.replans}", new))
+        self.routes.append((f"replan {self.replans}", whole))
         target = first if cur >= new_plan.first_wp_seq else cur  # before the route: keep the takeoff
         set_current_ok = self._go_on(target)
         log.info("replan %d: uploaded %d items, latency %.0f ms", self.replans, len(new_plan.mission), latency * 1e3)
@@ -291,7 +309,7 @@ class Replanner:
             inconsistent_s=done["inconsistent_s"],
             vehicle_mode=self.link.watch.mode,
             in_mission=self.link.watch.in_mission,
-            route_km=np.round(new, 4),
+            route_km=np.round(whole, 4),
             route_change_km=dist,
             **ev,
         )
