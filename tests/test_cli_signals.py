@@ -16,30 +16,12 @@ import time
 from pathlib import Path
 
 import pytest
-from support import wait_until
+from support import small_scenario_toml, wait_until
 
 ROOT = Path(__file__).resolve().parent.parent
 WAYPOINTS = ROOT / "missions" / "paper-30km.waypoints"
 
-SCENARIO_TOML = """
-name = "sigterm"
-[origin]
-lat_deg = 36.0
-lon_deg = 127.0
-[area]
-x_km = [0.0, 30.0]
-y_km = [0.0, 30.0]
-[route]
-start_km = [3.0, 15.0]
-goal_km = [27.0, 15.0]
-altitude_m = 500.0
-speed_m_s = 30.0
-[[threats]]
-x_km = 10.0
-y_km = 3.0
-sigma_km = 1.5
-pk_max = 0.5
-"""
+SCENARIO_TOML = small_scenario_toml("sigterm")
 
 
 def _start(*argv, cwd) -> subprocess.Popen:

@@ -9,26 +9,14 @@ from __future__ import annotations
 import json
 
 import pytest
+from support import small_scenario_toml
 
 from mavplan.cli import main
 from mavplan.replan.threat_link import ThreatLink
 from mavplan.sim.testkit import free_udp_port
 from mavplan.sim.vehicle import SimVehicle
 
-SCENARIO_TOML = """
-name = "link-health"
-[origin]
-lat_deg = 36.0
-lon_deg = 127.0
-[area]
-x_km = [0.0, 30.0]
-y_km = [0.0, 30.0]
-[route]
-start_km = [3.0, 15.0]
-goal_km = [27.0, 15.0]
-altitude_m = 500.0
-speed_m_s = 30.0
-"""
+SCENARIO_TOML = small_scenario_toml("link-health", threat=False)
 
 
 def _fly(tmp_path, *extra) -> tuple[int, list[dict]]:

@@ -7,29 +7,11 @@ import socket
 import threading
 
 import pytest
-from support import wait_until
+from support import small_scenario_toml, wait_until
 
 from mavplan.cli import main
 
-SCENARIO_TOML = """
-name = "cli-fly"
-[origin]
-lat_deg = 36.0
-lon_deg = 127.0
-[area]
-x_km = [0.0, 30.0]
-y_km = [0.0, 30.0]
-[route]
-start_km = [3.0, 15.0]
-goal_km = [27.0, 15.0]
-altitude_m = 500.0
-speed_m_s = 30.0
-[[threats]]
-x_km = 10.0
-y_km = 3.0
-sigma_km = 1.5
-pk_max = 0.5
-"""
+SCENARIO_TOML = small_scenario_toml("cli-fly")
 
 
 @pytest.fixture
