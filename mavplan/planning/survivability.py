@@ -2,7 +2,8 @@
 :mod:`mavplan.planning.threat_model` (eq. 1), in -ln form: a segment i survives threat j with
 ``S_ij = 1 - Pk_j(d_ij)``, d_ij its closest approach.
 
-Pure: arrays in, arrays out (numba kernels, a k-d tree for culling). Units: km throughout.
+Pure: arrays in, arrays out (numba kernels, a grid of the sites for culling,
+:mod:`mavplan.planning.threat_grid`). Units: km throughout.
 """
 
 from __future__ import annotations
@@ -11,14 +12,16 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..errors import PlanningError
+from .threat_grid import ThreatGrid, column_runs
 
 # --------------------------------------------------------------------------- threat field
 
 #: Pairs whose kill probability is below this at closest approach are culled: each culled pair
-#: changes J = -ln S by less than this, so J is exact to (number of threats) * PK_CUTOFF.
+#: changes J = -ln S by at most -ln(1 - PK_CUTOFF) (PK_CUTOFF to 1e-24), so a segment's J is
+#: exact to (number of threats) * PK_CUTOFF (to PK_CUTOFF with the worst threat only), a
+#: route's to (segments * threats) * PK_CUTOFF; tests/test_scale.py checks the bound.
 PK_CUTOFF = 1e-12
 #: Kill probabilities are capped below 1 so that J stays finite on a threat centre with pk_max = 1.
 _PK_CAP = 1.0 - 1e-12
@@ -26,7 +29,7 @@ _PK_CAP = 1.0 - 1e-12
 
 @dataclass(frozen=True)
 class ThreatField:
-    """Threats as arrays (km) with their culling radii and a k-d tree of the sites.
+    """Threats as arrays (km) with their culling radii and a grid of the sites.
 
     ``kappa = 1 / (2 sigma^2)`` (1/km^2); ``qcut = ln(pk_max / PK_CUTOFF)``: a pair with
     ``kappa d^2 > qcut`` is culled; ``rcut_km = sqrt(qcut / kappa)`` is that distance.
@@ -38,7 +41,7 @@ class ThreatField:
     kappa: np.ndarray
     qcut: np.ndarray
     rcut_km: np.ndarray
-    tree: cKDTree | None
+    grid: ThreatGrid
 
     @classmethod
     def from_arrays(cls, xy_km, sigma_km, pk_max=None) -> ThreatField:
@@ -56,8 +59,7 @@ class ThreatField:
         kappa = 1.0 / (2.0 * sigma**2)
         qcut = np.log(np.maximum(pk / PK_CUTOFF, 1.0))
         rcut = np.sqrt(qcut / kappa)
-        tree = cKDTree(xy) if len(xy) else None
-        return cls(xy, sigma, pk, kappa, qcut, rcut, tree)
+        return cls(xy, sigma, pk, kappa, qcut, rcut, ThreatGrid.build(xy, rcut))
 
     @classmethod
     def from_scenario(cls, scenario) -> ThreatField:
@@ -149,26 +151,80 @@ def _segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, ptr, idx, worst):
     return J, G
 
 
+#: Added to every grid query's reach (km), so that rounding never drops a threat on its radius.
+_REACH_PAD_KM = 1e-9
+
+
 @numba.njit(cache=True)
-def _near_pairs(ax, ay, bx, by, cand_seg, cand_thr, tx, ty, rcut, margin):
-    """Keep candidate (segment, threat) pairs whose true distance is within rcut + margin."""
-    keep = np.zeros(cand_seg.shape[0], dtype=np.bool_)
-    for m in range(cand_seg.shape[0]):
-        k = cand_seg[m]
-        j = cand_thr[m]
-        ex = bx[k] - ax[k]
-        ey = by[k] - ay[k]
-        rx = tx[j] - ax[k]
-        ry = ty[j] - ay[k]
-        L2 = ex * ex + ey * ey
-        t = 0.0
-        if L2 > 0.0:
-            t = min(1.0, max(0.0, (rx * ex + ry * ey) / L2))
-        vx = rx - t * ex
-        vy = ry - t * ey
-        r = rcut[j] + margin
-        keep[m] = vx * vx + vy * vy <= r * r
-    return keep
+def _grid_segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, reach, x0, y0, cell, nx, ny, cstart, members, worst):
+    """J of each segment k (a[k] -> b[k]) over the threats the grid finds within ``reach``
+    (each pair still culled by its own radius in :func:`_pair_cost`); grads (n, 4)."""
+    n = ax.shape[0]
+    J = np.zeros(n)
+    G = np.zeros((n, 4))
+    runs = np.empty((nx, 2), dtype=np.int64)
+    for k in range(n):
+        nr = column_runs(ax[k], ay[k], bx[k], by[k], reach, x0, y0, cell, nx, ny, cstart, runs)
+        s = 0.0
+        g0 = 0.0
+        g1 = 0.0
+        g2 = 0.0
+        g3 = 0.0
+        for r in range(nr):
+            c, a1, a2, b1, b2 = _segment_cost(
+                ax[k], ay[k], bx[k], by[k], tx, ty, kappa, pk, qcut, members, runs[r, 0], runs[r, 1], worst
+            )
+            if worst:
+                if c > s:
+                    s, g0, g1, g2, g3 = c, a1, a2, b1, b2
+            else:
+                s += c
+                g0 += a1
+                g1 += a2
+                g2 += b1
+                g3 += b2
+        J[k] = s
+        G[k, 0] = g0
+        G[k, 1] = g1
+        G[k, 2] = g2
+        G[k, 3] = g3
+    return J, G
+
+
+@numba.njit(cache=True)
+def _grid_pairs(ax, ay, bx, by, tx, ty, rcut, margin, reach, x0, y0, cell, nx, ny, cstart, members):
+    """CSR (ptr, idx) of the threats j within rcut[j] + margin of each segment, by increasing j."""
+    n = ax.shape[0]
+    runs = np.empty((nx, 2), dtype=np.int64)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    for sweep in range(2):  # count, then fill
+        idx = np.empty(ptr[n], dtype=np.int64)
+        for k in range(n):
+            nr = column_runs(ax[k], ay[k], bx[k], by[k], reach, x0, y0, cell, nx, ny, cstart, runs)
+            ex = bx[k] - ax[k]
+            ey = by[k] - ay[k]
+            L2 = ex * ex + ey * ey
+            c = 0
+            for r in range(nr):
+                for m in range(runs[r, 0], runs[r, 1]):
+                    j = members[m]
+                    rx = tx[j] - ax[k]
+                    ry = ty[j] - ay[k]
+                    t = 0.0
+                    if L2 > 0.0:
+                        t = min(1.0, max(0.0, (rx * ex + ry * ey) / L2))
+                    vx = rx - t * ex
+                    vy = ry - t * ey
+                    rr = rcut[j] + margin
+                    if vx * vx + vy * vy <= rr * rr:
+                        if sweep == 1:
+                            idx[ptr[k] + c] = j
+                        c += 1
+            if sweep == 0:
+                ptr[k + 1] = ptr[k] + c
+            else:
+                idx[ptr[k] : ptr[k + 1]] = np.sort(idx[ptr[k] : ptr[k + 1]])
+    return ptr, idx
 
 
 # --------------------------------------------------------------------------- public functions
@@ -187,64 +243,36 @@ def candidate_pairs(a_km: np.ndarray, b_km: np.ndarray, field: ThreatField, marg
     n = a.shape[0]
     if len(field) == 0 or n == 0:
         return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    mid = 0.5 * (a + b)
-    radius = 0.5 * np.hypot(*(b - a).T) + field.rcut_max_km + margin_km
-    # query segments in groups of similar radius (within a factor sqrt 2), so one long segment
-    # does not widen the search of all the others
-    group = np.floor(2.0 * np.log2(np.maximum(radius, 1e-12))).astype(np.int64)
-    segs, thrs = [], []
-    for g in np.unique(group):
-        sel = np.flatnonzero(group == g)
-        near = cKDTree(mid[sel]).sparse_distance_matrix(field.tree, float(radius[sel].max()), output_type="ndarray")
-        segs.append(sel[near["i"]])
-        thrs.append(near["j"].astype(np.int64))
-    cand_seg = np.concatenate(segs).astype(np.int64)
-    cand_thr = np.concatenate(thrs)
-    keep = _near_pairs(
-        a[:, 0],
-        a[:, 1],
-        b[:, 0],
-        b[:, 1],
-        cand_seg,
-        cand_thr,
-        field.xy_km[:, 0],
-        field.xy_km[:, 1],
-        field.rcut_km,
-        float(margin_km),
-    )
-    cand_seg, cand_thr = cand_seg[keep], cand_thr[keep]
-    order = np.argsort(cand_seg * len(field) + cand_thr)
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(cand_seg, minlength=n), out=ptr[1:])
-    return ptr, cand_thr[order]
+    g = field.grid
+    reach = g.reach_km + float(margin_km) + _REACH_PAD_KM
+    return _grid_pairs(
+        a[:, 0], a[:, 1], b[:, 0], b[:, 1], field.xy_km[:, 0], field.xy_km[:, 1], field.rcut_km,
+        float(margin_km), reach, *g.args(),
+    )  # fmt: skip
 
 
 def segments_cost(a_km, b_km, field: ThreatField, worst: bool = False, pairs=None):
     """J = -ln S of each straight segment a[k] -> b[k] (arrays (n, 2), km) and its gradient.
 
     Returns ``(J (n,), G (n, 4))`` with G[k] = (dJ/dax, dJ/day, dJ/dbx, dJ/dby) in 1/km.
-    ``worst``: a segment's survivability is its worst single threat (eq. 2 read literally)
-    instead of the product over threats.
+    ``pairs``: the candidate lists of :func:`candidate_pairs` to sum over (then in increasing
+    threat order); without them each segment's threats come from the field's grid (summed
+    column by column of the grid: the same pairs, so the same J to rounding). ``worst``: a
+    segment's survivability is its worst single threat (eq. 2 read literally) instead of the
+    product over threats.
     """
     a = np.ascontiguousarray(a_km, dtype=float).reshape(-1, 2)
     b = np.ascontiguousarray(b_km, dtype=float).reshape(-1, 2)
-    ptr, idx = candidate_pairs(a, b, field) if pairs is None else pairs
     if len(field) == 0:
         return np.zeros(a.shape[0]), np.zeros((a.shape[0], 4))
-    return _segments_cost(
-        a[:, 0],
-        a[:, 1],
-        b[:, 0],
-        b[:, 1],
-        field.xy_km[:, 0],
-        field.xy_km[:, 1],
-        field.kappa,
-        field.pk_max,
-        field.qcut,
-        ptr,
-        idx,
-        bool(worst),
-    )
+    threats = (field.xy_km[:, 0], field.xy_km[:, 1], field.kappa, field.pk_max, field.qcut)
+    if pairs is None:
+        # no pair lists: the grid finds each segment's threats as it is evaluated (memory O(n))
+        g = field.grid
+        reach = g.reach_km + _REACH_PAD_KM
+        return _grid_segments_cost(a[:, 0], a[:, 1], b[:, 0], b[:, 1], *threats, reach, *g.args(), bool(worst))
+    ptr, idx = pairs
+    return _segments_cost(a[:, 0], a[:, 1], b[:, 0], b[:, 1], *threats, ptr, idx, bool(worst))
 
 
 def path_segment_costs(path_km, field: ThreatField, worst: bool = False) -> np.ndarray:
