@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .options import DEFAULT_PRUNE_TOL
@@ -153,20 +154,34 @@ def prune(
 
 def _first_crossing(P):
     """First (i, j, point) where segment i crosses a later, non-adjacent segment j, else None."""
-    n = len(P) - 1
-    if n < 3:
+    P = np.ascontiguousarray(P, dtype=float)
+    if len(P) - 1 < 3:
         return None
-    a, d = P[:-1], np.diff(P, axis=0)
+    i, j, s = _crossing(P)
+    if i < 0:
+        return None
+    return i, j, P[i] + s * (P[i + 1] - P[i])
+
+
+@numba.njit(cache=True)
+def _crossing(P):
+    """(i, j, s) of the first i, then first j > i + 1, where segment i crosses segment j
+    strictly inside both (at P[i] + s (P[i+1] - P[i])); (-1, -1, 0) if none. O(n^2) in one
+    compiled loop (at 1,000 waypoints a Python loop over i took 30 ms a call)."""
+    n = P.shape[0] - 1
     for i in range(n - 2):
-        js = np.arange(i + 2, n)
-        e = d[js]
-        denom = d[i, 0] * e[:, 1] - d[i, 1] * e[:, 0]
-        w = a[js] - a[i]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / denom
-            t = (w[:, 0] * d[i, 1] - w[:, 1] * d[i, 0]) / denom
-        hit = (np.abs(denom) > 1e-12) & (s > 1e-9) & (s < 1 - 1e-9) & (t > 1e-9) & (t < 1 - 1e-9)
-        if hit.any():
-            h = int(np.argmax(hit))
-            return i, int(js[h]), a[i] + s[h] * d[i]
-    return None
+        d0 = P[i + 1, 0] - P[i, 0]
+        d1 = P[i + 1, 1] - P[i, 1]
+        for j in range(i + 2, n):
+            e0 = P[j + 1, 0] - P[j, 0]
+            e1 = P[j + 1, 1] - P[j, 1]
+            denom = d0 * e1 - d1 * e0
+            if not abs(denom) > 1e-12:
+                continue
+            w0 = P[j, 0] - P[i, 0]
+            w1 = P[j, 1] - P[i, 1]
+            s = (w0 * e1 - w1 * e0) / denom
+            t = (w0 * d1 - w1 * d0) / denom
+            if s > 1e-9 and s < 1 - 1e-9 and t > 1e-9 and t < 1 - 1e-9:
+                return i, j, s
+    return -1, -1, 0.0

@@ -56,7 +56,7 @@ def build_roadmap(sites_km, lower_km, upper_km, start_km, goal_km) -> Roadmap:
     hi = np.asarray(upper_km, dtype=float)
     start = np.asarray(start_km, dtype=float)
     goal = np.asarray(goal_km, dtype=float)
-    sites = np.unique(np.asarray(sites_km, dtype=float).reshape(-1, 2), axis=0)
+    sites = _unique_rows(np.asarray(sites_km, dtype=float).reshape(-1, 2))
     m = len(sites)
     corners = np.array([lo, [hi[0], lo[1]], hi, [lo[0], hi[1]]], dtype=float)
     # ridge segments clipped to the area, with the two cells each separates
@@ -96,9 +96,7 @@ def build_roadmap(sites_km, lower_km, upper_km, start_km, goal_km) -> Roadmap:
     all_a = np.vstack([seg_a, border_a])
     all_b = np.vstack([seg_b, border_b])
     pts = np.vstack([all_a, all_b, start[None], goal[None]])
-    key = np.round(pts / _MERGE_KM).astype(np.int64)
-    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    inv = inv.reshape(-1)
+    first, inv = _group_rows(np.round(pts / _MERGE_KM).astype(np.int64))
     # renumber nodes in order of first appearance (deterministic, independent of key order)
     rank = np.empty(len(first), dtype=np.int64)
     rank[np.argsort(first, kind="stable")] = np.arange(len(first))
@@ -191,6 +189,28 @@ def shortest_path_nodes(roadmap: Roadmap, weights: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- geometry helpers
+
+
+def _unique_rows(x):
+    """The distinct rows of ``x`` ((n, 2)) in lexicographic order: ``np.unique(x, axis=0)``
+    without its structured-array sort (5x faster on 100,000 sites)."""
+    x = x[np.lexsort((x[:, 1], x[:, 0]))]
+    keep = np.ones(len(x), dtype=bool)
+    keep[1:] = (x[1:] != x[:-1]).any(axis=1)
+    return x[keep]
+
+
+def _group_rows(key):
+    """Groups of equal rows of ``key`` ((n, 2) int): (first index of each group, group of each
+    row), the groups in lexicographic order, as ``np.unique(key, axis=0, return_index=True,
+    return_inverse=True)`` gives them."""
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    k = key[order]
+    new = np.ones(len(k), dtype=bool)
+    new[1:] = (k[1:] != k[:-1]).any(axis=1)
+    inv = np.empty(len(k), dtype=np.int64)
+    inv[order] = np.cumsum(new) - 1
+    return np.minimum.reduceat(order, np.flatnonzero(new)), inv
 
 
 def _clip_segments(a, b, lo, hi):
