@@ -332,7 +332,10 @@ def main(argv=None) -> int:
     )
     print(text)
     if args.out:
-        args.out.write_text(text)
+        # the Scale sections at the end are tools/bench_scale.py's (and their notes): kept
+        kept = args.out.read_text() if args.out.exists() else ""
+        i = kept.find("\n### Scale")
+        args.out.write_text(text + (kept[i:] if i >= 0 else ""))
     return 0
 
 

@@ -192,6 +192,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", type=int, nargs="+", help="numbers of threats (default per case)")
     ap.add_argument("--runs", type=int, default=3, help="plans per size; medians are reported (default 3)")
     ap.add_argument("--json", action="store_true", help="print the results as JSON too")
+    ap.add_argument("--out", type=Path, help=f"write the tables as the section '{SECTION}' of this markdown file")
     ap.add_argument("--baseline", type=Path, metavar="DIR", help="also run each size with mavplan from DIR")
     ap.add_argument("--profile", type=int, metavar="N", help="profile one plan of N threats instead")
     ap.add_argument("--top", type=int, default=25, help="lines of profile output")
@@ -208,12 +209,8 @@ def main(argv=None) -> int:
         plans = [(args.case, args.sizes or ([20000] if args.case == "dense" else [1000, 10000, 100000]))]
     else:
         plans = [("paper", args.sizes or [1000, 3000, 10000, 30000, 100000]), ("dense", [20000])]
-    load = os.getloadavg()
-    print(
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
-        f"load average at start {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
-    )
-    everything = []
+    load0 = os.getloadavg()
+    everything, sections = [], []
     for case, sizes in plans:
         base, results = [], []
         for n in sizes:
@@ -221,20 +218,74 @@ def main(argv=None) -> int:
                 base.append(run_child(case, n, args.runs, args.baseline.resolve()))
             results.append(run_child(case, n, args.runs))
         everything += base + results
-        print(f"\ncase {case}: sigma {CASES[case][1][0]:g}-{CASES[case][1][1]:g} km, medians of {args.runs} runs")
-        for label, rows in (("baseline", base), ("this tree", results)):
+        lo, hi = CASES[case][1]
+        area = "400 x 400 km" if case == "dense" else "the paper's density, 100 threats per 400 x 400 km"
+        sections.append(f"#### Case `{case}`: {area}, sigma {lo:g}-{hi:g} km")
+        for label, rows in (("Before (`--baseline`)", base), ("This tree" if base else "", results)):
             if not rows:
                 continue
-            print(f"\n{label}{' (' + str(args.baseline) + ')' if label == 'baseline' else ''}:\n")
-            print(table(rows))
+            if label:
+                sections.append(f"{label}:")
+            sections.append(table(rows))
             if len(sizes) > 1:
-                k = exponent(sizes, [r["total"] for r in rows])
-                print(f"\ngrowth exponent (log-log slope of total time over {sizes[0]}-{sizes[-1]}): {k:.2f}")
-    load = os.getloadavg()
-    print(f"\nload average at end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+                sections.append(exponents(sizes, rows))
+    load1 = os.getloadavg()
+    command = "python tools/bench_scale.py" + (" " + " ".join(argv_shown(argv)) if argv_shown(argv) else "")
+    text = "\n\n".join(
+        [
+            SECTION,
+            f"Machine: {platform.machine()}, {os.cpu_count()} cores (shared), Python {platform.python_version()}; "
+            f"load average {load0[0]:.2f} at the start, {load1[0]:.2f} at the end; `{command}` "
+            f"(each size in a fresh process, the median of {args.runs} plan(s); times in s).",
+            *sections,
+        ]
+    )
+    print(text)
     if args.json:
         print(json.dumps(everything))
+    if args.out:
+        splice(args.out, text)
     return 0
+
+
+#: The heading of the section ``--out`` writes (it replaces that section, up to the next heading).
+SECTION = "### Scale (tools/bench_scale.py)"
+
+
+def argv_shown(argv):
+    """The options as given, without ``--out`` and its file."""
+    a = list(sys.argv[1:] if argv is None else argv)
+    if "--out" in a:
+        i = a.index("--out")
+        del a[i : i + 2]
+    return a
+
+
+def exponents(sizes, rows) -> str:
+    """Growth exponents (least-squares log-log slopes) of the total and of each stage."""
+    parts = [f"total **{exponent(sizes, [r['total'] for r in rows]):.2f}**"]
+    top = [i for i, n in enumerate(sizes) if n >= sizes[-1] / 10.0]
+    if 1 < len(top) < len(sizes):
+        k = exponent([sizes[i] for i in top], [rows[i]["total"] for i in top])
+        parts.append(f"total over {sizes[top[0]]}-{sizes[-1]} {k:.2f}")
+    for st in STAGES[1:-1]:
+        v = [r[st] for r in rows]
+        if min(v) > 0:
+            parts.append(f"{st} {exponent(sizes, v):.2f}")
+    return f"Growth exponents over {sizes[0]}-{sizes[-1]} threats (time ~ N^k): " + ", ".join(parts) + "."
+
+
+def splice(path: Path, text: str) -> None:
+    """Write ``text`` as the section :data:`SECTION` of the markdown file ``path``: in place of
+    that section if it is there, else at the end."""
+    old = path.read_text() if path.exists() else ""
+    i = old.find(SECTION)
+    if i < 0:
+        new = old.rstrip("\n") + "\n\n" + text + "\n"
+    else:
+        j = old.find("\n### ", i + len(SECTION))
+        new = old[:i] + text + ("\n" + old[j:] if j >= 0 else "\n")
+    path.write_text(new)
 
 
 if __name__ == "__main__":
