@@ -236,7 +236,13 @@ def main(argv=None) -> int:
             SECTION,
             f"Machine: {platform.machine()}, {os.cpu_count()} cores (shared), Python {platform.python_version()}; "
             f"load average {load0[0]:.2f} at the start, {load1[0]:.2f} at the end; `{command}` "
-            f"(each size in a fresh process, the median of {args.runs} plan(s); times in s).",
+            f"(each size in a fresh process, the median of {args.runs} plan(s); times in s)."
+            + (
+                " Before: `--baseline DIR`, DIR holding the `mavplan` package of the commit compared"
+                " against (`git archive COMMIT mavplan | tar -x -C DIR`)."
+                if args.baseline
+                else ""
+            ),
             *sections,
         ]
     )
@@ -253,11 +259,13 @@ SECTION = "### Scale (tools/bench_scale.py)"
 
 
 def argv_shown(argv):
-    """The options as given, without ``--out`` and its file."""
+    """The options as given, without ``--out`` and its file, the baseline's folder as DIR."""
     a = list(sys.argv[1:] if argv is None else argv)
     if "--out" in a:
         i = a.index("--out")
         del a[i : i + 2]
+    if "--baseline" in a and a.index("--baseline") + 1 < len(a):
+        a[a.index("--baseline") + 1] = "DIR"
     return a
 
 
