@@ -107,6 +107,25 @@ def test_lists_and_grid_give_the_same_cost():
         np.testing.assert_allclose(G1, G2, rtol=1e-9, atol=1e-12)
 
 
+def test_threats_of_very_different_sizes_are_searched_in_layers():
+    """One sigma-50 km threat among 2,000 of 0.5-3 km: the small ones are not searched with its
+    reach (a layer each), and the costs are still the full sums within the bound."""
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(0.0, 200.0, (2000, 2))
+    sigma = rng.uniform(0.5, 3.0, 2000)
+    sigma[17] = 50.0
+    field = ThreatField.from_arrays(xy, sigma, rng.uniform(0.2, 0.6, 2000))
+    g = field.grid
+    assert len(g.reach_km) >= 2 and g.reach_km[0] == field.rcut_km.max() and g.reach_km[1] < 0.2 * g.reach_km[0]
+    assert sorted(g.members.tolist()) == list(range(2000))
+    a, b = make_segments(3, 300, 200.0)
+    J, _ = segments_cost(a, b, field)
+    ref = full_cost(a, b, field)
+    assert np.all(np.abs(J - ref) <= culling_bound(field) + 1e-12 * np.maximum(ref, 1.0))
+    ptr, idx = candidate_pairs(a, b, field)
+    np.testing.assert_allclose(segments_cost(a, b, field, pairs=(ptr, idx))[0], J, rtol=1e-12, atol=0)
+
+
 def test_a_far_or_empty_field():
     assert len(ThreatField.from_arrays(np.zeros((0, 2)), []).grid.members) == 0
     f = ThreatField.from_arrays([[0.0, 0.0], [1e6, 1e6]], [1.0, 1.0])  # two cells across a huge span

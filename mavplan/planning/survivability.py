@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 from ..errors import PlanningError
-from .threat_grid import ThreatGrid, column_runs
+from .threat_grid import ThreatGrid, grid_runs
 
 # --------------------------------------------------------------------------- threat field
 
@@ -156,15 +156,15 @@ _REACH_PAD_KM = 1e-9
 
 
 @numba.njit(cache=True)
-def _grid_segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, reach, x0, y0, cell, nx, ny, cstart, members, worst):
-    """J of each segment k (a[k] -> b[k]) over the threats the grid finds within ``reach``
-    (each pair still culled by its own radius in :func:`_pair_cost`); grads (n, 4)."""
+def _grid_segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, pad, x0, y0, cell, nx, ny, reach, base, cstart,
+                        members, runs, worst):  # fmt: skip
+    """J of each segment k (a[k] -> b[k]) over the threats the grid finds within their layer's
+    reach (each pair still culled by its own radius in :func:`_pair_cost`); grads (n, 4)."""
     n = ax.shape[0]
     J = np.zeros(n)
     G = np.zeros((n, 4))
-    runs = np.empty((nx, 2), dtype=np.int64)
     for k in range(n):
-        nr = column_runs(ax[k], ay[k], bx[k], by[k], reach, x0, y0, cell, nx, ny, cstart, runs)
+        nr = grid_runs(ax[k], ay[k], bx[k], by[k], pad, x0, y0, cell, nx, ny, reach, base, cstart, members, runs)
         s = 0.0
         g0 = 0.0
         g1 = 0.0
@@ -192,15 +192,15 @@ def _grid_segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, reach, x0, y0, 
 
 
 @numba.njit(cache=True)
-def _grid_pairs(ax, ay, bx, by, tx, ty, rcut, margin, reach, x0, y0, cell, nx, ny, cstart, members):
+def _grid_pairs(ax, ay, bx, by, tx, ty, rcut, margin, x0, y0, cell, nx, ny, reach, base, cstart, members, runs):
     """CSR (ptr, idx) of the threats j within rcut[j] + margin of each segment, by increasing j."""
     n = ax.shape[0]
-    runs = np.empty((nx, 2), dtype=np.int64)
     ptr = np.zeros(n + 1, dtype=np.int64)
+    pad = margin + _REACH_PAD_KM
     for sweep in range(2):  # count, then fill
         idx = np.empty(ptr[n], dtype=np.int64)
         for k in range(n):
-            nr = column_runs(ax[k], ay[k], bx[k], by[k], reach, x0, y0, cell, nx, ny, cstart, runs)
+            nr = grid_runs(ax[k], ay[k], bx[k], by[k], pad, x0, y0, cell, nx, ny, reach, base, cstart, members, runs)
             ex = bx[k] - ax[k]
             ey = by[k] - ay[k]
             L2 = ex * ex + ey * ey
@@ -244,10 +244,9 @@ def candidate_pairs(a_km: np.ndarray, b_km: np.ndarray, field: ThreatField, marg
     if len(field) == 0 or n == 0:
         return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
     g = field.grid
-    reach = g.reach_km + float(margin_km) + _REACH_PAD_KM
     return _grid_pairs(
         a[:, 0], a[:, 1], b[:, 0], b[:, 1], field.xy_km[:, 0], field.xy_km[:, 1], field.rcut_km,
-        float(margin_km), reach, *g.args(),
+        float(margin_km), *g.args(), g.runs_buffer(),
     )  # fmt: skip
 
 
@@ -257,7 +256,7 @@ def segments_cost(a_km, b_km, field: ThreatField, worst: bool = False, pairs=Non
     Returns ``(J (n,), G (n, 4))`` with G[k] = (dJ/dax, dJ/day, dJ/dbx, dJ/dby) in 1/km.
     ``pairs``: the candidate lists of :func:`candidate_pairs` to sum over (then in increasing
     threat order); without them each segment's threats come from the field's grid (summed
-    column by column of the grid: the same pairs, so the same J to rounding). ``worst``: a
+    layer by layer, column by column: the same pairs, so the same J to rounding). ``worst``: a
     segment's survivability is its worst single threat (eq. 2 read literally) instead of the
     product over threats.
     """
@@ -269,8 +268,9 @@ def segments_cost(a_km, b_km, field: ThreatField, worst: bool = False, pairs=Non
     if pairs is None:
         # no pair lists: the grid finds each segment's threats as it is evaluated (memory O(n))
         g = field.grid
-        reach = g.reach_km + _REACH_PAD_KM
-        return _grid_segments_cost(a[:, 0], a[:, 1], b[:, 0], b[:, 1], *threats, reach, *g.args(), bool(worst))
+        return _grid_segments_cost(
+            a[:, 0], a[:, 1], b[:, 0], b[:, 1], *threats, _REACH_PAD_KM, *g.args(), g.runs_buffer(), bool(worst)
+        )
     ptr, idx = pairs
     return _segments_cost(a[:, 0], a[:, 1], b[:, 0], b[:, 1], *threats, ptr, idx, bool(worst))
 
