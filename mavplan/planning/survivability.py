@@ -164,7 +164,7 @@ def _grid_segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, pad, x0, y0, ce
     J = np.zeros(n)
     G = np.zeros((n, 4))
     for k in range(n):
-        nr = grid_runs(ax[k], ay[k], bx[k], by[k], pad, x0, y0, cell, nx, ny, reach, base, cstart, members, runs)
+        nr = grid_runs(ax[k], ay[k], bx[k], by[k], pad, x0, y0, cell, nx, ny, reach, base, cstart, runs)
         s = 0.0
         g0 = 0.0
         g1 = 0.0
@@ -200,7 +200,7 @@ def _grid_pairs(ax, ay, bx, by, tx, ty, rcut, margin, x0, y0, cell, nx, ny, reac
     for sweep in range(2):  # count, then fill
         idx = np.empty(ptr[n], dtype=np.int64)
         for k in range(n):
-            nr = grid_runs(ax[k], ay[k], bx[k], by[k], pad, x0, y0, cell, nx, ny, reach, base, cstart, members, runs)
+            nr = grid_runs(ax[k], ay[k], bx[k], by[k], pad, x0, y0, cell, nx, ny, reach, base, cstart, runs)
             ex = bx[k] - ax[k]
             ey = by[k] - ay[k]
             L2 = ex * ex + ey * ey

@@ -122,7 +122,7 @@ def _layer(xy, rcut):
 
 
 @numba.njit(cache=True)
-def grid_runs(ax, ay, bx, by, margin, x0, y0, cell, nx, ny, reach, base, cell_start, members, out):
+def grid_runs(ax, ay, bx, by, margin, x0, y0, cell, nx, ny, reach, base, cell_start, out):
     """The runs of ``members`` holding every threat within its layer's reach plus ``margin`` of
     the segment a -> b (one run per grid column of each layer): (begin, end) rows written into
     ``out`` (:meth:`ThreatGrid.runs_buffer`); returns how many."""
