@@ -344,8 +344,9 @@ def test_exclusion_circles_uploaded_as_a_fence_like_a_ground_station_replan_arou
 def test_a_fence_of_3000_circles_is_counted_not_listed_and_threat_messages_keep_their_room(session):
     """The fence has a budget of its own (ThreatSet max_fence, 1000): a FENCE upload of 3000
     circles takes 1000, its refusals are one count in ``fence_received`` (not 2000 events and
-    stderr lines), and a THREAT message after it is still taken."""
-    fs = session(flavour="px4")
+    stderr lines), and a THREAT message after it is still taken. At x50: the 3000-item upload
+    takes seconds on a loaded machine, and the vehicle must still be flying when it ends."""
+    fs = session(flavour="px4", speedup=50.0)
     rp = fs.replanner
     rp.start()
     grid = [(0.5 + 0.5 * (i % 59), 20.2 + 0.15 * (i // 59)) for i in range(3000)]  # y 20.2-27.7 km
