@@ -171,6 +171,41 @@ def _near_pairs(ax, ay, bx, by, cand_seg, cand_thr, tx, ty, rcut, margin):
     return keep
 
 
+#: Below this many (segment, threat) pairs, :func:`candidate_pairs` tests every pair directly
+#: instead of building k-d trees: the same lists (the same exact test), without the trees' set-up
+#: (about 0.2 ms a call; pruning and VVCO call it some fifty times a plan for a few segments).
+_DIRECT_PAIRS = 8192
+
+
+@numba.njit(cache=True)
+def _all_near_pairs(ax, ay, bx, by, tx, ty, rcut, margin):
+    """(ptr, idx) of every (segment, threat) pair within rcut + margin, in (segment, threat)
+    order: :func:`_near_pairs`'s test on all pairs, for small inputs."""
+    n = ax.shape[0]
+    m = tx.shape[0]
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    idx = np.empty(n * m, dtype=np.int64)
+    c = 0
+    for k in range(n):
+        ex = bx[k] - ax[k]
+        ey = by[k] - ay[k]
+        L2 = ex * ex + ey * ey
+        for j in range(m):
+            rx = tx[j] - ax[k]
+            ry = ty[j] - ay[k]
+            t = 0.0
+            if L2 > 0.0:
+                t = min(1.0, max(0.0, (rx * ex + ry * ey) / L2))
+            vx = rx - t * ex
+            vy = ry - t * ey
+            r = rcut[j] + margin
+            if vx * vx + vy * vy <= r * r:
+                idx[c] = j
+                c += 1
+        ptr[k + 1] = c
+    return ptr, idx[:c].copy()
+
+
 # --------------------------------------------------------------------------- public functions
 
 
@@ -187,6 +222,10 @@ def candidate_pairs(a_km: np.ndarray, b_km: np.ndarray, field: ThreatField, marg
     n = a.shape[0]
     if len(field) == 0 or n == 0:
         return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    if n * len(field) <= _DIRECT_PAIRS:
+        return _all_near_pairs(
+            a[:, 0], a[:, 1], b[:, 0], b[:, 1], field.xy_km[:, 0], field.xy_km[:, 1], field.rcut_km, float(margin_km)
+        )
     mid = 0.5 * (a + b)
     radius = 0.5 * np.hypot(*(b - a).T) + field.rcut_max_km + margin_km
     # query segments in groups of similar radius (within a factor sqrt 2), so one long segment
