@@ -115,7 +115,18 @@ def prune(
         return Q, r.cost - before
 
     path = _Path(path_km, field, worst, length_weight)
-    # 1. loops
+    while True:
+        n_before = len(path.P)
+        path = _cut_loops(path, reopt, field, worst, length_weight, tol)
+        path = _drops(path, reopt, tol)
+        # the drops' re-optimised neighbours can cross the route again: once more, then
+        if len(path.P) == n_before or _first_crossing(path.P) is None:
+            break
+    return PruneResult(path.P, path.cost, n0 - len(path.P))
+
+
+def _cut_loops(path, reopt, field, worst, length_weight, tol):
+    """Rule 1: where the route crosses itself, the loop cut out (while J rises by <= tol)."""
     while True:
         cut = _first_crossing(path.P)
         if cut is None:
@@ -127,7 +138,11 @@ def prune(
         if JQ > path.cost + tol:
             break
         path = _Path(Q, field, worst, length_weight)
-    # 2. drops, cheapest first
+    return path
+
+
+def _drops(path, reopt, tol):
+    """Rule 2: drops, cheapest first (while J rises by <= tol)."""
     while len(path.P) > 2:
         rise = path.rise()
         accepted = False
@@ -148,7 +163,7 @@ def prune(
                 break  # the rest are costlier still before re-optimisation
         if not accepted:
             break
-    return PruneResult(path.P, path.cost, n0 - len(path.P))
+    return path
 
 
 def _first_crossing(P):

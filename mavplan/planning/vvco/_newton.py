@@ -194,8 +194,15 @@ def _solve_waypoint(
         axx = hxx + shift
         ayy = hyy + shift
         d = axx * ayy - hxy * hxy
-        sx = -(ayy * gx - hxy * gy) / d
-        sy = -(axx * gy - hxy * gx) / d
+        if d > 0.0:
+            sx = -(ayy * gx - hxy * gy) / d
+            sy = -(axx * gy - hxy * gx) / d
+        else:
+            # the shifted Hessian's determinant cancelled to 0 (or is not finite): a gradient
+            # step scaled by the largest curvature (the line search below takes it or halves it)
+            c = max(abs(lmax) + shift, floor)
+            sx = -gx / c
+            sy = -gy / c
         # on the trust circle, drop the outward part of the step
         ox = wx - ox0
         oy = wy - oy0
