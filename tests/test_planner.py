@@ -231,7 +231,11 @@ def test_the_default_plan_is_no_worse_than_the_nearest_rule_and_reports_its_true
     f = ThreatField.from_scenario(s)
     glob, near = plan(s), plan(s, search="nearest")
     assert glob.optimized.cost == pytest.approx(path_cost(glob.optimized.waypoints_km, f), rel=1e-9)
-    assert glob.optimized.cost <= near.optimized.cost + 1e-9
+    # since issue 12's drop-and-rescan moves both end in the same basin (J 8.438; before, 8.870
+    # and 9.867), a few 1e-8 apart: VVCO stops when a sweep gains less than rel_tol * J
+    assert glob.optimized.cost <= near.optimized.cost + 1e-6 * max(1.0, near.optimized.cost)
+    single = plan(s, screen=1, rescan=False)
+    assert glob.optimized.cost <= single.optimized.cost + 1e-12
 
 
 def test_the_length_weight_is_one_objective_from_step_1_on():
@@ -242,7 +246,8 @@ def test_the_length_weight_is_one_objective_from_step_1_on():
     lengths, initial = [], []
     for w in (0.0, 0.01, 0.05, 0.5):
         r = plan(s, length_weight=w)
-        P0 = r.initial.waypoints_km
+        # Dijkstra's route (the plan's initial route is that of the start it kept, issue 12)
+        P0 = plan(s, length_weight=w, screen=1).initial.waypoints_km
         initial.append(float(np.hypot(*np.diff(P0, axis=0).T).sum()))
         P = r.optimized.waypoints_km
         lengths.append(float(np.hypot(*np.diff(P, axis=0).T).sum()))

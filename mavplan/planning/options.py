@@ -14,9 +14,14 @@ METHODS = ("vvco", "simultaneous")
 SEARCHES = ("nearest", "global")
 #: Pruning drops a waypoint when that raises J by less than this.
 DEFAULT_PRUNE_TOL = 1e-3
-#: Step 1 routes the plan starts from by default: Dijkstra's alone (``--starts N`` adds others
-#: round the threats, each planned through, the lowest J kept).
+#: Step 1 routes planned through by default: Dijkstra's alone (``--starts N`` plans N routes
+#: round the threats through, the lowest J kept).
 DEFAULT_STARTS = 1
+#: Step 1 routes screened by default (issue 12, the basin trap): Dijkstra's and the next ones
+#: round the threats, plus the shortest route (the paper's start); each gets VVCO's cheap first
+#: stage, and the best of the others is planned through only when that stage ends at or below
+#: the J of the routes planned through at the same stage.
+DEFAULT_SCREEN = 4
 
 
 @dataclass(frozen=True)
@@ -27,8 +32,12 @@ class PlanOptions:
     ``search``: VVCO's per-waypoint step, "global" (default) or "nearest" (the paper's section
     2.4.3 exactly), see :mod:`mavplan.planning.vvco`; with pruning, the first VVCO runs "nearest" and the
     pruned route is polished with ``search`` (with ``method="simultaneous"``, VVCO polishes the
-    pruned route when pruning removed waypoints); ``starts``: how many step 1 routes the plan starts
-    from (:func:`mavplan.planning.roadmap.diverse_routes`; default 1)."""
+    pruned route when pruning removed waypoints); ``starts``: how many step 1 routes are planned
+    through (:func:`mavplan.planning.roadmap.diverse_routes`; default 1); ``screen``: how many
+    routes round the threats are screened (with the shortest route) for one more to plan through
+    (default :data:`DEFAULT_SCREEN`, 1 with ``paper``: none); ``rescan``: drop-and-rescan moves on
+    the final route (:func:`mavplan.planning.basin.drop_rescan`; default on, off with ``paper``).
+    Screening and the moves apply to VVCO with pruning (the default pipeline) only."""
 
     method: str = "vvco"
     paper: bool = False
@@ -40,6 +49,8 @@ class PlanOptions:
     slsqp_jac: bool | str = True
     search: str = "global"
     starts: int | None = None
+    screen: int | None = None
+    rescan: bool | None = None
 
     def resolved(self) -> PlanOptions:
         if self.method not in METHODS:
@@ -51,6 +62,11 @@ class PlanOptions:
         starts = DEFAULT_STARTS if self.starts is None else int(self.starts)
         if starts < 1:
             raise PlanningError(f"starts must be at least 1, got {self.starts!r}")
+        local = self.method == "vvco" and pr and not self.paper
+        screen = (DEFAULT_SCREEN if local else 1) if self.screen is None else int(self.screen)
+        if screen < 1:
+            raise PlanningError(f"screen must be at least 1, got {self.screen!r}")
+        rescan = local if self.rescan is None else bool(self.rescan)
         return PlanOptions(
             self.method,
             self.paper,
@@ -62,4 +78,6 @@ class PlanOptions:
             self.slsqp_jac,
             self.search,
             starts,
+            screen,
+            rescan,
         )

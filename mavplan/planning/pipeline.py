@@ -21,13 +21,20 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
+from .basin import RouteGraph, drop_rescan
 from .options import PlanOptions
 from .prune import prune
-from .roadmap import EXPOSURE_LENGTH_WEIGHT, Roadmap, build_roadmap, diverse_routes, edge_costs, shortest_route
+from .roadmap import EXPOSURE_LENGTH_WEIGHT, Roadmap, build_roadmap, edge_costs, shortest_route
 from .scenario import Scenario
 from .simultaneous import simultaneous
 from .survivability import ThreatField, path_cost, path_segment_costs
 from .vvco import vvco
+
+#: VVCO sweeps a screened start gets (the whole first stage takes some 5-20): on 30 paper-like
+#: fields the start chosen after 3 sweeps is the one chosen after the whole stage on 29.
+SCREEN_SWEEPS = 3
+#: Runs of up to this many waypoints are dropped by a drop-and-rescan move.
+RESCAN_MAX_DROP = 3
 
 
 @dataclass(frozen=True)
@@ -73,7 +80,9 @@ class PlanResult:
     search: str = "global"  # VVCO's waypoint step (not in the JSON report)
     length_weight: float = 0.0  # the weight (1/km) of the length term the plan was made with
     length_limit_km: float | None = None  # the range limit it was planned within, if any
-    starts: int = 1  # how many plans were made to find it
+    starts: int = 1  # how many step 1 routes were tried (screened or planned through)
+    refined: int = 1  # how many of them were planned through (step 2 and pruning)
+    rescans: int = 0  # drop-and-rescan moves taken on the final route
 
     def to_dict(self) -> dict:
         """The report object of ``mavplan plan --json``."""
@@ -81,6 +90,8 @@ class PlanResult:
             "length_weight": self.length_weight,
             "length_limit_km": self.length_limit_km,
             "starts": self.starts,
+            "refined": self.refined,
+            "rescans": self.rescans,
             "scenario": self.scenario,
             "method": self.method,
             "paper": self.paper,
@@ -153,6 +164,7 @@ class RoutePlanner:
         self.edge_exposure = edge_costs(rm, field, "exposure", self.worst, length_weight=0.0) if exposure else None
         self.roadmap_s = time.perf_counter() - t0
         self._charged = False  # the roadmap's time is reported with the first plan
+        self._graph = None  # the roadmap's graph for several step 1 routes, built when first needed
 
     def step1(self, length_weight: float) -> np.ndarray:
         """Dijkstra's route for this length weight (the paper's ``length`` cost ignores it)."""
@@ -172,15 +184,30 @@ class RoutePlanner:
             rel_tol=o.rel_tol, search=search,
         ).path_km  # fmt: skip
 
-    def _step2(self, initial_path, lam: float, search: str):
-        """Step 2 and pruning from one step 1 route: (path, sweeps, history, pruned)."""
+    def _first_stage(self, initial_path, lam: float, max_sweeps: int = 200):
+        """VVCO's first stage before pruning ("nearest"), at most ``max_sweeps`` sweeps (the
+        screening of starts makes :data:`SCREEN_SWEEPS`)."""
+        o = self.opts
+        return vvco(
+            initial_path, self.field, self.lo, self.hi, worst=self.worst, length_weight=lam, rel_tol=o.rel_tol,
+            max_sweeps=max_sweeps,
+        )  # fmt: skip
+
+    def _step2(self, initial_path, lam: float, search: str, first_stage=None):
+        """Step 2 and pruning from one step 1 route: (path, sweeps, history, pruned).
+        ``first_stage``: the result of :meth:`_first_stage` on it, when already made."""
         opts, field, worst, lo, hi = self.opts, self.field, self.worst, self.lo, self.hi
         if opts.method == "vvco":
             # with pruning to follow, the global scan runs on the pruned route only, a few waypoints
             # instead of some twenty (on paper-400km, scanning this first stage too took the plan
             # from 11 to 22 ms for a J lower by 0.004)
             first = "nearest" if opts.prune else search
-            res = vvco(initial_path, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=first)
+            if first_stage is not None and first == "nearest":
+                res = first_stage
+            else:
+                res = vvco(
+                    initial_path, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=first
+                )
             path, sweeps, history = res.path_km, res.sweeps, res.history
         else:
             res = simultaneous(initial_path, field, lo, hi, worst=worst, length_weight=lam, jac=opts.slsqp_jac)
@@ -197,31 +224,76 @@ class RoutePlanner:
                     path, pruned = polished.path_km, pr.removed
         return path, sweeps, history, pruned
 
+    def _starts(self, lam: float, screen: int) -> tuple[list, int]:
+        """The step 1 routes of a plan and how many of them are planned through: the first
+        ``starts`` (Dijkstra's first), then the screened ones, then the shortest route."""
+        o = self.opts
+        k = max(o.starts, screen)
+        if k == 1:
+            return [self.step1(lam)], 1
+        if self._graph is None:
+            self._graph = RouteGraph(self.roadmap)
+        routes = self._graph.diverse_routes(self._step1_weights(lam), k)
+        if screen > 1 and self.edge_exposure is not None:
+            shortest = self.roadmap.nodes_km[self._graph.route_nodes(self.edge_length_km)]
+            if not any(len(P) == len(shortest) and np.array_equal(P, shortest) for P in routes):
+                routes.append(shortest)
+        return routes, min(o.starts, len(routes))
+
     def plan(
-        self, length_weight: float | None = None, name: str = "route", start_path_km=None, search: str | None = None
+        self,
+        length_weight: float | None = None,
+        name: str = "route",
+        start_path_km=None,
+        search: str | None = None,
+        screen: int | None = None,
+        rescan: bool | None = None,
     ) -> PlanResult:
         """One plan with ``length_weight`` (default: the options'); ``start_path_km``: step 2
-        starts from that route instead of Dijkstra's; ``search``: VVCO's step instead of the
-        options' (a range limit's search runs the cheaper "nearest"). With ``starts`` > 1 in
-        the options (and no ``start_path_km``), step 2 and pruning run from each of that many
-        step 1 routes round the threats (:func:`~mavplan.planning.roadmap.diverse_routes`; the
-        first is Dijkstra's) and the lowest J is kept: never worse than one start."""
+        starts from that route instead of Dijkstra's (a warm start: no screening, no moves);
+        ``search``, ``screen``, ``rescan``: instead of the options' (a range limit's search makes
+        cheaper plans).
+
+        Without ``start_path_km``, the options' ``starts`` step 1 routes round the threats
+        (:func:`~mavplan.planning.roadmap.diverse_routes`; the first is Dijkstra's) are planned
+        through, and with ``screen`` > 1 the next ones and the shortest route are screened: each
+        gets VVCO's first stage, and the one ending lowest is planned through too when it ends at
+        or below the lowest first stage of the others. The lowest J is kept, so the plan is never
+        worse than Dijkstra's route alone. Then, with ``rescan``, drop-and-rescan moves
+        (:func:`~mavplan.planning.basin.drop_rescan`) on the kept route and a local polish, taken
+        only when they lower J. ``starts`` in the result: the step 1 routes tried; ``refined``:
+        how many of them were planned through."""
         opts = self.opts
         search = opts.search if search is None else search
         lam = float(opts.length_weight if length_weight is None else length_weight)
         t0 = time.perf_counter()
         if start_path_km is not None:
-            routes = [np.asarray(start_path_km, dtype=float)]
-        elif opts.starts > 1 and self.edge_exposure is not None:
-            routes = diverse_routes(self.roadmap, self._step1_weights(lam), opts.starts)
+            routes, n_full = [np.asarray(start_path_km, dtype=float)], 1
         else:
-            routes = [self.step1(lam)]
+            routes, n_full = self._starts(lam, opts.screen if screen is None else int(screen))
         t1 = time.perf_counter()
-        tries = [self._step2(P, lam, search) for P in routes]
-        best = min(range(len(tries)), key=lambda i: (path_cost(tries[i][0], self.field, self.worst, lam), i))
+        screened = opts.method == "vvco" and opts.prune and len(routes) > n_full
+        firsts = [None] * len(routes)
+        chosen = list(range(n_full))
+        if screened:
+            # the routes planned through get the whole first stage, the others SCREEN_SWEEPS
+            # sweeps of it; the best of those is planned through (its first stage finished from
+            # where the screening left it) when it is already at or below the others' J
+            firsts = [
+                self._first_stage(P, lam, 200 if i < n_full else SCREEN_SWEEPS) for i, P in enumerate(routes)
+            ]  # fmt: skip
+            alt = min(range(n_full, len(routes)), key=lambda i: (firsts[i].cost, i))
+            if firsts[alt].cost <= min(firsts[i].cost for i in chosen):
+                chosen.append(alt)
+                firsts[alt] = self._first_stage(firsts[alt].path_km, lam)
+        tries = {i: self._step2(routes[i], lam, search, firsts[i]) for i in chosen}
+        costs = {i: path_cost(t[0], self.field, self.worst, lam) for i, t in tries.items()}
+        best = min(chosen, key=lambda i: (costs[i], i))
         path, sweeps, history, pruned = tries[best]
         initial_path = routes[best]
-        starts = len(routes)
+        rescans = 0
+        if (opts.rescan if rescan is None else rescan) and opts.method == "vvco" and start_path_km is None:
+            path, rescans = self._rescan(path, lam, costs[best], search)
         t2 = time.perf_counter()
         roadmap_s = 0.0 if self._charged else self.roadmap_s
         self._charged = True
@@ -239,5 +311,26 @@ class RoutePlanner:
             history=tuple(history),
             search=search,
             length_weight=lam,
-            starts=starts,
+            starts=len(routes),
+            refined=len(chosen),
+            rescans=rescans,
         )
+
+    def _rescan(self, path, lam: float, cost: float, search: str):
+        """Drop-and-rescan moves on ``path`` and, when one was taken, VVCO's polish with
+        ``search`` (as the pruned route gets): (path, moves), the path unchanged unless J fell."""
+        o = self.opts
+        r = drop_rescan(
+            path, self.field, self.lo, self.hi, worst=self.worst, length_weight=lam, rel_tol=o.rel_tol,
+            max_drop=RESCAN_MAX_DROP,
+        )  # fmt: skip
+        if r.moves == 0:
+            return path, 0
+        v = vvco(
+            r.path_km, self.field, self.lo, self.hi, worst=self.worst, length_weight=lam, rel_tol=o.rel_tol,
+            search=search,
+        )  # fmt: skip
+        P, J = (v.path_km, v.cost) if v.cost <= r.cost else (r.path_km, r.cost)
+        if J < cost:
+            return P, r.moves
+        return path, 0

@@ -29,6 +29,10 @@ from .pipeline import PlanResult, RouteEval, RoutePlanner
 
 #: Bracketing stops at this weight (1/km): beyond it every route is the straight line.
 MAX_WEIGHT = 1e3
+#: The plans of a search (and the front's other weights) start from Dijkstra's route alone,
+#: without the default plan's screening of other starts and its drop-and-rescan moves (issue
+#: 12): the first plan has them; the search's many plans would cost 3x more.
+SEARCH_PLAN = {"screen": 1, "rescan": False}
 
 
 @dataclass(frozen=True)
@@ -82,7 +86,7 @@ def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "rou
         share = (L0 - direct_km) / max(limit - direct_km, 1e-9 * L0)
         w = max(w0 * 4.0, 1e-6, J0 / max(L0, 1e-9) * min(share, 1e3))
         for _ in range(evaluations):
-            r = planner.plan(w, name=name)
+            r = planner.plan(w, name=name, **SEARCH_PLAN)
             L = note(w, r.optimized.waypoints_km, r)
             if L <= limit:
                 under = w
@@ -131,12 +135,15 @@ def pareto_front(planner: RoutePlanner, n: int, *, name: str = "route") -> list[
     r0 = planner.plan(w0, name=name)
     L0, S0 = _eval(r0)
     w_max = max(w0, 1e-6, -np.log(max(S0, 1e-300)) / max(L0, 1e-9))
-    while w_max < MAX_WEIGHT and _eval(planner.plan(w_max, name=name, search="nearest"))[0] > 1.02 * direct_km:
+    while (
+        w_max < MAX_WEIGHT
+        and _eval(planner.plan(w_max, name=name, search="nearest", **SEARCH_PLAN))[0] > 1.02 * direct_km
+    ):
         w_max *= 4.0
     w_min = max(w0, w_max * 1e-3)
     weights = np.geomspace(w_min, w_max, int(n) - 1)
     results = [replace(r0, length_weight=w0)]
-    results += [replace(planner.plan(float(w), name=name), length_weight=float(w)) for w in weights]
+    results += [replace(planner.plan(float(w), name=name, **SEARCH_PLAN), length_weight=float(w)) for w in weights]
     evals = [_eval(r) for r in results]
     keep = [
         i
