@@ -2,7 +2,8 @@
 
     python tools/bench.py                 # prints markdown tables (about 30 s on 2 cores)
     python tools/bench.py --quick         # fewer repeats and restarts, for a smoke run
-    python tools/bench.py --out docs/benchmarks.md
+    python tools/bench.py --out docs/benchmarks.md   # keeps its "## Random fields" section
+    python tools/bench_fields.py                       # that section: 30 random paper-like fields
 
 Every time is the median of several in-process runs (time.perf_counter around the call, after a
 warm-up run that loads the compiled kernels). Ratios compare methods measured in the same run.
@@ -332,7 +333,10 @@ def main(argv=None) -> int:
     )
     print(text)
     if args.out:
-        args.out.write_text(text)
+        # keep the section tools/bench_fields.py writes (its own, slower run)
+        old = args.out.read_text() if args.out.exists() else ""
+        i = old.find("## Random fields")
+        args.out.write_text(text + ("\n" + old[i:] if i >= 0 else ""))
     return 0
 
 

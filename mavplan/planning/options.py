@@ -18,9 +18,9 @@ DEFAULT_PRUNE_TOL = 1e-3
 #: round the threats through, the lowest J kept).
 DEFAULT_STARTS = 1
 #: Step 1 routes screened by default (issue 12, the basin trap): Dijkstra's and the next ones
-#: round the threats, plus the shortest route (the paper's start); each gets VVCO's cheap first
-#: stage, and the best of the others is planned through only when that stage ends at or below
-#: the J of the routes planned through at the same stage.
+#: round the threats, plus the shortest route (the paper's start); each gets a few sweeps of
+#: VVCO's first stage, and the best of the others is planned through only when it is then within
+#: a margin of the routes planned through (mavplan.planning.pipeline.SCREEN_MARGIN).
 DEFAULT_SCREEN = 4
 
 

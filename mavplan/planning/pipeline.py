@@ -33,6 +33,11 @@ from .vvco import vvco
 #: VVCO sweeps a screened start gets (the whole first stage takes some 5-20): on 30 paper-like
 #: fields the start chosen after 3 sweeps is the one chosen after the whole stage on 29.
 SCREEN_SWEEPS = 3
+#: The best screened start is planned through when its J after those sweeps is within this
+#: fraction above the first stage of the routes planned through (on 60 paper-like fields, seeds
+#: 0-29 and 1000-1029: a third of the fields plan one more start; 0 instead: 51 fields of 60
+#: within 0.1 of the best of 50 restarts and one worse than --paper; 0.05: 53 and none).
+SCREEN_MARGIN = 0.05
 #: Runs of up to this many waypoints are dropped by a drop-and-rescan move.
 RESCAN_MAX_DROP = 3
 
@@ -257,8 +262,9 @@ class RoutePlanner:
         Without ``start_path_km``, the options' ``starts`` step 1 routes round the threats
         (:func:`~mavplan.planning.roadmap.diverse_routes`; the first is Dijkstra's) are planned
         through, and with ``screen`` > 1 the next ones and the shortest route are screened: each
-        gets VVCO's first stage, and the one ending lowest is planned through too when it ends at
-        or below the lowest first stage of the others. The lowest J is kept, so the plan is never
+        gets :data:`SCREEN_SWEEPS` sweeps of VVCO's first stage, and the one ending lowest is
+        planned through too when it ends within :data:`SCREEN_MARGIN` of the lowest first stage of
+        the others. The lowest J is kept, so the plan is never
         worse than Dijkstra's route alone. Then, with ``rescan``, drop-and-rescan moves
         (:func:`~mavplan.planning.basin.drop_rescan`) on the kept route and a local polish, taken
         only when they lower J. ``starts`` in the result: the step 1 routes tried; ``refined``:
@@ -278,22 +284,26 @@ class RoutePlanner:
         if screened:
             # the routes planned through get the whole first stage, the others SCREEN_SWEEPS
             # sweeps of it; the best of those is planned through (its first stage finished from
-            # where the screening left it) when it is already at or below the others' J
+            # where the screening left it) when it is already within SCREEN_MARGIN of their J
             firsts = [
                 self._first_stage(P, lam, 200 if i < n_full else SCREEN_SWEEPS) for i, P in enumerate(routes)
             ]  # fmt: skip
             alt = min(range(n_full, len(routes)), key=lambda i: (firsts[i].cost, i))
-            if firsts[alt].cost <= min(firsts[i].cost for i in chosen):
+            if firsts[alt].cost <= (1.0 + SCREEN_MARGIN) * min(firsts[i].cost for i in chosen):
                 chosen.append(alt)
                 firsts[alt] = self._first_stage(firsts[alt].path_km, lam)
-        tries = {i: self._step2(routes[i], lam, search, firsts[i]) for i in chosen}
-        costs = {i: path_cost(t[0], self.field, self.worst, lam) for i, t in tries.items()}
-        best = min(chosen, key=lambda i: (costs[i], i))
-        path, sweeps, history, pruned = tries[best]
+        moves = (opts.rescan if rescan is None else rescan) and opts.method == "vvco" and start_path_km is None
+        tries = {}
+        for i in chosen:
+            path, sweeps, history, pruned = self._step2(routes[i], lam, search, firsts[i])
+            cost = path_cost(path, self.field, self.worst, lam)
+            n_moves = 0
+            if moves:  # on every route planned through: a route behind before the moves can win
+                path, n_moves, cost = self._rescan(path, lam, cost, search)
+            tries[i] = (cost, path, sweeps, history, pruned, n_moves)
+        best = min(chosen, key=lambda i: (tries[i][0], i))
+        _, path, sweeps, history, pruned, rescans = tries[best]
         initial_path = routes[best]
-        rescans = 0
-        if (opts.rescan if rescan is None else rescan) and opts.method == "vvco" and start_path_km is None:
-            path, rescans = self._rescan(path, lam, costs[best], search)
         t2 = time.perf_counter()
         roadmap_s = 0.0 if self._charged else self.roadmap_s
         self._charged = True
@@ -317,20 +327,21 @@ class RoutePlanner:
         )
 
     def _rescan(self, path, lam: float, cost: float, search: str):
-        """Drop-and-rescan moves on ``path`` and, when one was taken, VVCO's polish with
-        ``search`` (as the pruned route gets): (path, moves), the path unchanged unless J fell."""
+        """Drop-and-rescan moves on ``path`` (J ``cost``) and, when one was taken, VVCO's polish
+        with ``search`` (as the pruned route gets): (path, moves, J), the path unchanged unless J
+        fell."""
         o = self.opts
         r = drop_rescan(
             path, self.field, self.lo, self.hi, worst=self.worst, length_weight=lam, rel_tol=o.rel_tol,
             max_drop=RESCAN_MAX_DROP,
         )  # fmt: skip
         if r.moves == 0:
-            return path, 0
+            return path, 0, cost
         v = vvco(
             r.path_km, self.field, self.lo, self.hi, worst=self.worst, length_weight=lam, rel_tol=o.rel_tol,
             search=search,
         )  # fmt: skip
         P, J = (v.path_km, v.cost) if v.cost <= r.cost else (r.path_km, r.cost)
         if J < cost:
-            return P, r.moves
-        return path, 0
+            return P, r.moves, J
+        return path, 0, cost

@@ -1,0 +1,96 @@
+"""Issue 12's basin escape: the default plan screens other step 1 routes and makes
+drop-and-rescan moves; it is never worse than Dijkstra's route alone, it says how many starts
+it tried, and ``--paper`` is the paper's method unchanged. No timings here (tools/bench_fields.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mavplan.planning.basin import RouteGraph, drop_rescan
+from mavplan.planning.options import PlanOptions
+from mavplan.planning.pipeline import RoutePlanner, plan_route
+from mavplan.planning.roadmap import diverse_routes
+from mavplan.planning.survivability import ThreatField, path_cost
+
+LO, HI = (0.0, 0.0), (200.0, 200.0)
+SINGLE = PlanOptions(screen=1, rescan=False)
+
+
+def field(seed: int, m: int = 40) -> ThreatField:
+    """A paper-like field at half the size: sigma U[3, 10] km, pk_max 1."""
+    rng = np.random.default_rng(seed)
+    return ThreatField.from_arrays(rng.uniform(0, 200, (m, 2)), rng.uniform(3, 10, m), np.ones(m))
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("lam", [0.0, 0.01])
+def test_the_default_is_never_worse_than_a_single_start_and_says_how_many_it_tried(seed, lam):
+    f = field(100 + seed)
+    a, b = (5.0, 5.0), (195.0, 195.0)
+    r = plan_route(f, LO, HI, a, b, options=PlanOptions(length_weight=lam))
+    one = plan_route(f, LO, HI, a, b, options=PlanOptions(length_weight=lam, screen=1, rescan=False))
+    assert r.optimized.cost <= one.optimized.cost + 1e-12
+    assert r.optimized.cost == pytest.approx(path_cost(r.optimized.waypoints_km, f, False, lam), rel=1e-9)
+    assert r.optimized.cost <= r.initial.cost + 1e-12
+    assert np.array_equal(r.optimized.waypoints_km[[0, -1]], [a, b])
+    assert 1 <= r.refined <= 2 <= r.starts <= 5  # 4 routes round the threats and the shortest, repeats dropped
+    assert one.starts == one.refined == 1 and one.rescans == 0
+    d = r.to_dict()
+    assert (d["starts"], d["refined"], d["rescans"]) == (r.starts, r.refined, r.rescans)
+
+
+def test_more_starts_planned_through_are_never_worse_and_are_counted():
+    f = field(7)
+    r4 = RoutePlanner(f, LO, HI, (5, 5), (195, 195), options=PlanOptions(starts=4)).plan()
+    one = plan_route(f, LO, HI, (5, 5), (195, 195), options=SINGLE)
+    assert r4.optimized.cost <= one.optimized.cost + 1e-12
+    assert 2 <= r4.refined <= r4.starts
+
+
+def test_paper_is_the_papers_method_unchanged():
+    f = field(3)
+    r = plan_route(f, LO, HI, (5, 5), (195, 195), options=PlanOptions(paper=True))
+    assert (r.starts, r.refined, r.rescans, r.pruned) == (1, 1, 0, 0)
+    explicit = plan_route(f, LO, HI, (5, 5), (195, 195), options=PlanOptions(paper=True, screen=1, rescan=False))
+    assert np.array_equal(r.optimized.waypoints_km, explicit.optimized.waypoints_km)
+
+
+def test_a_range_limited_plan_still_searches_with_single_start_plans():
+    from mavplan.planning.range_limit import SEARCH_PLAN
+
+    assert SEARCH_PLAN == {"screen": 1, "rescan": False}
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_route_graph_gives_the_routes_of_diverse_routes(seed):
+    f = field(200 + seed)
+    p = RoutePlanner(f, LO, HI, (5, 5), (195, 195))
+    w = p._step1_weights(0.0)
+    want = diverse_routes(p.roadmap, w, 5)
+    got = RouteGraph(p.roadmap).diverse_routes(w, 5)
+    assert len(got) == len(want) and all(np.array_equal(g, h) for g, h in zip(got, want))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_drop_and_rescan_never_raises_j_and_reports_its_true_cost(seed):
+    rng = np.random.default_rng(300 + seed)
+    f = field(300 + seed, m=int(rng.integers(1, 30)))
+    P = np.vstack([[5.0, 5.0], rng.uniform(0, 200, (int(rng.integers(2, 8)), 2)), [195.0, 195.0]])
+    worst, lam = bool(seed % 3 == 0), [0.0, 0.005][seed % 2]
+    r = drop_rescan(P, f, LO, HI, worst=worst, length_weight=lam, max_drop=1 + seed % 3)
+    assert r.cost == pytest.approx(path_cost(r.path_km, f, worst, lam), rel=1e-9, abs=1e-12)
+    assert r.cost <= path_cost(P, f, worst, lam) + 1e-12
+    assert np.array_equal(r.path_km[[0, -1]], P[[0, -1]])
+    assert len(r.path_km) <= len(P)  # drops only (no insertions by default)
+    assert (r.moves == 0) == np.array_equal(r.path_km, P)
+
+
+def test_one_long_segment_across_replaces_a_way_round_by_the_border():
+    """The trap's shape (issue 12): a route round by the border past threats on it; one move
+    drops a corner and gives the other the best place: a segment across between the threats."""
+    f = ThreatField.from_arrays([[0.0, 100.0], [100.0, 200.0], [70.0, 130.0], [130.0, 70.0]], [12, 12, 10, 10], [1] * 4)
+    round_by_border = np.array([[5.0, 5.0], [0.0, 200.0], [200.0, 200.0], [195.0, 195.0]])
+    r = drop_rescan(round_by_border, f, LO, HI)
+    assert r.moves >= 1 and len(r.path_km) == 3
+    assert path_cost(round_by_border, f) > 30.0 and r.cost < 1e-3

@@ -1,0 +1,166 @@
+"""Random fields: the default plan against the best of 50 perturbed restarts and `--paper`
+(issue 12's "escape the basin trap within the time budget").
+
+    python tools/bench_fields.py                     # 30 held-out fields, prints the section
+    python tools/bench_fields.py --seeds 0-29        # the fields the screening was tuned on
+    python tools/bench_fields.py --out docs/benchmarks.md   # also replace its "## Random fields"
+
+The paper-like generator (tools/make_scenarios.py's ``random_field``): 100 threats uniform in
+400 x 400 km, sigma U[5, 20] km, pk_max 1, start (10, 10) km, goal (390, 390) km. Seeds 1000 on
+are used nowhere else (tests use their own generators; the screening's constants were chosen on
+seeds 0-29). For each field: the default plan, the default of before issue 12 (Dijkstra's route
+alone, no drop-and-rescan moves: ``screen=1, rescan=False``), ``--paper``, and the best J of 50
+perturbed restarts (tools/bench.py's ``restarts_reference``). Times are medians of in-process
+runs after a warm-up, the default and the single start interleaved in the same run; the
+machine's load average is printed with them (2 cores shared: read ratios, not absolute times).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tools"))
+
+from bench import restarts_reference  # noqa: E402
+from make_scenarios import random_field, scenario_dict  # noqa: E402
+
+from mavplan.planning.options import PlanOptions  # noqa: E402
+from mavplan.planning.pipeline import plan, warm_up  # noqa: E402
+from mavplan.planning.scenario import load_scenario, scenario_from_dict  # noqa: E402
+
+SECTION = "## Random fields"
+SINGLE = PlanOptions(screen=1, rescan=False)  # the default plan before issue 12
+PAPER = PlanOptions(paper=True)
+
+
+def paper_like(seed: int):
+    xy, sigma, pk = random_field(100, 400.0, seed, sigma_km=(5.0, 20.0), pk_max=(1.0, 1.0))
+    return scenario_from_dict(
+        scenario_dict(f"pk1-{seed}", 400.0, (10.0, 10.0), (390.0, 390.0), xy, sigma, pk, 1000.0, 100.0)
+    )
+
+
+def timed_pair(s, reps):
+    """Median seconds of the default plan and of the single start, interleaved; last results."""
+    ta, tb, ra, rb = [], [], None, None
+    for _ in range(reps):
+        t = time.perf_counter()
+        ra = plan(s)
+        ta.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        rb = plan(s, SINGLE)
+        tb.append(time.perf_counter() - t)
+    return statistics.median(ta), statistics.median(tb), ra, rb
+
+
+def load() -> str:
+    return ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def parse_seeds(text: str) -> list[int]:
+    out = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out += list(range(int(a), int(b) + 1)) if b else [int(a)]
+    return out
+
+
+def run(seeds, restarts, reps):
+    rows = []
+    for seed in seeds:
+        s = paper_like(seed)
+        t_def, t_one, r, r1 = timed_pair(s, reps)
+        jp = plan(s, PAPER).optimized.cost
+        best = restarts_reference(s, restarts)
+        rows.append((seed, r.optimized.cost, r1.optimized.cost, jp, best, r.starts, r.refined, r.rescans, t_def, t_one))
+        print(f"seed {seed}: J {r.optimized.cost:.3f} best-of-{restarts} {best:.3f}", file=sys.stderr, flush=True)
+    return rows
+
+
+def report(rows, restarts, seeds_text, load_before, load_after, paper400, cmd) -> str:
+    gap = np.array([r[1] - r[4] for r in rows])
+    gap1 = np.array([r[2] - r[4] for r in rows])
+    vs_paper = np.array([r[1] - r[3] for r in rows])
+    never_worse = int(np.sum([r[1] <= r[2] + 1e-12 for r in rows]))
+    t_def = statistics.median(r[8] for r in rows)
+    t_one = statistics.median(r[9] for r in rows)
+    n = len(rows)
+    p_def, p_one, p_res = paper400
+    lines = [
+        SECTION,
+        "",
+        f"`{cmd}` (seeds {seeds_text}; load average {load_before} before, {load_after} after, 2 cores shared).",
+        "",
+        "The paper-like generator: 100 threats uniform in 400 x 400 km, sigma U[5, 20] km, pk_max 1, start "
+        "(10, 10), goal (390, 390). *default*: the plan as `mavplan plan` makes it; *single*: the default "
+        "before issue 12 (Dijkstra's route alone, no drop-and-rescan moves); *best*: the best J of "
+        f"{restarts} perturbed restarts (tools/bench.py). Gap = J - best (negative: better than every restart).",
+        "",
+        "| target | measured | met |",
+        "|---|---|---|",
+        f"| default J within 0.1 of the best of {restarts} restarts on 29 of 30 fields "
+        f"| {(gap <= 0.1).sum()} of {n} (single start: {(gap1 <= 0.1).sum()}) "
+        f"| {'yes' if (gap <= 0.1).sum() >= n - n // 30 else 'no'} |",
+        f"| default never worse than `--paper` | worse on {(vs_paper > 1e-9).sum()} of {n} "
+        f"| {'yes' if (vs_paper <= 1e-9).all() else 'no'} |",
+        f"| (default never worse than the single start) | {never_worse} of {n} "
+        f"| {'yes' if never_worse == n else 'no'} |",
+        f"| paper-400km: default plan <= 20 ms (median) | {p_def * 1e3:.1f} ms (single start {p_one * 1e3:.1f} ms "
+        f"in the same run, {p_def / p_one:.2f}x; J {p_res:.4f}) | {'yes' if p_def <= 0.020 else 'no'} |",
+        "",
+        f"Distribution of the gap over the {n} fields: median {np.median(gap):+.3f}, worst {gap.max():+.3f}, "
+        f"best {gap.min():+.3f}; within 0.01: {(gap <= 0.01).sum()}, within 0.1: {(gap <= 0.1).sum()}, "
+        f"within 0.3: {(gap <= 0.3).sum()}. Single start: median {np.median(gap1):+.3f}, worst {gap1.max():+.3f}. "
+        f"Default against `--paper`: median {np.median(vs_paper):+.3f}, worst {vs_paper.max():+.3f}. "
+        f"Time per field (median over fields of each field's median): default {t_def * 1e3:.1f} ms, single start "
+        f"{t_one * 1e3:.1f} ms ({t_def / t_one:.2f}x).",
+        "",
+        "| seed | J default | gap | J single | gap | J --paper | best of restarts | starts / refined / moves "
+        "| default ms | single ms |",
+        "|" + "---|" * 10,
+    ]
+    for seed, jd, j1, jp, best, st, rf, mv, td, t1 in rows:
+        lines.append(
+            f"| {seed} | {jd:.3f} | {jd - best:+.3f} | {j1:.3f} | {j1 - best:+.3f} | {jp:.3f} | {best:.3f} "
+            f"| {st} / {rf} / {mv} | {td * 1e3:.1f} | {t1 * 1e3:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def replace_section(path: Path, text: str) -> None:
+    old = path.read_text() if path.exists() else ""
+    i = old.find(SECTION)
+    head = old if i < 0 else old[:i]
+    path.write_text(head.rstrip("\n") + "\n\n" + text)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="mavplan: the default plan on random paper-like fields")
+    ap.add_argument("--seeds", default="1000-1029", help="seeds, e.g. 1000-1029 or 0-29,40 (default 1000-1029)")
+    ap.add_argument("--restarts", type=int, default=50, help="perturbed restarts of the reference (default 50)")
+    ap.add_argument("--reps", type=int, default=5, help="timed runs per field (default 5)")
+    ap.add_argument("--out", type=Path, help="replace this markdown file's Random fields section")
+    args = ap.parse_args(argv)
+    warm_up()
+    load_before = load()
+    rows = run(parse_seeds(args.seeds), args.restarts, args.reps)
+    p400 = load_scenario(ROOT / "missions" / "paper-400km.toml")
+    p_def, p_one, r, _ = timed_pair(p400, 21)
+    cmd = "python tools/bench_fields.py" + (f" --seeds {args.seeds}" if args.seeds != "1000-1029" else "")
+    text = report(rows, args.restarts, args.seeds, load_before, load(), (p_def, p_one, r.optimized.cost), cmd)
+    print(text)
+    if args.out:
+        replace_section(args.out, text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
