@@ -167,21 +167,21 @@ def _drops(path, reopt, tol):
 
 
 def _first_crossing(P):
-    """First (i, j, point) where segment i crosses a later, non-adjacent segment j, else None."""
+    """First (i, j, point) where segment i crosses a later, non-adjacent segment j, else None
+    (all pairs at once: the test of each pair as it was when they were tried one i at a time)."""
     n = len(P) - 1
     if n < 3:
         return None
     a, d = P[:-1], np.diff(P, axis=0)
-    for i in range(n - 2):
-        js = np.arange(i + 2, n)
-        e = d[js]
-        denom = d[i, 0] * e[:, 1] - d[i, 1] * e[:, 0]
-        w = a[js] - a[i]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / denom
-            t = (w[:, 0] * d[i, 1] - w[:, 1] * d[i, 0]) / denom
-        hit = (np.abs(denom) > 1e-12) & (s > 1e-9) & (s < 1 - 1e-9) & (t > 1e-9) & (t < 1 - 1e-9)
-        if hit.any():
-            h = int(np.argmax(hit))
-            return i, int(js[h]), a[i] + s[h] * d[i]
-    return None
+    ii, jj = np.triu_indices(n, k=2)
+    di, e = d[ii], d[jj]
+    denom = di[:, 0] * e[:, 1] - di[:, 1] * e[:, 0]
+    w = a[jj] - a[ii]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / denom
+        t = (w[:, 0] * di[:, 1] - w[:, 1] * di[:, 0]) / denom
+    hit = (np.abs(denom) > 1e-12) & (s > 1e-9) & (s < 1 - 1e-9) & (t > 1e-9) & (t < 1 - 1e-9)
+    if not hit.any():
+        return None
+    h = int(np.argmax(hit))  # pairs in (i, j) order, as the loop over i tried them
+    return int(ii[h]), int(jj[h]), a[ii[h]] + s[h] * di[h]
