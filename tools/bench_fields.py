@@ -6,13 +6,14 @@
     python tools/bench_fields.py --out docs/benchmarks.md   # also replace its "## Random fields"
 
 The paper-like generator (tools/make_scenarios.py's ``random_field``): 100 threats uniform in
-400 x 400 km, sigma U[5, 20] km, pk_max 1, start (10, 10) km, goal (390, 390) km. Seeds 1000 on
-are used nowhere else (tests use their own generators; the screening's constants were chosen on
-seeds 0-29). For each field: the default plan, the default of before issue 12 (Dijkstra's route
-alone, no drop-and-rescan moves: ``screen=1, rescan=False``), ``--paper``, and the best J of 50
-perturbed restarts (tools/bench.py's ``restarts_reference``). Times are medians of in-process
-runs after a warm-up, the default and the single start interleaved in the same run; the
-machine's load average is printed with them (2 cores shared: read ratios, not absolute times).
+400 x 400 km, sigma U[5, 20] km, pk_max 1, start (10, 10) km, goal (390, 390) km. The tests use
+their own generators. The screening's constants were chosen on seeds 0-29 and 1000-1029; the
+default seeds 2000-2029 were not used to choose anything. For each field: the default plan, the
+default of before issue 12 (Dijkstra's route alone, no drop-and-rescan moves: ``screen=1,
+rescan=False``), ``--paper``, and the best J of 50 perturbed restarts (tools/bench.py's
+``restarts_reference``). Times are medians of in-process runs after a warm-up, the default and
+the single start interleaved in the same run; the machine's load average is printed with them
+(2 cores shared: read ratios, not absolute times).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 from bench import restarts_reference  # noqa: E402
 from make_scenarios import random_field, scenario_dict  # noqa: E402
 
+import mavplan.planning.survivability as sv  # noqa: E402
 from mavplan.planning.options import PlanOptions  # noqa: E402
 from mavplan.planning.pipeline import plan, warm_up  # noqa: E402
 from mavplan.planning.scenario import load_scenario, scenario_from_dict  # noqa: E402
@@ -59,6 +61,22 @@ def timed_pair(s, reps):
         rb = plan(s, SINGLE)
         tb.append(time.perf_counter() - t)
     return statistics.median(ta), statistics.median(tb), ra, rb
+
+
+def timed_before(s, reps):
+    """Median seconds of the plan as it was before issue 12's basin work: a single start with
+    the k-d tree candidate lists for every call (what the small-input path of
+    ``candidate_pairs`` replaced; the same lists, so the same plan)."""
+    saved, sv._DIRECT_PAIRS = sv._DIRECT_PAIRS, 0
+    try:
+        times = []
+        for _ in range(reps):
+            t = time.perf_counter()
+            plan(s, SINGLE)
+            times.append(time.perf_counter() - t)
+    finally:
+        sv._DIRECT_PAIRS = saved
+    return statistics.median(times)
 
 
 def load() -> str:
@@ -93,7 +111,7 @@ def report(rows, restarts, seeds_text, load_before, load_after, paper400, cmd) -
     t_def = statistics.median(r[8] for r in rows)
     t_one = statistics.median(r[9] for r in rows)
     n = len(rows)
-    p_def, p_one, p_res = paper400
+    p_def, p_one, p_res, p_before = paper400
     lines = [
         SECTION,
         "",
@@ -113,8 +131,9 @@ def report(rows, restarts, seeds_text, load_before, load_after, paper400, cmd) -
         f"| {'yes' if (vs_paper <= 1e-9).all() else 'no'} |",
         f"| (default never worse than the single start) | {never_worse} of {n} "
         f"| {'yes' if never_worse == n else 'no'} |",
-        f"| paper-400km: default plan <= 20 ms (median) | {p_def * 1e3:.1f} ms (single start {p_one * 1e3:.1f} ms "
-        f"in the same run, {p_def / p_one:.2f}x; J {p_res:.4f}) | {'yes' if p_def <= 0.020 else 'no'} |",
+        f"| paper-400km: default plan <= 20 ms (median) | {p_def * 1e3:.1f} ms (J {p_res:.4f}); in the same run "
+        f"the single start {p_one * 1e3:.1f} ms ({p_def / p_one:.2f}x) and the plan as before issue 12's basin "
+        f"work {p_before * 1e3:.1f} ms ({p_def / p_before:.2f}x) | {'yes' if p_def <= 0.020 else 'no'} |",
         "",
         f"Distribution of the gap over the {n} fields: median {np.median(gap):+.3f}, worst {gap.max():+.3f}, "
         f"best {gap.min():+.3f}; within 0.01: {(gap <= 0.01).sum()}, within 0.1: {(gap <= 0.1).sum()}, "
@@ -144,7 +163,7 @@ def replace_section(path: Path, text: str) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="mavplan: the default plan on random paper-like fields")
-    ap.add_argument("--seeds", default="1000-1029", help="seeds, e.g. 1000-1029 or 0-29,40 (default 1000-1029)")
+    ap.add_argument("--seeds", default="2000-2029", help="seeds, e.g. 2000-2029 or 0-29,40 (default 2000-2029)")
     ap.add_argument("--restarts", type=int, default=50, help="perturbed restarts of the reference (default 50)")
     ap.add_argument("--reps", type=int, default=5, help="timed runs per field (default 5)")
     ap.add_argument("--out", type=Path, help="replace this markdown file's Random fields section")
@@ -154,8 +173,9 @@ def main(argv=None) -> int:
     rows = run(parse_seeds(args.seeds), args.restarts, args.reps)
     p400 = load_scenario(ROOT / "missions" / "paper-400km.toml")
     p_def, p_one, r, _ = timed_pair(p400, 21)
-    cmd = "python tools/bench_fields.py" + (f" --seeds {args.seeds}" if args.seeds != "1000-1029" else "")
-    text = report(rows, args.restarts, args.seeds, load_before, load(), (p_def, p_one, r.optimized.cost), cmd)
+    p_before = timed_before(p400, 21)
+    cmd = "python tools/bench_fields.py" + (f" --seeds {args.seeds}" if args.seeds != "2000-2029" else "")
+    text = report(rows, args.restarts, args.seeds, load_before, load(), (p_def, p_one, r.optimized.cost, p_before), cmd)
     print(text)
     if args.out:
         replace_section(args.out, text)
