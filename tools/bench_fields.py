@@ -3,7 +3,7 @@
 
     python tools/bench_fields.py                     # 30 held-out fields, prints the section
     python tools/bench_fields.py --seeds 0-29        # the fields the screening was tuned on
-    python tools/bench_fields.py --out docs/benchmarks.md   # also replace its "## Random fields"
+    python tools/bench_fields.py --out docs/benchmarks.md   # also replace its "## Random fields" section
 
 The paper-like generator (tools/make_scenarios.py's ``random_field``): 100 threats uniform in
 400 x 400 km, sigma U[5, 20] km, pk_max 1, start (10, 10) km, goal (390, 390) km. The tests use
@@ -155,10 +155,16 @@ def report(rows, restarts, seeds_text, load_before, load_after, paper400, cmd) -
 
 
 def replace_section(path: Path, text: str) -> None:
+    """Put ``text`` in place of the file's Random fields section (up to the next "## " heading),
+    or at its end; the rest of the file is kept."""
     old = path.read_text() if path.exists() else ""
     i = old.find(SECTION)
-    head = old if i < 0 else old[:i]
-    path.write_text(head.rstrip("\n") + "\n\n" + text)
+    if i < 0:
+        path.write_text(old.rstrip("\n") + "\n\n" + text)
+        return
+    j = old.find("\n## ", i + len(SECTION))
+    tail = "" if j < 0 else "\n" + old[j + 1 :]
+    path.write_text(old[:i] + text + tail)
 
 
 def main(argv=None) -> int:
