@@ -47,6 +47,7 @@ from mavplan.mavlink import commands, dialect
 from mavplan.mavlink.connection import mavlink, open_link
 from mavplan.mavlink.transfer import MissionClient
 from mavplan.mission.items import FENCE, Mission, MissionItem
+from mavplan.planning.polyline import point_at_fraction
 from mavplan.planning.scenario import load_scenario
 from mavplan.replan import EventLog, FlyOptions, FlySession
 from mavplan.sim.testkit import free_udp_port, sample_mission
@@ -393,7 +394,9 @@ def _threat_ahead(fs, conn, threat_id: int) -> None:
         lambda: r.step() or (r._position_km() is not None and r.inbox.current_seq is not None), 5.0, what="a position"
     )
     remaining = r.plan.remaining_km(r._position_km(), r.inbox.current_seq)
-    x, y = remaining[0] + 0.5 * (remaining[-1] - remaining[0])
+    # halfway along the route, not the chord's midpoint: a route round an earlier threat can
+    # pass far from its chord (issue 12's default plan goes round by the area's corner here)
+    x, y = point_at_fraction(remaining, 0.5)
     lat, lon = enu_km_to_geodetic(float(x), float(y), fs.scenario.origin)
     conn.mav.threat_send(
         int(time.time() * 1e6), 0, 0, threat_id, dialect.THREAT_ADD, round(lat * 1e7), round(lon * 1e7), 1500.0, 0.9
