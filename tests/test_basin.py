@@ -54,6 +54,8 @@ def test_paper_is_the_papers_method_unchanged():
     assert (r.starts, r.refined, r.rescans, r.pruned) == (1, 1, 0, 0)
     explicit = plan_route(f, LO, HI, (5, 5), (195, 195), options=PlanOptions(paper=True, screen=1, rescan=False))
     assert np.array_equal(r.optimized.waypoints_km, explicit.optimized.waypoints_km)
+    many = plan_route(f, LO, HI, (5, 5), (195, 195), options=PlanOptions(paper=True, starts=4))
+    assert many.starts == 1 and np.array_equal(many.optimized.waypoints_km, r.optimized.waypoints_km)
 
 
 def test_a_range_limited_plan_still_searches_with_single_start_plans():

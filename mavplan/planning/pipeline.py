@@ -87,7 +87,7 @@ class PlanResult:
     length_limit_km: float | None = None  # the range limit it was planned within, if any
     starts: int = 1  # how many step 1 routes were tried (screened or planned through)
     refined: int = 1  # how many of them were planned through (step 2 and pruning)
-    rescans: int = 0  # drop-and-rescan moves taken on the final route
+    rescans: int = 0  # drop-and-rescan moves taken on the route kept
 
     def to_dict(self) -> dict:
         """The report object of ``mavplan plan --json``."""
@@ -233,13 +233,14 @@ class RoutePlanner:
         """The step 1 routes of a plan and how many of them are planned through: the first
         ``starts`` (Dijkstra's first), then the screened ones, then the shortest route."""
         o = self.opts
-        k = max(o.starts, screen)
+        # (with the paper's length edge costs, Dijkstra's route alone, as before issue 12)
+        k = max(o.starts, screen) if self.edge_exposure is not None else 1
         if k == 1:
             return [self.step1(lam)], 1
         if self._graph is None:
             self._graph = RouteGraph(self.roadmap)
         routes = self._graph.diverse_routes(self._step1_weights(lam), k)
-        if screen > 1 and self.edge_exposure is not None:
+        if screen > 1:
             shortest = self.roadmap.nodes_km[self._graph.route_nodes(self.edge_length_km)]
             if not any(len(P) == len(shortest) and np.array_equal(P, shortest) for P in routes):
                 routes.append(shortest)
@@ -264,11 +265,11 @@ class RoutePlanner:
         through, and with ``screen`` > 1 the next ones and the shortest route are screened: each
         gets :data:`SCREEN_SWEEPS` sweeps of VVCO's first stage, and the one ending lowest is
         planned through too when it ends within :data:`SCREEN_MARGIN` of the lowest first stage of
-        the others. The lowest J is kept, so the plan is never
-        worse than Dijkstra's route alone. Then, with ``rescan``, drop-and-rescan moves
-        (:func:`~mavplan.planning.basin.drop_rescan`) on the kept route and a local polish, taken
-        only when they lower J. ``starts`` in the result: the step 1 routes tried; ``refined``:
-        how many of them were planned through."""
+        the others. With ``rescan``, every route planned through then gets drop-and-rescan moves
+        (:func:`~mavplan.planning.basin.drop_rescan`) and a polish, taken only when they lower J.
+        The lowest J is kept, so the plan is never worse than Dijkstra's route alone. ``starts``
+        in the result: the step 1 routes tried; ``refined``: how many of them were planned
+        through; ``rescans``: the moves taken on the route kept."""
         opts = self.opts
         search = opts.search if search is None else search
         lam = float(opts.length_weight if length_weight is None else length_weight)
