@@ -2,7 +2,8 @@
 
     python tools/bench.py                 # prints markdown tables (about 30 s on 2 cores)
     python tools/bench.py --quick         # fewer repeats and restarts, for a smoke run
-    python tools/bench.py --out docs/benchmarks.md
+    python tools/bench.py --out docs/benchmarks.md   # keeps its "## Random fields" section
+    python tools/bench_fields.py                       # that section: 30 random paper-like fields
 
 Every time is the median of several in-process runs (time.perf_counter around the call, after a
 warm-up run that loads the compiled kernels). Ratios compare methods measured in the same run.
@@ -13,7 +14,9 @@ warm-up run that loads the compiled kernels). Ratios compare methods measured in
 (b) the two paper scenarios: the whole default plan (exposure roadmap, VVCO, pruning) and
     `--paper` (both searches), against the best of 50 randomly perturbed restarts and against
     SLSQP from the same start.
-(c) 1,000 and 10,000 threats in proportionally larger areas (same density as 100 in 400 km).
+(c) 1,000 and 10,000 threats in proportionally larger areas (same density as 100 in 400 km),
+    the planning core alone (arrays, no scenario file: its area would be beyond the tangent
+    plane's 1000 km; tools/bench_scale.py has the stages and memory up to 100,000).
 (d) `--paper` against SLSQP from the same start over random start/goal pairs in the paper-400km
     field (one scenario is one draw of which basin each local method ends in).
 """
@@ -32,12 +35,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tools"))
 
-from make_scenarios import random_field, scenario_dict  # noqa: E402
+from doc_section import replace_section  # noqa: E402
+from make_scenarios import random_field  # noqa: E402
 
 from mavplan.planning.pipeline import plan, plan_route  # noqa: E402
 from mavplan.planning.prune import prune  # noqa: E402
 from mavplan.planning.roadmap import build_roadmap, edge_costs, shortest_route  # noqa: E402
-from mavplan.planning.scenario import load_scenario, scenario_from_dict  # noqa: E402
+from mavplan.planning.scenario import load_scenario  # noqa: E402
 from mavplan.planning.simultaneous import simultaneous  # noqa: E402
 from mavplan.planning.survivability import ThreatField, path_cost  # noqa: E402
 from mavplan.planning.vvco import vvco  # noqa: E402
@@ -232,15 +236,13 @@ def large(quick):
     for m in (1000, 10000):
         size = 400.0 * np.sqrt(m / 100.0)
         xy, sigma, pk = random_field(m, size, seed=m)
-        d = scenario_dict(
-            f"field-{m}", size, (0.05 * size, 0.05 * size), (0.95 * size, 0.95 * size), xy, sigma, pk, 1000.0, 100.0
-        )
-        s = scenario_from_dict(d)
-        f = ThreatField.from_scenario(s)
+        # the planning core alone: a scenario file refuses areas beyond the tangent plane's 1000 km
+        f = ThreatField.from_arrays(xy, sigma, pk)
+        lo, hi, start, goal = (0.0, 0.0), (size, size), (0.05 * size, 0.05 * size), (0.95 * size, 0.95 * size)
         reps = 3 if quick else 5
 
         def go():
-            return plan_route(f, s.area.lower_km, s.area.upper_km, s.route.start_km, s.route.goal_km)
+            return plan_route(f, lo, hi, start, goal)
 
         go()
         times = []
@@ -332,10 +334,7 @@ def main(argv=None) -> int:
     )
     print(text)
     if args.out:
-        # the Scale sections at the end are tools/bench_scale.py's (and their notes): kept
-        kept = args.out.read_text() if args.out.exists() else ""
-        i = kept.find("\n### Scale")
-        args.out.write_text(text + (kept[i:] if i >= 0 else ""))
+        replace_section(args.out, "bench", text)  # the other tools' sections are theirs: kept
     return 0
 
 

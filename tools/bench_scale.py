@@ -44,6 +44,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tools"))
 
+from doc_section import replace_section  # noqa: E402
+
 STAGES = ("field", "voronoi", "exposure", "dijkstra", "vvco", "prune", "other")
 CASES = {
     # name: (side of the square (km) for n threats, sigma range (km))
@@ -250,7 +252,7 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(everything))
     if args.out:
-        splice(args.out, text)
+        replace_section(args.out, "bench_scale", text)
     return 0
 
 
@@ -281,19 +283,6 @@ def exponents(sizes, rows) -> str:
         if min(v) > 0:
             parts.append(f"{st} {exponent(sizes, v):.2f}")
     return f"Growth exponents over {sizes[0]}-{sizes[-1]} threats (time ~ N^k): " + ", ".join(parts) + "."
-
-
-def splice(path: Path, text: str) -> None:
-    """Write ``text`` as the section :data:`SECTION` of the markdown file ``path``: in place of
-    that section if it is there, else at the end."""
-    old = path.read_text() if path.exists() else ""
-    i = old.find(SECTION)
-    if i < 0:
-        new = old.rstrip("\n") + "\n\n" + text + "\n"
-    else:
-        j = old.find("\n### ", i + len(SECTION))
-        new = old[:i] + text + ("\n" + old[j:] if j >= 0 else "\n")
-    path.write_text(new)
 
 
 if __name__ == "__main__":
