@@ -32,7 +32,7 @@ def test_a_range_limit_is_met_and_reported(capsys):
     assert free["length_km"] > limit  # the free route is over it
     d = run_json(capsys, P400, "--max-length-km", str(limit))
     assert d["length_km"] <= limit and d["length_limit_km"] == pytest.approx(limit)
-    assert d["length_weight"] > 0 and d["starts"] > 1
+    assert d["length_weight"] > 0 and d["refined"] > 1  # the plans of the search
     assert d["flight_time_s"] == pytest.approx(d["length_km"] * 1000 / SPEED_400)
     assert 0 < d["optimized"]["survivability"] < free["optimized"]["survivability"]
     # the legs add up to the route
@@ -90,5 +90,5 @@ def test_pareto_lists_routes_shorter_and_less_survivable_in_turn(tmp_path, capsy
 def test_more_starts_are_never_worse_and_are_reported(capsys):
     one = run_json(capsys, P400)
     four = run_json(capsys, P400, "--starts", "4")
-    assert four["starts"] == 4 and one["starts"] == 1
+    assert four["refined"] == 4 and one["refined"] <= 2 and four["starts"] >= 4
     assert -math.log(four["optimized"]["survivability"]) <= -math.log(one["optimized"]["survivability"]) + 1e-9

@@ -48,7 +48,7 @@ def test_a_plan_is_never_longer_than_its_limit(seed):
         limit = factor * direct_km(s)
         r, tried = plan_within(planner(s), limit)
         assert r.optimized.length_km <= limit + 1e-9, (factor, r.optimized.length_km, limit)
-        assert r.length_limit_km == limit and r.starts == sum(not t.shrunk for t in tried) >= 1
+        assert r.length_limit_km == limit and r.refined == sum(not t.shrunk for t in tried) >= 1
         # the most survivable route the search met within the limit
         ok = [t.survivability for t in tried if t.length_km <= limit]
         assert r.optimized.survivability == pytest.approx(max(ok))
@@ -99,7 +99,7 @@ def test_the_scenario_limit_is_planned_within_and_reported():
     assert limit > direct_km(field(2))
     r = plan(limited(max_length_km=limit))
     assert r.length_limit_km == limit and r.optimized.length_km <= limit
-    assert r.length_weight > 0 and r.starts > 1
+    assert r.length_weight > 0 and r.refined > 1
     d = r.to_dict()
     assert d["length_limit_km"] == limit and d["optimized"]["length_km"] <= limit
     # an option given overrides the scenario's limit

@@ -69,7 +69,8 @@ def register(sub) -> None:
         "--starts",
         type=int,
         metavar="N",
-        help="plan from N step 1 routes round the threats and keep the best (default 1: Dijkstra's)",
+        help="plan through N step 1 routes round the threats and keep the best (default 1, Dijkstra's, and the best "
+        "of the others screened when it comes close)",
     )
     p.add_argument(
         "--robust",

@@ -86,7 +86,7 @@ def _eval(result: PlanResult) -> tuple[float, float]:
 def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "route", evaluations: int = 6):
     """The most survivable route of ``planner`` no longer than ``max_length_km`` (module doc).
     Returns ``(PlanResult, tried)``: the plan (its ``length_weight`` the weight that made it,
-    ``length_limit_km`` the limit, ``starts`` the plans and refinements made) and every route of
+    ``length_limit_km`` the limit, ``refined`` the plans and refinements made) and every route of
     the search (:class:`Tried`)."""
     rm = planner.roadmap
     start, goal = rm.nodes_km[rm.start], rm.nodes_km[rm.goal]
@@ -159,7 +159,7 @@ def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "rou
     _, _, w, ev, result = max(within, key=lambda b: b[:2])
     result = replace(result or r0, initial=r0.initial, optimized=ev)  # initial: step 1 at the options' weight
     made = sum(not t.shrunk for t in tried)
-    return replace(result, length_weight=w, length_limit_km=limit, starts=made), tuple(tried)
+    return replace(result, length_weight=w, length_limit_km=limit, refined=made), tuple(tried)
 
 
 def pareto_front(planner: RoutePlanner, n: int, *, name: str = "route") -> list[PlanResult]:
