@@ -40,6 +40,10 @@ SCREEN_SWEEPS = 3
 SCREEN_MARGIN = 0.05
 #: Runs of up to this many waypoints are dropped by a drop-and-rescan move.
 RESCAN_MAX_DROP = 3
+#: A drop-and-rescan move re-places a neighbour on a grid of at most 12 x 12 points; on routes
+#: of more than 40 waypoints (fields of thousands of threats) 6 x 6: each round tries every run,
+#: so the fine grid made a 10,000-threat plan 1.2 s instead of 0.65 s for J lower by 0.016.
+RESCAN_SCAN_N, RESCAN_SCAN_N_LONG, RESCAN_LONG_WAYPOINTS = 12, 6, 40
 
 
 @dataclass(frozen=True)
@@ -351,6 +355,7 @@ class RoutePlanner:
         r = drop_rescan(
             path, self.field, self.lo, self.hi, worst=self.worst, length_weight=lam, rel_tol=o.rel_tol,
             max_drop=RESCAN_MAX_DROP,
+            scan_max_n=RESCAN_SCAN_N if len(path) <= RESCAN_LONG_WAYPOINTS else RESCAN_SCAN_N_LONG,
         )  # fmt: skip
         if r.moves == 0:
             return path, 0, cost
