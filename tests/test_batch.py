@@ -270,3 +270,33 @@ def test_a_run_killed_mid_way_resumes_and_a_killed_worker_loses_no_job(tmp_path,
         assert got[i]["plan_s"] == old["plan_s"] and got[i]["worker"] == old["worker"]
     assert not parts.exists()
     assert math.isfinite(sum(x["survivability"] for x in got))
+
+
+@pytest.mark.timeout(120)
+def test_a_parquet_table_of_jobs_in_degrees_with_overrides(tmp_path, capsys):
+    """Jobs as a Parquet table with WGS84 start/goal columns and per-row overrides; a null cell
+    is no override."""
+    import pyarrow as pa
+
+    from mavplan.geo import enu_km_to_geodetic
+
+    s = load_scenario(BASE)
+    rows_in = []
+    for i, (a, b) in enumerate((((20, 20), (380, 380)), ((40, 10), (350, 390)), ((15, 60), (390, 300)))):
+        (la, oa), (lb, ob) = (enu_km_to_geodetic(*a, s.origin), enu_km_to_geodetic(*b, s.origin))
+        rows_in.append({"job": f"p{i}", "start_lat_deg": float(la), "start_lon_deg": float(oa),
+                        "goal_lat_deg": float(lb), "goal_lon_deg": float(ob),
+                        "speed_m_s": [50.0, None, 200.0][i], "length_weight": [None, 0.01, None][i]})  # fmt: skip
+    jobs = tmp_path / "jobs.parquet"
+    pq.write_table(pa.Table.from_pylist(rows_in), jobs)
+    out = tmp_path / "r.parquet"
+    argv = ["batch", str(jobs), "--scenario", str(BASE), "-o", str(out), "--workers", "1", "--no-progress"]
+    assert main([*argv, "--samples", "20", "--seed", "3"]) == 0
+    got = rows(out)
+    assert [r["job"] for r in got] == ["p0", "p1", "p2"] and {r["status"] for r in got} == {"ok"}
+    assert got[0]["flight_time_s"] == pytest.approx(got[0]["length_km"] * 1000 / 50.0)
+    assert got[1]["flight_time_s"] == pytest.approx(got[1]["length_km"] * 1000 / s.route.speed_m_s)
+    assert got[1]["length_weight"] == 0.01 and got[0]["length_weight"] == 0.0
+    assert (got[2]["samples"], got[2]["seed"]) == (20, 3)
+    start = json.loads(got[0]["route_km"])[0]
+    assert start == pytest.approx([20.0, 20.0], abs=1e-6)  # degrees back to the base scenario's km
