@@ -9,7 +9,7 @@ polygon and an inclusion polygon, drawn without any mavplan key, ``groundStation
     mavplan score docs/walkthrough/field.plan --threats-from docs/walkthrough/field.plan \
         --plot docs/walkthrough/score-before.png
     mavplan improve docs/walkthrough/field.plan --threats-from docs/walkthrough/field.plan \
-        -o docs/walkthrough/improved.plan --plot docs/walkthrough/improved.png
+        --length-weight 0.001 -o docs/walkthrough/improved.plan --plot docs/walkthrough/improved.png
     mavplan score docs/walkthrough/improved.plan --threats-from docs/walkthrough/field.plan --json
 
 and prints their output. Deterministic: rerunning it gives the same files.
@@ -99,7 +99,18 @@ def main() -> int:
     f = rel(src)
     for argv in (
         ["score", f, "--threats-from", f, "--plot", rel(OUT / "score-before.png")],
-        ["improve", f, "--threats-from", f, "-o", rel(OUT / "improved.plan"), "--plot", rel(OUT / "improved.png")],
+        [
+            "improve",
+            f,
+            "--threats-from",
+            f,
+            "--length-weight",
+            "0.001",
+            "-o",
+            rel(OUT / "improved.plan"),
+            "--plot",
+            rel(OUT / "improved.png"),
+        ],  # fmt: skip
         ["score", rel(OUT / "improved.plan"), "--threats-from", f],
     ):
         print("$ mavplan " + " ".join(argv))

@@ -37,24 +37,37 @@ def register(sub) -> None:
         metavar="SEQ",
         help="re-plan up to this item (default: the last with a position)",
     )
+    p.add_argument(
+        "--length-weight",
+        type=float,
+        default=0.0,
+        metavar="PER_KM",
+        help="weight (1/km) of path length added to -ln S, as in `mavplan plan` (default 0: among routes "
+        "equally clear of the threats, a small weight such as 0.001 keeps the shortest)",
+    )
     p.add_argument("--plot", metavar="FILE.png", help="draw the route before and the improved legs coloured by S")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    import math
     from dataclasses import replace
 
+    from ..errors import InputError
     from ..missionfiles import SUFFIXES, read_mission_file, write_mission_file
+    from ..planning.options import PlanOptions
     from ..planning.pipeline import warm_up
     from ..replan.improve import improve_mission
 
+    if not (math.isfinite(args.length_weight) and args.length_weight >= 0.0):
+        raise InputError("--length-weight", args.length_weight, "must be a finite number >= 0")
     check_outputs((path, "--output", SUFFIXES) for path in args.output)
     if args.plot:
         check_plot(args.plot)
     mf = read_mission_file(args.mission)
     ts = load_threats(args, mission_origin(mf.mission))
     warm_up()
-    res = improve_mission(mf.mission, ts, args.from_seq, args.to_seq)
+    res = improve_mission(mf.mission, ts, args.from_seq, args.to_seq, PlanOptions(length_weight=args.length_weight))
     for path in args.output:
         write_mission_file(path, replace(mf, mission=res.mission))
     if args.plot:
