@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mavplan.planning.basin import RouteGraph, drop_rescan
+from mavplan.planning.basin import drop_rescan
 from mavplan.planning.options import PlanOptions
 from mavplan.planning.pipeline import RoutePlanner, plan_route
-from mavplan.planning.roadmap import diverse_routes
+from mavplan.planning.roadmap import RouteGraph
 from mavplan.planning.survivability import ThreatField, path_cost
 
 LO, HI = (0.0, 0.0), (200.0, 200.0)
@@ -65,13 +65,35 @@ def test_a_range_limited_plan_still_searches_with_single_start_plans():
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_route_graph_gives_the_routes_of_diverse_routes(seed):
+def test_each_diverse_route_is_a_shortest_path_for_its_penalised_weights(seed):
+    """RouteGraph's Dijkstra against Bellman-Ford on the same graph built edge by edge (an
+    independent algorithm): every route's length under the weights of its turn is the shortest
+    distance, the first is Dijkstra's plain route, and routes are not repeated."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import shortest_path
+
     f = field(200 + seed)
     p = RoutePlanner(f, LO, HI, (5, 5), (195, 195))
-    w = p._step1_weights(0.0)
-    want = diverse_routes(p.roadmap, w, 5)
-    got = RouteGraph(p.roadmap).diverse_routes(w, 5)
-    assert len(got) == len(want) and all(np.array_equal(g, h) for g, h in zip(got, want))
+    rm, w = p.roadmap, p._step1_weights(0.0)
+    routes = RouteGraph(rm).diverse_routes(w, 5)
+    node = {tuple(x): i for i, x in enumerate(rm.nodes_km.tolist())}
+    edge = {}
+    for e, (a, b) in enumerate(rm.edges):
+        edge[(min(a, b), max(a, b))] = e  # the last edge joining two nodes counts as used
+    used = np.zeros(len(w))
+    n = len(rm.nodes_km)
+    for r in routes:
+        ww = np.maximum(w * (1.0 + used), 1e-300)
+        i, j = rm.edges[:, 0], rm.edges[:, 1]
+        g = coo_matrix((np.r_[ww, ww], (np.r_[i, j], np.r_[j, i])), shape=(n, n)).tocsr()
+        best = shortest_path(g, method="BF", directed=True, indices=rm.start)[rm.goal]
+        ids = [node[tuple(x)] for x in r.tolist()]
+        assert ids[0] == rm.start and ids[-1] == rm.goal
+        legs = [edge[(min(a, b), max(a, b))] for a, b in zip(ids[:-1], ids[1:])]
+        assert sum(g[a, b] for a, b in zip(ids[:-1], ids[1:])) == pytest.approx(best, rel=1e-12)
+        for e in legs:
+            used[e] += 1.0
+    assert len({tuple(map(tuple, r.tolist())) for r in routes}) == len(routes)
 
 
 @pytest.mark.parametrize("seed", range(8))

@@ -7,9 +7,9 @@ once: one long segment across where the route went round by two (paper-like fiel
 position, scanned on VVCO's global grid, between its new neighbours; the best such move is
 taken while it lowers J. Every move lowers J. Pure: arrays in, arrays out. Units: km.
 
-:class:`RouteGraph` gives the step 1 routes a plan is screened from, as
-:func:`~mavplan.planning.roadmap.diverse_routes` does, with the graph's structure built once
-per roadmap (a plan's Dijkstra runs then cost the search alone).
+The step 1 routes a plan is screened from are
+:meth:`mavplan.planning.roadmap.RouteGraph.diverse_routes` (the graph's structure built once per
+roadmap, so that a plan's Dijkstra runs cost the search alone).
 """
 
 from __future__ import annotations
@@ -17,10 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
-from .roadmap import Roadmap
 from .survivability import ThreatField, candidate_pairs, segments_cost
 from .vvco import default_scan_km
 from .vvco._drop import _rescan_batch
@@ -123,58 +120,3 @@ def drop_rescan(
         seg = _segment_costs(P, field, worst, lam)
         moves += 1
     return RescanResult(P, float(seg.sum()), moves)
-
-
-class RouteGraph:
-    """A roadmap's graph, its sparse structure built once: Dijkstra's route for any edge
-    weights, and :meth:`diverse_routes`, the routes of
-    :func:`~mavplan.planning.roadmap.diverse_routes` (the same rule), without rebuilding the
-    graph for each."""
-
-    def __init__(self, roadmap: Roadmap):
-        self.roadmap = roadmap
-        n = len(roadmap.nodes_km)
-        i, j = roadmap.edges[:, 0], roadmap.edges[:, 1]
-        key = np.r_[i, j] * n + np.r_[j, i]
-        uniq, self._slot = np.unique(key, return_inverse=True)  # parallel edges share a slot (summed)
-        self._slot = self._slot.reshape(-1)
-        self._indices = (uniq % n).astype(np.int32)
-        self._indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
-        self._n_slots = len(uniq)
-        # the edge a step between two nodes counts as used: the last edge joining them
-        ukey = np.minimum(i, j) * n + np.maximum(i, j)
-        order = np.argsort(ukey, kind="stable")
-        last = np.r_[ukey[order][1:] != ukey[order][:-1], True]
-        self._ukeys, self._uedge = ukey[order][last], order[last]
-        self._n = n
-
-    def route_nodes(self, weights) -> np.ndarray:
-        """Dijkstra from start to goal with these edge weights: the route's node ids."""
-        rm, n = self.roadmap, self._n
-        w = np.maximum(np.asarray(weights, dtype=float), 1e-300)
-        data = np.bincount(self._slot, weights=np.r_[w, w], minlength=self._n_slots)
-        g = csr_matrix((data, self._indices, self._indptr), shape=(n, n))
-        dist, pred = dijkstra(g, directed=True, indices=rm.start, return_predecessors=True, min_only=False)
-        if not np.isfinite(dist[rm.goal]):
-            raise RuntimeError("the roadmap does not connect start and goal")
-        route = [rm.goal]
-        while route[-1] != rm.start:
-            route.append(int(pred[route[-1]]))
-        return np.array(route[::-1], dtype=np.int64)
-
-    def diverse_routes(self, weights, k: int, penalty: float = 1.0) -> list[np.ndarray]:
-        """``k`` routes: Dijkstra's, then each next one with the edges the earlier ones used
-        costing ``1 + penalty`` times more per use; repeats dropped. Routes as (n, 2) km."""
-        w = np.asarray(weights, dtype=float)
-        used = np.zeros(len(w))
-        routes, seen = [], set()
-        for _ in range(int(k)):
-            ids = self.route_nodes(w * (1.0 + penalty * used))
-            a, b = ids[:-1], ids[1:]
-            e = self._uedge[np.searchsorted(self._ukeys, np.minimum(a, b) * self._n + np.maximum(a, b))]
-            np.add.at(used, e, 1.0)
-            t = tuple(int(x) for x in ids)
-            if t not in seen:
-                seen.add(t)
-                routes.append(self.roadmap.nodes_km[ids])
-        return routes

@@ -21,10 +21,10 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
-from .basin import RouteGraph, drop_rescan
+from .basin import drop_rescan
 from .options import PlanOptions
 from .prune import prune
-from .roadmap import EXPOSURE_LENGTH_WEIGHT, Roadmap, build_roadmap, edge_costs, shortest_route
+from .roadmap import EXPOSURE_LENGTH_WEIGHT, Roadmap, RouteGraph, build_roadmap, edge_costs, shortest_route
 from .scenario import Scenario
 from .simultaneous import simultaneous
 from .survivability import ThreatField, path_cost, path_segment_costs

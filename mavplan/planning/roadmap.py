@@ -155,37 +155,66 @@ def diverse_routes(roadmap: Roadmap, weights: np.ndarray, k: int, penalty: float
     """``k`` routes from start to goal: Dijkstra's, then each next one Dijkstra's with every edge
     the earlier routes used costing ``1 + penalty`` times more per use, so that they take other
     ways round the threats (other basins for step 2). Routes as (n, 2) km; repeats dropped."""
-    w = np.asarray(weights, dtype=float)
-    key = {(int(min(a, b)), int(max(a, b))): i for i, (a, b) in enumerate(roadmap.edges)}
-    used = np.zeros(len(w))
-    routes: list[np.ndarray] = []
-    seen = set()
-    for _ in range(int(k)):
-        ids = shortest_path_nodes(roadmap, w * (1.0 + penalty * used))
-        for a, b in zip(ids[:-1], ids[1:]):
-            used[key[(int(min(a, b)), int(max(a, b)))]] += 1.0
-        t = tuple(int(i) for i in ids)
-        if t not in seen:
-            seen.add(t)
-            routes.append(roadmap.nodes_km[ids])
-    return routes
+    return RouteGraph(roadmap).diverse_routes(weights, k, penalty)
 
 
 def shortest_path_nodes(roadmap: Roadmap, weights: np.ndarray) -> np.ndarray:
     """Dijkstra from start to goal over the roadmap; the route's node ids, start and goal included."""
-    n = len(roadmap.nodes_km)
-    # strictly positive weights: csgraph treats explicit zeros as missing edges
-    w = np.maximum(np.asarray(weights, dtype=float), 1e-300)
-    i, j = roadmap.edges[:, 0], roadmap.edges[:, 1]
-    g = csr_matrix((np.r_[w, w], (np.r_[i, j], np.r_[j, i])), shape=(n, n))
-    g.sum_duplicates()
-    dist, pred = dijkstra(g, directed=True, indices=roadmap.start, return_predecessors=True, min_only=False)
-    if not np.isfinite(dist[roadmap.goal]):
-        raise RuntimeError("the roadmap does not connect start and goal")
-    route = [roadmap.goal]
-    while route[-1] != roadmap.start:
-        route.append(int(pred[route[-1]]))
-    return np.array(route[::-1], dtype=np.int64)
+    return RouteGraph(roadmap).route_nodes(weights)
+
+
+class RouteGraph:
+    """A roadmap's graph, its sparse structure built once: Dijkstra's route for any edge
+    weights, and :meth:`diverse_routes`, the routes of
+    :func:`diverse_routes`, without rebuilding the graph for each."""
+
+    def __init__(self, roadmap: Roadmap):
+        self.roadmap = roadmap
+        n = len(roadmap.nodes_km)
+        i, j = roadmap.edges[:, 0], roadmap.edges[:, 1]
+        key = np.r_[i, j] * n + np.r_[j, i]
+        uniq, self._slot = np.unique(key, return_inverse=True)  # parallel edges share a slot (summed)
+        self._slot = self._slot.reshape(-1)
+        self._indices = (uniq % n).astype(np.int32)
+        self._indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
+        self._n_slots = len(uniq)
+        # the edge a step between two nodes counts as used: the last edge joining them
+        ukey = np.minimum(i, j) * n + np.maximum(i, j)
+        order = np.argsort(ukey, kind="stable")
+        last = np.r_[ukey[order][1:] != ukey[order][:-1], True]
+        self._ukeys, self._uedge = ukey[order][last], order[last]
+        self._n = n
+
+    def route_nodes(self, weights) -> np.ndarray:
+        """Dijkstra from start to goal with these edge weights: the route's node ids."""
+        rm, n = self.roadmap, self._n
+        w = np.maximum(np.asarray(weights, dtype=float), 1e-300)
+        data = np.bincount(self._slot, weights=np.r_[w, w], minlength=self._n_slots)
+        g = csr_matrix((data, self._indices, self._indptr), shape=(n, n))
+        dist, pred = dijkstra(g, directed=True, indices=rm.start, return_predecessors=True, min_only=False)
+        if not np.isfinite(dist[rm.goal]):
+            raise RuntimeError("the roadmap does not connect start and goal")
+        route = [rm.goal]
+        while route[-1] != rm.start:
+            route.append(int(pred[route[-1]]))
+        return np.array(route[::-1], dtype=np.int64)
+
+    def diverse_routes(self, weights, k: int, penalty: float = 1.0) -> list[np.ndarray]:
+        """``k`` routes: Dijkstra's, then each next one with the edges the earlier ones used
+        costing ``1 + penalty`` times more per use; repeats dropped. Routes as (n, 2) km."""
+        w = np.asarray(weights, dtype=float)
+        used = np.zeros(len(w))
+        routes, seen = [], set()
+        for _ in range(int(k)):
+            ids = self.route_nodes(w * (1.0 + penalty * used))
+            a, b = ids[:-1], ids[1:]
+            e = self._uedge[np.searchsorted(self._ukeys, np.minimum(a, b) * self._n + np.maximum(a, b))]
+            np.add.at(used, e, 1.0)
+            t = tuple(int(x) for x in ids)
+            if t not in seen:
+                seen.add(t)
+                routes.append(self.roadmap.nodes_km[ids])
+        return routes
 
 
 # --------------------------------------------------------------------------- geometry helpers
