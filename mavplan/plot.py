@@ -91,8 +91,13 @@ def save_map(plt, fig, ax, scenario, title: str, path, mark_route: bool = True) 
     ax.set_title(title)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper left", fontsize=8)
+    return save_figure(plt, fig, path, fmt)
+
+
+def save_figure(plt, fig, path, fmt: str | None = None) -> str:
+    """Write ``fig`` to ``path`` atomically in the format its suffix names, and close it."""
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, bbox_inches="tight")
+    fig.savefig(buf, format=fmt or figure_format(path), bbox_inches="tight")
     plt.close(fig)
     write_atomic(path, buf.getvalue())
     return str(path)

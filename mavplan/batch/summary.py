@@ -39,7 +39,7 @@ def plot_batch(path, outs, base_scenario=None, max_routes: int = 300) -> str:
     import pyarrow.parquet as pq
 
     from ..planning.survivability import ThreatField
-    from ..plot import field_axes, figure_format, pyplot, save_map
+    from ..plot import field_axes, pyplot, save_figure, save_map
 
     t = pq.read_table(outs[0], columns=["status", "survivability", "length_km", "route_km"])
     ok = [r for r in t.to_pylist() if r["status"] == "ok"]
@@ -63,13 +63,4 @@ def plot_batch(path, outs, base_scenario=None, max_routes: int = 300) -> str:
     ax.set_xlabel("route length (km)")
     ax.set_ylabel("S")
     ax.grid(alpha=0.3)
-    figure_format(path)
-    import io
-
-    from ..atomic import write_atomic
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format=figure_format(path), bbox_inches="tight")
-    plt.close(fig)
-    write_atomic(path, buf.getvalue())
-    return str(path)
+    return save_figure(plt, fig, path)
