@@ -191,6 +191,20 @@ def _grid_segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, pad, x0, y0, ce
     return J, G
 
 
+@numba.njit(cache=True, inline="always")
+def _within(ax, ay, ex, ey, L2, cx, cy, r):
+    """Whether the segment from (ax, ay) along (ex, ey) (L2 its squared length) passes within
+    ``r`` of (cx, cy): the closest approach test of every candidate list (km)."""
+    rx = cx - ax
+    ry = cy - ay
+    t = 0.0
+    if L2 > 0.0:
+        t = min(1.0, max(0.0, (rx * ex + ry * ey) / L2))
+    vx = rx - t * ex
+    vy = ry - t * ey
+    return vx * vx + vy * vy <= r * r
+
+
 @numba.njit(cache=True)
 def _grid_pairs(ax, ay, bx, by, tx, ty, rcut, margin, x0, y0, cell, nx, ny, reach, base, cstart, members, runs):
     """CSR (ptr, idx) of the threats j within rcut[j] + margin of each segment, by increasing j."""
@@ -208,15 +222,7 @@ def _grid_pairs(ax, ay, bx, by, tx, ty, rcut, margin, x0, y0, cell, nx, ny, reac
             for r in range(nr):
                 for m in range(runs[r, 0], runs[r, 1]):
                     j = members[m]
-                    rx = tx[j] - ax[k]
-                    ry = ty[j] - ay[k]
-                    t = 0.0
-                    if L2 > 0.0:
-                        t = min(1.0, max(0.0, (rx * ex + ry * ey) / L2))
-                    vx = rx - t * ex
-                    vy = ry - t * ey
-                    rr = rcut[j] + margin
-                    if vx * vx + vy * vy <= rr * rr:
+                    if _within(ax[k], ay[k], ex, ey, L2, tx[j], ty[j], rcut[j] + margin):
                         if sweep == 1:
                             idx[ptr[k] + c] = j
                         c += 1
@@ -247,15 +253,7 @@ def _all_near_pairs(ax, ay, bx, by, tx, ty, rcut, margin):
         ey = by[k] - ay[k]
         L2 = ex * ex + ey * ey
         for j in range(m):
-            rx = tx[j] - ax[k]
-            ry = ty[j] - ay[k]
-            t = 0.0
-            if L2 > 0.0:
-                t = min(1.0, max(0.0, (rx * ex + ry * ey) / L2))
-            vx = rx - t * ex
-            vy = ry - t * ey
-            r = rcut[j] + margin
-            if vx * vx + vy * vy <= r * r:
+            if _within(ax[k], ay[k], ex, ey, L2, tx[j], ty[j], rcut[j] + margin):
                 idx[c] = j
                 c += 1
         ptr[k + 1] = c
