@@ -33,6 +33,7 @@ exception raised in pymavlink's parser or a message hook is counted in ``Link.er
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Callable, Iterable
@@ -191,6 +192,19 @@ class Link:
     @property
     def source_component(self) -> int:
         return self.conn.mav.srcComponent
+
+    def add_hook(self, fn: Callable) -> Callable[[], None]:
+        """Call ``fn(conn, msg)`` for every message pymavlink parses on this link, its exceptions
+        counted in ``errors`` (no message ends a receive loop); returns the function that
+        removes the hook again (safe to call twice)."""
+        guarded = self.errors.hook(fn)
+        self.conn.message_hooks.append(guarded)
+
+        def remove() -> None:
+            with contextlib.suppress(ValueError):
+                self.conn.message_hooks.remove(guarded)
+
+        return remove
 
     def heartbeat_tick(self, now: float | None = None) -> None:
         """Send the GCS HEARTBEAT if one is due."""

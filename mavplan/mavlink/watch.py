@@ -56,7 +56,7 @@ class StatusText:
 
 
 class VehicleWatch:
-    """Follows the autopilot of ``link`` (see the module doc); :meth:`detach` removes the hook."""
+    """Follows the autopilot of ``link`` (see the module doc); ``detach()`` removes the hook."""
 
     def __init__(self, link, keep_texts: int = 64, clock=time.monotonic):
         self.link = link
@@ -71,14 +71,7 @@ class VehicleWatch:
         self.position: tuple[float, float, float] | None = None  # lat_deg, lon_deg, alt_rel_m
         self.texts: deque[StatusText] = deque(maxlen=keep_texts)
         self._chunks: dict[int, list[str]] = {}
-        self._guarded = link.errors.hook(self._hook)
-        link.conn.message_hooks.append(self._guarded)
-
-    def detach(self) -> None:
-        try:
-            self.link.conn.message_hooks.remove(self._guarded)
-        except ValueError:
-            pass
+        self.detach = link.add_hook(self._hook)  # detach(): the hook removed again
 
     @property
     def mode(self) -> str | None:

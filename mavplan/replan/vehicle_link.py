@@ -45,14 +45,7 @@ class Inbox:
         #: the flown track is recorded from the mission's start (before it, an ArduPlane without
         #: a GPS fix reports positions near 0, 0)
         self.recording = False
-        self._guarded = link.errors.hook(self._hook)
-        link.conn.message_hooks.append(self._guarded)
-
-    def detach(self) -> None:
-        try:
-            self.link.conn.message_hooks.remove(self._guarded)
-        except ValueError:
-            pass
+        self.detach = link.add_hook(self._hook)  # detach(): the hook removed again
 
     def _hook(self, conn, m) -> None:
         t = m.get_type()
