@@ -1,6 +1,7 @@
-"""Issue 12's basin escape: the default plan screens other step 1 routes and makes
-drop-and-rescan moves; it is never worse than Dijkstra's route alone, it says how many starts
-it tried, and ``--paper`` is the paper's method unchanged. No timings here (tools/bench_fields.py)."""
+"""Issue 12's basin escape: the default plan plans the segment graph's route through beside
+Dijkstra's (or, without the graph, screens other step 1 routes) and makes drop-and-rescan
+moves; it is never worse than Dijkstra's route alone, it says how many starts it tried, and
+``--paper`` is the paper's method unchanged. No timings here (tools/bench_fields.py)."""
 
 from __future__ import annotations
 
@@ -8,13 +9,13 @@ import numpy as np
 import pytest
 
 from mavplan.planning.basin import drop_rescan
-from mavplan.planning.options import PlanOptions
+from mavplan.planning.options import DEFAULT_PRUNE_TOL, PlanOptions
 from mavplan.planning.pipeline import RoutePlanner, plan_route
 from mavplan.planning.roadmap import RouteGraph
 from mavplan.planning.survivability import ThreatField, path_cost
 
 LO, HI = (0.0, 0.0), (200.0, 200.0)
-SINGLE = PlanOptions(screen=1, rescan=False)
+SINGLE = PlanOptions(screen=1, rescan=False, segment_graph=False)  # the default before issue 12
 
 
 def field(seed: int, m: int = 40) -> ThreatField:
@@ -28,16 +29,23 @@ def field(seed: int, m: int = 40) -> ThreatField:
 def test_the_default_is_never_worse_than_a_single_start_and_says_how_many_it_tried(seed, lam):
     f = field(100 + seed)
     a, b = (5.0, 5.0), (195.0, 195.0)
-    r = plan_route(f, LO, HI, a, b, options=PlanOptions(length_weight=lam))
-    one = plan_route(f, LO, HI, a, b, options=PlanOptions(length_weight=lam, screen=1, rescan=False))
-    assert r.optimized.cost <= one.optimized.cost + 1e-12
-    assert r.optimized.cost == pytest.approx(path_cost(r.optimized.waypoints_km, f, False, lam), rel=1e-9)
-    assert r.optimized.cost <= r.initial.cost + 1e-12
-    assert np.array_equal(r.optimized.waypoints_km[[0, -1]], [a, b])
-    assert 1 <= r.refined <= 2 <= r.starts <= 5  # 4 routes round the threats and the shortest, repeats dropped
+    single = PlanOptions(length_weight=lam, screen=1, rescan=False, segment_graph=False)
+    one = plan_route(f, LO, HI, a, b, options=single)
+    for opts in (PlanOptions(length_weight=lam), PlanOptions(length_weight=lam, segment_graph=False)):
+        r = plan_route(f, LO, HI, a, b, options=opts)
+        # (to the pruning tolerance: a route whose pruned form runs beside a lower one's is not
+        # polished, and its polish could end a little lower in the same basin)
+        assert r.optimized.cost <= one.optimized.cost + DEFAULT_PRUNE_TOL
+        assert r.optimized.cost == pytest.approx(path_cost(r.optimized.waypoints_km, f, False, lam), rel=1e-9)
+        assert r.optimized.cost <= r.initial.cost + 1e-12
+        assert np.array_equal(r.optimized.waypoints_km[[0, -1]], [a, b])
+        if opts.segment_graph is None:  # the graph's route and Dijkstra's, both planned through
+            assert r.starts == 2 and 1 <= r.refined <= 2
+        else:  # 4 routes round the threats and the shortest screened, repeats dropped
+            assert 1 <= r.refined <= 2 <= r.starts <= 5
+        d = r.to_dict()
+        assert (d["starts"], d["refined"], d["rescans"]) == (r.starts, r.refined, r.rescans)
     assert one.starts == one.refined == 1 and one.rescans == 0
-    d = r.to_dict()
-    assert (d["starts"], d["refined"], d["rescans"]) == (r.starts, r.refined, r.rescans)
 
 
 def test_more_starts_planned_through_are_never_worse_and_are_counted():
@@ -58,10 +66,18 @@ def test_paper_is_the_papers_method_unchanged():
     assert many.starts == 1 and np.array_equal(many.optimized.waypoints_km, r.optimized.waypoints_km)
 
 
-def test_a_range_limited_plan_still_searches_with_single_start_plans():
+def test_a_range_limits_search_plans_start_from_the_segment_graphs_routes_alone():
+    from mavplan.planning.pipeline import GRAPH_ONLY_STARTS
     from mavplan.planning.range_limit import SEARCH_PLAN
 
-    assert SEARCH_PLAN == {"screen": 1, "rescan": False}
+    p = RoutePlanner(field(5), LO, HI, (5, 5), (195, 195))
+    graph = p.segment_routes(0.02, GRAPH_ONLY_STARTS)
+    r = p.plan(0.02, **SEARCH_PLAN)
+    assert r.starts == len(graph) >= 1 and r.rescans == 0
+    assert any(np.array_equal(r.initial.waypoints_km, g) for g in graph)
+    off = RoutePlanner(field(5), LO, HI, (5, 5), (195, 195), options=PlanOptions(segment_graph=False))
+    r0 = off.plan(0.02, **SEARCH_PLAN)  # without the graph: Dijkstra's route alone
+    assert r0.starts == r0.refined == 1 and np.array_equal(r0.initial.waypoints_km, off.step1(0.02))
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -17,10 +17,12 @@ DEFAULT_PRUNE_TOL = 1e-3
 #: Step 1 routes planned through by default: Dijkstra's alone (``--starts N`` plans N routes
 #: round the threats through, the lowest J kept).
 DEFAULT_STARTS = 1
-#: Step 1 routes screened by default (issue 12, the basin trap): Dijkstra's and the next ones
-#: round the threats, plus the shortest route (the paper's start); each gets a few sweeps of
-#: VVCO's first stage, and the best of the others is planned through only when it is then within
-#: a margin of the routes planned through (mavplan.planning.pipeline.SCREEN_MARGIN).
+#: Step 1 routes screened by default when there is no segment-graph route (roadmaps of over
+#: mavplan.planning.segment_graph.MAX_NODES nodes, or ``segment_graph=False``; issue 12, the
+#: basin trap): Dijkstra's and the next ones round the threats, plus the shortest route (the
+#: paper's start); each gets a few sweeps of VVCO's first stage, and the best of the others is
+#: planned through only when it is then within a margin of the routes planned through
+#: (mavplan.planning.pipeline.SCREEN_MARGIN). With the segment-graph route, none are screened.
 DEFAULT_SCREEN = 4
 
 
@@ -39,7 +41,11 @@ class PlanOptions:
     the final route (:func:`mavplan.planning.basin.drop_rescan`; default on, off with ``paper``).
     Screening and the moves apply to VVCO with pruning (the default pipeline) only.
     ``max_length_km``: the range limit (km): the most survivable route no longer than it
-    (:func:`mavplan.planning.range_limit.plan_within`; None: no limit, or the scenario's)."""
+    (:func:`mavplan.planning.range_limit.plan_within`; None: no limit, or the scenario's).
+    ``segment_graph``: plan through the segment graph's route too
+    (:mod:`mavplan.planning.segment_graph`: Dijkstra over straight joins between the roadmap's
+    nodes priced by their exact J; default on, off with ``paper`` or the ``length`` edge cost).
+    ``screen`` left None: :data:`DEFAULT_SCREEN` when there is no segment-graph route, else 1."""
 
     method: str = "vvco"
     paper: bool = False
@@ -54,6 +60,7 @@ class PlanOptions:
     screen: int | None = None
     rescan: bool | None = None
     max_length_km: float | None = None
+    segment_graph: bool | None = None
 
     def resolved(self) -> PlanOptions:
         if self.method not in METHODS:
@@ -68,10 +75,11 @@ class PlanOptions:
         if self.max_length_km is not None and not float(self.max_length_km) > 0.0:
             raise PlanningError(f"max_length_km must be a number > 0, got {self.max_length_km!r}")
         local = self.method == "vvco" and pr and not self.paper
-        screen = (DEFAULT_SCREEN if local else 1) if self.screen is None else int(self.screen)
-        if screen < 1:
+        screen = (None if local else 1) if self.screen is None else int(self.screen)
+        if screen is not None and screen < 1:
             raise PlanningError(f"screen must be at least 1, got {self.screen!r}")
         rescan = local if self.rescan is None else bool(self.rescan)
+        graph = (edge == "exposure" and not self.paper) if self.segment_graph is None else bool(self.segment_graph)
         return PlanOptions(
             self.method,
             self.paper,
@@ -86,4 +94,5 @@ class PlanOptions:
             screen,
             rescan,
             None if self.max_length_km is None else float(self.max_length_km),
+            graph and edge == "exposure",
         )

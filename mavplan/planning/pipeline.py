@@ -16,19 +16,21 @@ True
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
-from dataclasses import field as dc_field
+from dataclasses import replace
 
 import numpy as np
 
 from .basin import drop_rescan
-from .options import PlanOptions
+from .options import DEFAULT_SCREEN, PlanOptions
+from .polyline import same_route
 from .prune import prune
-from .roadmap import EXPOSURE_LENGTH_WEIGHT, Roadmap, RouteGraph, build_roadmap, edge_costs, shortest_route
+from .results import PlanResult, RouteEval
+from .roadmap import EXPOSURE_LENGTH_WEIGHT, RouteGraph, build_roadmap, edge_costs, shortest_route
 from .scenario import Scenario
+from .segment_graph import MAX_NODES, SegmentGraph
 from .simultaneous import simultaneous
-from .survivability import ThreatField, path_cost, path_segment_costs
-from .vvco import vvco
+from .survivability import ThreatField, path_cost
+from .vvco import default_scan_km, vvco
 
 #: VVCO sweeps a screened start gets (the whole first stage takes some 5-20): on 30 paper-like
 #: fields the start chosen after 3 sweeps is the one chosen after the whole stage on 29.
@@ -44,72 +46,15 @@ RESCAN_MAX_DROP = 3
 #: of more than 40 waypoints (fields of thousands of threats) 6 x 6: each round tries every run,
 #: so the fine grid made a 10,000-threat plan 1.2 s instead of 0.65 s for J lower by 0.016.
 RESCAN_SCAN_N, RESCAN_SCAN_N_LONG, RESCAN_LONG_WAYPOINTS = 12, 6, 40
-
-
-@dataclass(frozen=True)
-class RouteEval:
-    """A route (km, start and goal included) with its survivability, total and per segment."""
-
-    waypoints_km: np.ndarray
-    survivability: float
-    segments: np.ndarray
-    cost: float  # J = -ln S (plus the length term when its weight is set)
-
-    @classmethod
-    def of(cls, path_km, field: ThreatField, worst: bool, length_weight: float = 0.0) -> RouteEval:
-        P = np.asarray(path_km, dtype=float).reshape(-1, 2)
-        J = path_segment_costs(P, field, worst)
-        return cls(P, float(np.exp(-J.sum())), np.exp(-J), path_cost(P, field, worst, length_weight))
-
-    @property
-    def length_km(self) -> float:
-        return float(np.hypot(*np.diff(self.waypoints_km, axis=0).T).sum())
-
-    def to_dict(self) -> dict:
-        return {
-            "waypoints_km": self.waypoints_km.tolist(),
-            "survivability": self.survivability,
-            "segments": self.segments.tolist(),
-            "length_km": self.length_km,
-        }
-
-
-@dataclass(frozen=True)
-class PlanResult:
-    scenario: str
-    method: str
-    paper: bool
-    initial: RouteEval
-    optimized: RouteEval
-    sweeps: int
-    pruned: int
-    timing_s: dict
-    roadmap: Roadmap | None = None
-    history: tuple = dc_field(default_factory=tuple)
-    search: str = "global"  # VVCO's waypoint step (not in the JSON report)
-    length_weight: float = 0.0  # the weight (1/km) of the length term the plan was made with
-    length_limit_km: float | None = None  # the range limit it was planned within, if any
-    starts: int = 1  # how many step 1 routes were tried (screened or planned through)
-    refined: int = 1  # how many of them were planned through (step 2 and pruning)
-    rescans: int = 0  # drop-and-rescan moves taken on the route kept
-
-    def to_dict(self) -> dict:
-        """The report object of ``mavplan plan --json``."""
-        return {
-            "length_weight": self.length_weight,
-            "length_limit_km": self.length_limit_km,
-            "starts": self.starts,
-            "refined": self.refined,
-            "rescans": self.rescans,
-            "scenario": self.scenario,
-            "method": self.method,
-            "paper": self.paper,
-            "initial": self.initial.to_dict(),
-            "optimized": self.optimized.to_dict(),
-            "sweeps": self.sweeps,
-            "pruned": self.pruned,
-            "timing_s": dict(self.timing_s),
-        }
+#: The segment graph's routes planned through (beside Dijkstra's), each with joins up to this
+#: fraction of the graph's reach. On 150 paper-like fields (seeds 0-29, 1000-1029, 2000-2029,
+#: 3000-3059) a second one with joins half as long took the default plan from 142 to 144 within
+#: 0.1 of the best of 50 restarts, at 1.3x the time: the default has one.
+SEGMENT_STARTS = (1.0,)
+#: The segment graph's routes of a ``graph_only`` plan (a range limit's search): there the
+#: second route, with shorter joins, took the search from 29 to 30 of 30 fields within 0.1 of
+#: the 40-weight sweep (tools/bench_range.py).
+GRAPH_ONLY_STARTS = (1.0, 0.5)
 
 
 def warm_up() -> None:
@@ -190,6 +135,9 @@ class RoutePlanner:
         self.roadmap_s = time.perf_counter() - t0
         self._charged = False  # the roadmap's time is reported with the first plan
         self._graph = None  # the roadmap's graph for several step 1 routes, built when first needed
+        # the segment graph (its route planned through beside Dijkstra's), built when first needed
+        self._segments = None
+        self.has_segment_graph = bool(self.opts.segment_graph) and exposure and len(rm.nodes_km) <= MAX_NODES
 
     def step1(self, length_weight: float) -> np.ndarray:
         """Dijkstra's route for this length weight (the paper's ``length`` cost ignores it)."""
@@ -221,6 +169,11 @@ class RoutePlanner:
     def _step2(self, initial_path, lam: float, search: str, first_stage=None):
         """Step 2 and pruning from one step 1 route: (path, sweeps, history, pruned).
         ``first_stage``: the result of :meth:`_first_stage` on it, when already made."""
+        return self._polish(self._optimise(initial_path, lam, search, first_stage), lam, search)
+
+    def _optimise(self, initial_path, lam: float, search: str, first_stage=None):
+        """Step 2 and pruning before the pruned route's polish: (initial path, path, sweeps,
+        history, pruning result or None)."""
         opts, field, worst, lo, hi = self.opts, self.field, self.worst, self.lo, self.hi
         if opts.method == "vvco":
             # with pruning to follow, the global scan runs on the pruned route only, a few waypoints
@@ -237,34 +190,62 @@ class RoutePlanner:
         else:
             res = simultaneous(initial_path, field, lo, hi, worst=worst, length_weight=lam, jac=opts.slsqp_jac)
             path, sweeps, history = res.path_km, res.iterations, ()
-        pruned = 0
+        pr = None
         if opts.prune:
             pr = prune(path, field, lo, hi, worst=worst, length_weight=lam, tol=opts.prune_tol, rel_tol=opts.rel_tol)
-            if pr.removed or (opts.method == "vvco" and search == "global"):
-                polished = vvco(
-                    pr.path_km, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=search
-                )
-                initial_cost = path_cost(initial_path, field, worst, lam)
-                if polished.cost <= initial_cost:  # pruning never makes the plan worse than step 1
-                    path, pruned = polished.path_km, pr.removed
+        return initial_path, path, sweeps, history, pr
+
+    def _polish(self, optimised, lam: float, search: str):
+        """The pruned route of :meth:`_optimise` polished by VVCO with ``search`` (when pruning
+        removed waypoints or the search is global), never worse than step 1's route: (path,
+        sweeps, history, pruned)."""
+        initial_path, path, sweeps, history, pr = optimised
+        opts, field, worst, lo, hi = self.opts, self.field, self.worst, self.lo, self.hi
+        pruned = 0
+        if pr is not None and (pr.removed or (opts.method == "vvco" and search == "global")):
+            polished = vvco(
+                pr.path_km, field, lo, hi, worst=worst, length_weight=lam, rel_tol=opts.rel_tol, search=search
+            )
+            initial_cost = path_cost(initial_path, field, worst, lam)
+            if polished.cost <= initial_cost:  # pruning never makes the plan worse than step 1
+                path, pruned = polished.path_km, pr.removed
         return path, sweeps, history, pruned
 
-    def _starts(self, lam: float, screen: int) -> tuple[list, int]:
-        """The step 1 routes of a plan and how many of them are planned through: the first
-        ``starts`` (Dijkstra's first), then the screened ones, then the shortest route."""
+    def segment_routes(self, length_weight: float, reaches=SEGMENT_STARTS) -> list:
+        """The segment graph's routes for this length weight
+        (:class:`~mavplan.planning.segment_graph.SegmentGraph`), one per entry of ``reaches``
+        (fractions of the graph's join reach), repeats dropped; none when the plan has no graph."""
+        if not self.has_segment_graph:
+            return []
+        if self._segments is None:
+            self._segments = SegmentGraph(self.roadmap, self.field, self.lo, self.hi, self.worst)
+        return _distinct([self._segments.route(length_weight, reach=reach) for reach in reaches])
+
+    def _starts(self, lam: float, screen: int | None, graph_only: bool = False) -> tuple[list, int]:
+        """The step 1 routes of a plan and how many of them are planned through: the segment
+        graph's route (when there is one), the first ``starts`` of Dijkstra's (Dijkstra's
+        first), then the screened ones, then the shortest route. ``graph_only``: the segment
+        graph's routes alone (Dijkstra's when there are none)."""
         o = self.opts
+        head = self.segment_routes(lam, GRAPH_ONLY_STARTS if graph_only else SEGMENT_STARTS)
+        if screen is None:
+            screen = 1 if head else DEFAULT_SCREEN
         # (with the paper's length edge costs, Dijkstra's route alone, as before issue 12)
         k = max(o.starts, screen) if self.edge_exposure is not None else 1
-        if k == 1:
-            return [self.step1(lam)], 1
-        if self._graph is None:
-            self._graph = RouteGraph(self.roadmap)
-        routes = self._graph.diverse_routes(self._step1_weights(lam), k)
-        if screen > 1:
-            shortest = self.roadmap.nodes_km[self._graph.route_nodes(self.edge_length_km)]
-            if not any(len(P) == len(shortest) and np.array_equal(P, shortest) for P in routes):
+        if graph_only and head:
+            return head, len(head)  # (distinct already)
+        if k == 1 or graph_only:
+            routes = [self.step1(lam)]
+        else:
+            if self._graph is None:
+                self._graph = RouteGraph(self.roadmap)
+            routes = self._graph.diverse_routes(self._step1_weights(lam), k)
+            if screen > 1:
+                shortest = self.roadmap.nodes_km[self._graph.route_nodes(self.edge_length_km)]
                 routes.append(shortest)
-        return routes, min(o.starts, len(routes))
+        routes = _distinct(head + routes)
+        n_full = min(len(head) + (1 if graph_only else o.starts), len(routes))
+        return routes, n_full
 
     def plan(
         self,
@@ -274,22 +255,29 @@ class RoutePlanner:
         search: str | None = None,
         screen: int | None = None,
         rescan: bool | None = None,
+        graph_only: bool = False,
     ) -> PlanResult:
         """One plan with ``length_weight`` (default: the options'); ``start_path_km``: step 2
         starts from that route instead of Dijkstra's (a warm start: no screening, no moves);
         ``search``, ``screen``, ``rescan``: instead of the options' (a range limit's search makes
-        cheaper plans).
+        cheaper plans); ``graph_only``: only the segment graph's routes (Dijkstra's when there are
+        none).
 
-        Without ``start_path_km``, the options' ``starts`` step 1 routes round the threats
+        Without ``start_path_km``, the segment graph's route
+        (:mod:`~mavplan.planning.segment_graph`, when the options have it and the roadmap is
+        small enough) and the options' ``starts`` step 1 routes round the threats
         (:func:`~mavplan.planning.roadmap.diverse_routes`; the first is Dijkstra's) are planned
         through, and with ``screen`` > 1 the next ones and the shortest route are screened: each
         gets :data:`SCREEN_SWEEPS` sweeps of VVCO's first stage, and the one ending lowest is
         planned through too when it ends within :data:`SCREEN_MARGIN` of the lowest first stage of
-        the others. With ``rescan``, every route planned through then gets drop-and-rescan moves
+        the others. A route whose pruned form runs within the global scan's grid step of a lower
+        one's goes no further (its polish would end in the same basin). With ``rescan``, every
+        route planned through then gets drop-and-rescan moves
         (:func:`~mavplan.planning.basin.drop_rescan`) and a polish, taken only when they lower J.
-        The lowest J is kept, so the plan is never worse than Dijkstra's route alone. ``starts``
-        in the result: the step 1 routes tried; ``refined``: how many of them were planned
-        through; ``rescans``: the moves taken on the route kept."""
+        The lowest J is kept, so the plan is not worse than Dijkstra's route alone but for a
+        route left out beside a lower one (on 150 paper-like fields: worse on 1, by 0.003, and
+        on 17 by less than 1e-5). ``starts`` in the result: the step 1 routes tried; ``refined``:
+        how many of them were planned through; ``rescans``: the moves taken on the route kept."""
         opts = self.opts
         search = opts.search if search is None else search
         lam = float(opts.length_weight if length_weight is None else length_weight)
@@ -297,7 +285,7 @@ class RoutePlanner:
         if start_path_km is not None:
             routes, n_full = [np.asarray(start_path_km, dtype=float)], 1
         else:
-            routes, n_full = self._starts(lam, opts.screen if screen is None else int(screen))
+            routes, n_full = self._starts(lam, opts.screen if screen is None else int(screen), graph_only)
         t1 = time.perf_counter()
         screened = opts.method == "vvco" and opts.prune and len(routes) > n_full
         firsts = [None] * len(routes)
@@ -315,8 +303,13 @@ class RoutePlanner:
                 firsts[alt] = self._first_stage(firsts[alt].path_km, lam)
         moves = (opts.rescan if rescan is None else rescan) and opts.method == "vvco" and start_path_km is None
         tries = {}
+        optimised = {i: self._optimise(routes[i], lam, search, firsts[i]) for i in chosen}
+        if len(chosen) > 1 and opts.prune and opts.method == "vvco":
+            # a route whose pruned form runs beside a lower one's (within the global scan's grid
+            # step) is planned no further: its polish would find the same route
+            chosen = self._distinct_routes(chosen, {i: optimised[i][4] for i in chosen})
         for i in chosen:
-            path, sweeps, history, pruned = self._step2(routes[i], lam, search, firsts[i])
+            path, sweeps, history, pruned = self._polish(optimised[i], lam, search)
             cost = path_cost(path, self.field, self.worst, lam)
             n_moves = 0
             if moves:  # on every route planned through: a route behind before the moves can win
@@ -347,6 +340,16 @@ class RoutePlanner:
             rescans=rescans,
         )
 
+    def _distinct_routes(self, chosen: list, results: dict) -> list:
+        """The indices of ``chosen`` whose route (``results[i].path_km``, J ``results[i].cost``)
+        does not run within the global scan's grid step of a lower one."""
+        step = default_scan_km(self.field, self.lo, self.hi)[1]
+        kept = []
+        for i in sorted(chosen, key=lambda i: (results[i].cost, i)):
+            if not any(same_route(results[i].path_km, results[j].path_km, step) for j in kept):
+                kept.append(i)
+        return sorted(kept)
+
     def _rescan(self, path, lam: float, cost: float, search: str):
         """Drop-and-rescan moves on ``path`` (J ``cost``) and, when one was taken, VVCO's polish
         with ``search`` (as the pruned route gets): (path, moves, J), the path unchanged unless J
@@ -367,3 +370,12 @@ class RoutePlanner:
         if J < cost:
             return P, r.moves, J
         return path, 0, cost
+
+
+def _distinct(routes: list) -> list:
+    """``routes`` without repeats (the same waypoints), in order."""
+    out = []
+    for P in routes:
+        if not any(len(P) == len(Q) and np.array_equal(P, Q) for Q in out):
+            out.append(P)
+    return out

@@ -28,14 +28,17 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import PlanningError
-from .pipeline import PlanResult, RouteEval, RoutePlanner
+from .pipeline import RoutePlanner
+from .results import PlanResult, RouteEval
 
 #: Bracketing stops at this weight (1/km): beyond it every route is the straight line.
 MAX_WEIGHT = 1e3
-#: The plans of a search (and the front's other weights) start from Dijkstra's route alone,
-#: without the default plan's screening of other starts and its drop-and-rescan moves (issue
-#: 12): the first plan has them; the search's many plans would cost 3x more.
-SEARCH_PLAN = {"screen": 1, "rescan": False}
+#: The plans of a search (and the front's other weights) start from the segment graph's routes
+#: alone (the graph prices length exactly at each weight), without Dijkstra's route and the
+#: drop-and-rescan moves: the first plan has them; the search's many plans would cost 2x more
+#: (on 30 fields the same: J within 0.1 of the 40-weight sweep on 30; with the graph's first
+#: route alone 29).
+SEARCH_PLAN = {"screen": 1, "rescan": False, "graph_only": True}
 
 
 @dataclass(frozen=True)

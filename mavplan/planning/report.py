@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .pipeline import PlanResult, RouteEval
+from .results import PlanResult, RouteEval
 
 
 def format_survivability(s: float) -> str:

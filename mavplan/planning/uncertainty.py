@@ -168,7 +168,8 @@ def plan_robust(scenario, options=None):
     field as every plan's are; and the planned route's S in the expected field."""
     from dataclasses import replace
 
-    from .pipeline import RouteEval, plan_route
+    from .pipeline import plan_route
+    from .results import RouteEval
 
     if not has_uncertainty(*threat_arrays(scenario)[3:]):
         raise PlanningError("a robust plan needs threats with position_sigma_km or pk_max_sigma")
