@@ -17,7 +17,8 @@ Each size runs in a fresh subprocess, so its peak RSS (the child's ``ru_maxrss``
 in it the kernels are warmed up, the field is built, and ``plan_route`` runs ``--runs`` times
 (median of each stage reported). Stages are timed by wrapping the pipeline's own calls:
 field (``ThreatField``, its k-d tree), voronoi (``build_roadmap``), exposure (``edge_costs``, the
-exposure of every roadmap edge), dijkstra (``shortest_route``), vvco (step 2 and the polish),
+exposure of every roadmap edge), dijkstra (``shortest_route``), segments (the segment graph's
+routes, on roadmaps of up to its MAX_NODES nodes), vvco (step 2 and the polish),
 prune, and other (the rest: the final evaluation of both routes). The planning core alone: no
 scenario files, no geodesy. The growth exponent is the least-squares slope of log(total time)
 against log(N) over the sizes run. ``--baseline DIR``: each size is also run (just before) with
@@ -46,7 +47,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 
 from doc_section import replace_section  # noqa: E402
 
-STAGES = ("field", "voronoi", "exposure", "dijkstra", "vvco", "prune", "other")
+STAGES = ("field", "voronoi", "exposure", "dijkstra", "segments", "vvco", "prune", "other")
 CASES = {
     # name: (side of the square (km) for n threats, sigma range (km))
     "paper": (lambda n: 400.0 * math.sqrt(n / 100.0), (5.0, 20.0)),
@@ -90,6 +91,8 @@ def run_one(case: str, n: int, runs: int) -> dict:
         ("prune", "prune"),
     ):
         setattr(pipeline, name, timed(stage, getattr(pipeline, name)))
+    if hasattr(pipeline.RoutePlanner, "segment_routes"):  # (a baseline from before it has none)
+        pipeline.RoutePlanner.segment_routes = timed("segments", pipeline.RoutePlanner.segment_routes)
     pipeline.warm_up()
     size, xy, sig, pk = make_field(case, n)
     lo, hi = (0.0, 0.0), (size, size)
@@ -280,7 +283,7 @@ def exponents(sizes, rows) -> str:
         parts.append(f"total over {sizes[top[0]]}-{sizes[-1]} {k:.2f}")
     for st in STAGES[1:-1]:
         v = [r[st] for r in rows]
-        if min(v) > 0:
+        if min(v) > 1e-3 * max(v) > 0:  # (a stage that does not run at some size has no slope)
             parts.append(f"{st} {exponent(sizes, v):.2f}")
     return f"Growth exponents over {sizes[0]}-{sizes[-1]} threats (time ~ N^k): " + ", ".join(parts) + "."
 

@@ -69,8 +69,8 @@ def register(sub) -> None:
         "--starts",
         type=int,
         metavar="N",
-        help="plan through N step 1 routes round the threats and keep the best (default 1, Dijkstra's, and the best "
-        "of the others screened when it comes close)",
+        help="plan through N Voronoi routes round the threats besides the segment graph's, and keep the best "
+        "(default 1, Dijkstra's)",
     )
     p.add_argument(
         "--robust",
