@@ -43,7 +43,9 @@ TIE_LENGTH_WEIGHT = 1e-5
 @numba.njit(cache=True)
 def _join_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam, cap):
     """J of the segment a -> b over the threats idx[lo:hi] plus ``lam`` per km; inf as soon as
-    it exceeds ``cap``."""
+    it exceeds ``cap``. (The closest-approach cost of survivability's ``_pair_cost``, inlined
+    with the segment's terms hoisted out of the loop: built on ``_pair_cost`` or the global
+    scan's ``_capped_cost``, the graph's route took 1.6 ms instead of 1.1 on paper-400km.)"""
     ex = bx - ax
     ey = by - ay
     L2 = ex * ex + ey * ey
