@@ -166,14 +166,10 @@ class RoutePlanner:
             max_sweeps=max_sweeps,
         )  # fmt: skip
 
-    def _step2(self, initial_path, lam: float, search: str, first_stage=None):
-        """Step 2 and pruning from one step 1 route: (path, sweeps, history, pruned).
-        ``first_stage``: the result of :meth:`_first_stage` on it, when already made."""
-        return self._polish(self._optimise(initial_path, lam, search, first_stage), lam, search)
-
     def _optimise(self, initial_path, lam: float, search: str, first_stage=None):
-        """Step 2 and pruning before the pruned route's polish: (initial path, path, sweeps,
-        history, pruning result or None)."""
+        """Step 2 and pruning from one step 1 route, before the pruned route's polish
+        (:meth:`_polish`): (initial path, path, sweeps, history, pruning result or None).
+        ``first_stage``: the result of :meth:`_first_stage` on it, when already made."""
         opts, field, worst, lo, hi = self.opts, self.field, self.worst, self.lo, self.hi
         if opts.method == "vvco":
             # with pruning to follow, the global scan runs on the pruned route only, a few waypoints

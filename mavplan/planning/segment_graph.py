@@ -14,7 +14,7 @@ The joins are priced lazily, as Dijkstra reaches them, each sum stopped as soon 
 what could still improve the node it leads to (every term is >= 0), and over the threats that
 can reach a join from its node only. Issue 12, measured on 150 paper-like fields (seeds 0-29,
 1000-1029, 2000-2029, 3000-3059): planned through beside the Voronoi route, the default plan
-is within 0.1 of the best of 50 restarts on 143 instead of 134. Pure: arrays in, arrays out.
+is within 0.1 of the best of 50 restarts on 142 instead of 134 (docs/benchmarks.md). Pure: arrays in, arrays out.
 Units: km.
 """
 
@@ -26,15 +26,18 @@ import numpy as np
 from .roadmap import Roadmap
 from .survivability import ThreatField
 
-#: Nodes are joined to the nodes within this many node spacings (sqrt(area / nodes)): on the
-#: tuning fields 3.2 gave the best routes (2: shorter joins miss the long crossings; the full
-#: graph, every pair, is 10x the work and no better after step 2).
+#: Nodes are joined to the nodes within this many node spacings (sqrt(area / nodes)). On seeds
+#: 0-29 and 1000-1029 the graph's route alone, planned through, came within 0.1 of the best of
+#: 50 restarts on 49 of 60 fields with joins up to 2.1 spacings, 54-56 with 3.2-4.2, and 47 with
+#: every pair joined (10x the work): long joins are priced well, but Dijkstra then favours
+#: crossings that VVCO cannot hold.
 REACH_SPACINGS = 3.2
 #: The graph's culling: a threat is left out of a join's sum where its kill probability is
 #: below this at closest approach (each such term is below 1e-6; the route is only a start).
 GRAPH_PK_CUTOFF = 1e-6
-#: Larger roadmaps (fields of some 1,500 threats and more) get no graph route: its Dijkstra
-#: picks nodes by a linear scan, and the Voronoi route is then already most of the plan's time.
+#: Larger roadmaps (fields of some 1,500 threats and more) get no graph route: it is built and
+#: searched in O(nodes^2) (a dense edge mask, a linear scan for Dijkstra's next node); at 1,000
+#: threats (2,000 nodes) it takes 39 ms of a 0.19 s plan.
 MAX_NODES = 3000
 #: Length weight (1/km) always added: ties between equally safe joins go to the shorter one.
 TIE_LENGTH_WEIGHT = 1e-5
