@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from support import small_scenario_toml
 
 from mavplan.cli import main
 from mavplan.missionfiles import read_mission_file
@@ -23,18 +24,7 @@ MISSIONS = ROOT / "missions"
 WAYPOINTS = MISSIONS / "paper-30km.waypoints"
 PLAN_400 = MISSIONS / "paper-400km.plan"
 SCENARIO = MISSIONS / "paper-30km.toml"
-NO_THREATS = """
-[origin]
-lat_deg = 36.0
-lon_deg = 127.0
-[area]
-x_km = [0.0, 30.0]
-y_km = [0.0, 30.0]
-[route]
-start_km = [3.0, 15.0]
-goal_km = [27.0, 15.0]
-altitude_m = 500.0
-"""
+NO_THREATS = small_scenario_toml("none", threat=False)
 
 
 def run(*argv) -> int:

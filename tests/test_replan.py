@@ -22,10 +22,10 @@ from mavplan.mavlink.signing import guard_of, setup_signing
 from mavplan.mavlink.transfer import MissionClient
 from mavplan.mission.items import FENCE, MISSION, Mission, MissionItem
 from mavplan.planning.pipeline import PlanOptions
+from mavplan.planning.polyline import distance_to_km
 from mavplan.planning.scenario import scenario_from_dict
 from mavplan.replan import EventLog, FlyOptions, FlySession
 from mavplan.replan.events import status_line
-from mavplan.replan.splice import _point_to_polyline_km
 
 mod = dialect.load()
 ADD, REMOVE = mod.MAVPLAN_THREAT_ACTION_ADD, mod.MAVPLAN_THREAT_ACTION_REMOVE
@@ -52,7 +52,7 @@ def e7(x_km, y_km):
 
 
 def closest_km(route, site=SITE_KM):
-    return float(_point_to_polyline_km(np.asarray([site], dtype=float), np.asarray(route))[0])
+    return float(distance_to_km(np.asarray([site], dtype=float), np.asarray(route))[0])
 
 
 @pytest.fixture

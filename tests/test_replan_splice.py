@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from mavplan.mission.builder import build_mission, route_from_mission
+from mavplan.planning.polyline import route_distance_km, same_route
 from mavplan.planning.scenario import Threat, scenario_from_dict
-from mavplan.replan.splice import initial_plan, route_distance_km, same_route, splice
+from mavplan.replan.splice import initial_plan, splice
 from mavplan.replan.track import Track, field_of, simplify_km, track_survivability
 
 S = scenario_from_dict(

@@ -79,7 +79,7 @@ class PlanOptions:
         if screen is not None and screen < 1:
             raise PlanningError(f"screen must be at least 1, got {self.screen!r}")
         rescan = local if self.rescan is None else bool(self.rescan)
-        graph = (edge == "exposure" and not self.paper) if self.segment_graph is None else bool(self.segment_graph)
+        graph = (not self.paper) if self.segment_graph is None else bool(self.segment_graph)
         return PlanOptions(
             self.method,
             self.paper,

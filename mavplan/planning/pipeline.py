@@ -137,7 +137,7 @@ class RoutePlanner:
         self._graph = None  # the roadmap's graph for several step 1 routes, built when first needed
         # the segment graph (its route planned through beside Dijkstra's), built when first needed
         self._segments = None
-        self.has_segment_graph = bool(self.opts.segment_graph) and exposure and len(rm.nodes_km) <= MAX_NODES
+        self.has_segment_graph = bool(self.opts.segment_graph) and len(rm.nodes_km) <= MAX_NODES  # (exposure only)
 
     def step1(self, length_weight: float) -> np.ndarray:
         """Dijkstra's route for this length weight (the paper's ``length`` cost ignores it)."""

@@ -47,22 +47,37 @@ def point_at_fraction(route_km, fraction: float) -> np.ndarray:
 
 def distance_to_km(points_km, route_km) -> np.ndarray:
     """Each point's distance (km) to the route (the nearest point of any leg), shape (m,)."""
-    p = np.asarray(points_km, dtype=float).reshape(-1, 1, 2)
-    r = np.asarray(route_km, dtype=float)
-    a, e = r[:-1][None], np.diff(r, axis=0)[None]
-    L2 = np.maximum((e * e).sum(-1), 1e-300)
-    t = np.clip(((p - a) * e).sum(-1) / L2, 0.0, 1.0)
-    return np.hypot(*(p - a - t[..., None] * e).transpose(2, 0, 1)).min(axis=1)
+    points = np.asarray(points_km, dtype=float).reshape(-1, 2)
+    line = np.asarray(route_km, dtype=float).reshape(-1, 2)
+    if len(line) == 1:
+        return np.hypot(*(points - line[0]).T)
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    L2 = np.maximum((ab**2).sum(1), 1e-18)
+    ap = points[:, None, :] - a[None, :, :]
+    t = np.clip((ap * ab[None]).sum(2) / L2[None], 0.0, 1.0)
+    d = ap - t[..., None] * ab[None]
+    return np.sqrt((d**2).sum(2)).min(1)
+
+
+def densify_km(route_km, step_km: float) -> np.ndarray:
+    """The route's waypoints with points inserted every ``step_km`` at most along each leg."""
+    line = np.asarray(route_km, dtype=float).reshape(-1, 2)
+    pts = [line[:1]]
+    for a, b in zip(line[:-1], line[1:]):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / step_km)))
+        t = np.linspace(0.0, 1.0, n + 1)[1:, None]
+        pts.append(a + t * (b - a))
+    return np.vstack(pts)
+
+
+def route_distance_km(a_km, b_km, step_km: float = 0.25) -> float:
+    """Symmetric Hausdorff distance (km) between two polylines, sampled every ``step_km``."""
+    a, b = np.asarray(a_km, dtype=float), np.asarray(b_km, dtype=float)
+    return float(max(distance_to_km(densify_km(a, step_km), b).max(), distance_to_km(densify_km(b, step_km), a).max()))
 
 
 def same_route(a_km, b_km, tol_km: float) -> bool:
-    """Whether two routes run within ``tol_km`` of each other all along (the Hausdorff distance
-    of the polylines, from points every ``tol_km`` / 2 along each, is at most ``tol_km``)."""
-
-    def samples(r):
-        cum = np.r_[0.0, np.cumsum(leg_lengths_km(r))]
-        d = np.linspace(0.0, cum[-1], max(2, int(np.ceil(2.0 * cum[-1] / tol_km)) + 1))
-        return np.c_[np.interp(d, cum, r[:, 0]), np.interp(d, cum, r[:, 1])]
-
-    a, b = np.asarray(a_km, dtype=float), np.asarray(b_km, dtype=float)
-    return bool(distance_to_km(samples(a), b).max() <= tol_km and distance_to_km(samples(b), a).max() <= tol_km)
+    """True when the two routes lie within ``tol_km`` of each other everywhere (their
+    :func:`route_distance_km`, sampled every ``tol_km`` / 2, is at most ``tol_km``)."""
+    return route_distance_km(a_km, b_km, step_km=max(tol_km / 2.0, 1e-3)) <= tol_km

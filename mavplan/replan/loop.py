@@ -37,7 +37,7 @@ from ..geo import geodetic_to_enu_km
 from ..mavlink import commands
 from ..mavlink.transfer import MissionClient
 from ..planning.pipeline import plan_route, warm_up
-from ..planning.polyline import length_km
+from ..planning.polyline import length_km, route_distance_km
 from ..planning.survivability import path_cost
 from ..threats.feed import ThreatFeed
 from .events import EventLog
@@ -45,7 +45,7 @@ from .health import LinkHealth
 from .intake import ThreatIntake
 from .options import FlightResult, FlyOptions
 from .preflight import check_home
-from .splice import FlyingPlan, initial_plan, route_distance_km, splice
+from .splice import FlyingPlan, initial_plan, splice
 from .summary import summary_fields
 from .track import field_of
 from .vehicle_link import Inbox
