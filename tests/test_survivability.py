@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mavplan.planning.survivability import (
+    _PK_CAP,
     ThreatField,
     path_cost,
     path_cost_grad,
@@ -24,7 +25,9 @@ def brute_force_segment_S(a, b, field, worst=False, n=20001):
     t = np.linspace(0, 1, n)[:, None]
     pts = a + t * (b - a)
     d = np.sqrt(((pts[:, None, :] - field.xy_km[None, :, :]) ** 2).sum(-1)).min(axis=0)
-    Sij = 1 - kill_probability(d, field.sigma_km, field.pk_max)
+    # (a kill probability is capped below 1 as the model caps it, survivability._PK_CAP, so that
+    # a segment through a centre with pk_max = 1 keeps a finite J)
+    Sij = 1 - np.minimum(kill_probability(d, field.sigma_km, field.pk_max), _PK_CAP)
     return Sij.min() if worst else Sij.prod()
 
 
