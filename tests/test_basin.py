@@ -1,6 +1,7 @@
 """Issue 12's basin escape: the default plan plans the segment graph's route through beside
 Dijkstra's (or, without the graph, screens other step 1 routes) and makes drop-and-rescan
-moves; it is never worse than Dijkstra's route alone, it says how many starts it tried, and
+moves and basin hops; it is never worse than Dijkstra's route alone, it says how many starts
+it tried and hops it took, and
 ``--paper`` is the paper's method unchanged. No timings here (tools/bench_fields.py)."""
 
 from __future__ import annotations
@@ -8,11 +9,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mavplan.planning.basin import drop_rescan
-from mavplan.planning.options import DEFAULT_PRUNE_TOL, PlanOptions
+from mavplan.errors import PlanningError
+from mavplan.planning.basin import basin_hop, drop_rescan
+from mavplan.planning.options import DEFAULT_HOPS, DEFAULT_PRUNE_TOL, PlanOptions
 from mavplan.planning.pipeline import RoutePlanner, plan_route
 from mavplan.planning.roadmap import RouteGraph
 from mavplan.planning.survivability import ThreatField, path_cost
+from mavplan.planning.vvco import vvco
 
 LO, HI = (0.0, 0.0), (200.0, 200.0)
 SINGLE = PlanOptions(screen=1, rescan=False, segment_graph=False)  # the default before issue 12
@@ -134,3 +137,50 @@ def test_one_long_segment_across_replaces_a_way_round_by_the_border():
     r = drop_rescan(round_by_border, f, LO, HI)
     assert r.moves >= 1 and len(r.path_km) == 3
     assert path_cost(round_by_border, f) > 30.0 and r.cost < 1e-3
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_basin_hops_never_raise_j_report_their_true_cost_and_repeat_exactly(seed):
+    rng = np.random.default_rng(400 + seed)
+    f = field(400 + seed, m=int(rng.integers(1, 40)))
+    P = np.vstack([[5.0, 5.0], rng.uniform(0, 200, (int(rng.integers(1, 8)), 2)), [195.0, 195.0]])
+    worst, lam = bool(seed % 3 == 0), [0.0, 0.005][seed % 2]
+    r = basin_hop(P, f, LO, HI, worst=worst, length_weight=lam, hops=4, seed=seed)
+    assert r.cost == pytest.approx(path_cost(r.path_km, f, worst, lam), rel=1e-9, abs=1e-12)
+    assert r.cost <= path_cost(P, f, worst, lam) + 1e-12
+    assert np.array_equal(r.path_km[[0, -1]], P[[0, -1]])
+    assert np.all((r.path_km >= LO) & (r.path_km <= HI))
+    assert (r.hops == 0) == np.array_equal(r.path_km, P)
+    again = basin_hop(P, f, LO, HI, worst=worst, length_weight=lam, hops=4, seed=seed)
+    assert np.array_equal(again.path_km, r.path_km) and again.hops == r.hops
+    none = basin_hop(P, f, LO, HI, worst=worst, length_weight=lam, hops=0)
+    assert none.hops == 0 and np.array_equal(none.path_km, P)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_default_plans_hops_are_counted_and_only_ever_lower_j(seed):
+    f = field(500 + seed)
+    without = plan_route(f, LO, HI, (5, 5), (195, 195), options=PlanOptions(hops=0))
+    r = plan_route(f, LO, HI, (5, 5), (195, 195))
+    assert PlanOptions().resolved().hops == DEFAULT_HOPS and without.hops == 0
+    assert r.optimized.cost <= without.optimized.cost + 1e-12
+    assert (r.hops == 0) == np.array_equal(r.optimized.waypoints_km, without.optimized.waypoints_km)
+    assert r.to_dict()["hops"] == r.hops <= DEFAULT_HOPS
+    assert PlanOptions(paper=True).resolved().hops == 0
+    with pytest.raises(PlanningError, match="hops must be at least 0, got -1"):
+        PlanOptions(hops=-1).resolved()
+
+
+def test_a_hop_leaves_a_basin_no_local_move_leaves():
+    """A 400 km / 100-threat field (sigma U[5, 20] km, pk_max 1; seed 536, of none of the
+    benchmarks' seed sets) where the plan without hops ends in a basin that neither VVCO's global
+    scan nor a drop-and-rescan move leaves, 0.2 above the route a hop finds."""
+    rng = np.random.default_rng(536)
+    f = ThreatField.from_arrays(rng.uniform(0, 400, (100, 2)), rng.uniform(5, 20, 100), np.ones(100))
+    lo, hi, a, b = (0, 0), (400, 400), (10, 10), (390, 390)
+    trapped = plan_route(f, lo, hi, a, b, options=PlanOptions(hops=0)).optimized
+    P = trapped.waypoints_km
+    assert vvco(P, f, lo, hi, search="global").cost >= trapped.cost - 1e-3
+    assert drop_rescan(P, f, lo, hi, max_drop=3).cost >= trapped.cost - 1e-3
+    r = plan_route(f, lo, hi, a, b)
+    assert r.hops >= 1 and r.optimized.cost < trapped.cost - 0.2

@@ -1,17 +1,18 @@
 """Random fields: the default plan against the best of 50 perturbed restarts and `--paper`
 (issue 12's "escape the basin trap within the time budget").
 
-    python tools/bench_fields.py                     # 2 x 30 held-out fields, prints the section
+    python tools/bench_fields.py                     # 4 x 30 held-out fields, prints the section
     python tools/bench_fields.py --seeds 0-29        # fields the constants were tuned on
     python tools/bench_fields.py --out docs/benchmarks.md   # also replace its "## Random fields" section
 
 The paper-like generator (tools/make_scenarios.py's ``random_field``): 100 threats uniform in
 400 x 400 km, sigma U[5, 20] km, pk_max 1, start (10, 10) km, goal (390, 390) km. The tests use
 their own generators. The screening's constants were chosen on seeds 0-29 and 1000-1029, the
-segment graph's (mavplan/planning/segment_graph.py) on those, 2000-2029 and 3000-3059; seeds
-6000-6029 were used to choose nothing (2000-2029 were, until the segment graph). Each group of
-30 seeds is one row of targets. For each field: the default plan, the default of the previous
-stop (no segment graph: ``segment_graph=False``), the default of before issue 12 (Dijkstra's
+segment graph's (mavplan/planning/segment_graph.py) on those, 2000-2029 and 3000-3059, the
+basin hops' (mavplan/planning/basin.py) on those, 4000-4029 and 6000-6029; seeds 8000-8029 and
+9000-9029 were used to choose nothing (2000-2029 were, until the segment graph, and 6000-6029
+until the hops). Each group of 30 seeds is one row of targets. For each field: the default
+plan, the default of the previous stop (no basin hops: ``hops=0``), the default of before issue 12 (Dijkstra's
 route alone, no drop-and-rescan moves), ``--paper``, and the best J of 50 perturbed restarts
 (tools/bench.py's ``restarts_reference``). Times are medians of in-process runs after a warm-up, the default and
 the single start interleaved in the same run; the machine's load average is printed with them
@@ -43,11 +44,12 @@ from mavplan.planning.scenario import load_scenario, scenario_from_dict  # noqa:
 
 SECTION = "## Random fields"
 SINGLE = PlanOptions(screen=1, rescan=False, segment_graph=False)  # the default plan before issue 12
-PREVIOUS = PlanOptions(segment_graph=False)  # the default plan before the segment graph
+PREVIOUS = PlanOptions(hops=0)  # the default plan of the previous stop, before the basin hops
 #: "worse than --paper" counts a J higher by more than this: the pruning tolerance (a waypoint
 #: is dropped when that costs less; --paper keeps every waypoint)
 PAPER_TOL = 1e-3
 PAPER = PlanOptions(paper=True)
+HELD_OUT = "2000-2029,6000-6029,8000-8029,9000-9029"
 
 
 def paper_like(seed: int):
@@ -107,7 +109,20 @@ def run(seeds, restarts, reps):
         jprev = plan(s, PREVIOUS).optimized.cost
         best = restarts_reference(s, restarts)
         rows.append(
-            (seed, r.optimized.cost, r1.optimized.cost, jp, best, r.starts, r.refined, r.rescans, t_def, t_one, jprev)
+            (
+                seed,
+                r.optimized.cost,
+                r1.optimized.cost,
+                jp,
+                best,
+                r.starts,
+                r.refined,
+                r.rescans,
+                t_def,
+                t_one,
+                jprev,
+                r.hops,
+            )
         )
         print(f"seed {seed}: J {r.optimized.cost:.3f} best-of-{restarts} {best:.3f}", file=sys.stderr, flush=True)
     return rows
@@ -157,9 +172,9 @@ def report(rows, restarts, seeds_text, load_before, load_after, paper400, cmd) -
         "",
         "The paper-like generator: 100 threats uniform in 400 x 400 km, sigma U[5, 20] km, pk_max 1, start "
         "(10, 10), goal (390, 390). *default*: the plan as `mavplan plan` makes it; *previous*: the default of "
-        "the previous stop (no segment graph); *single*: the default before issue 12 (Dijkstra's route alone, "
+        "the previous stop (no basin hops); *single*: the default before issue 12 (Dijkstra's route alone, "
         f"no drop-and-rescan moves); *best*: the best J of {restarts} perturbed restarts (tools/bench.py). "
-        "Gap = J - best (negative: better than every restart). Seeds 6000-6029 chose nothing.",
+        "Gap = J - best (negative: better than every restart). Seeds 8000-8029 and 9000-9029 chose nothing.",
         "",
         "| target | measured | met |",
         "|---|---|---|",
@@ -179,22 +194,21 @@ def report(rows, restarts, seeds_text, load_before, load_after, paper400, cmd) -
         f"{t_one * 1e3:.1f} ms ({t_def / t_one:.2f}x).",
         "",
         "| seed | J default | gap | J previous | gap | J single | gap | J --paper | best of restarts "
-        "| starts / refined / moves | default ms | single ms |",
+        "| starts / refined / moves / hops | default ms | single ms |",
         "|" + "---|" * 12,
     ]
-    for seed, jd, j1, jp, best, st, rf, mv, td, t1, jprev in rows:
+    for seed, jd, j1, jp, best, st, rf, mv, td, t1, jprev, hp in rows:
         lines.append(
             f"| {seed} | {jd:.3f} | {jd - best:+.3f} | {jprev:.3f} | {jprev - best:+.3f} | {j1:.3f} "
-            f"| {j1 - best:+.3f} | {jp:.3f} | {best:.3f} | {st} / {rf} / {mv} | {td * 1e3:.1f} | {t1 * 1e3:.1f} |"
+            f"| {j1 - best:+.3f} | {jp:.3f} | {best:.3f} | {st} / {rf} / {mv} / {hp} "
+            f"| {td * 1e3:.1f} | {t1 * 1e3:.1f} |"
         )
     return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="mavplan: the default plan on random paper-like fields")
-    ap.add_argument(
-        "--seeds", default="2000-2029,6000-6029", help="seeds, e.g. 2000-2029 or 0-29,40 (default 2000-2029,6000-6029)"
-    )
+    ap.add_argument("--seeds", default=HELD_OUT, help=f"seeds, e.g. 2000-2029 or 0-29,40 (default {HELD_OUT})")
     ap.add_argument("--restarts", type=int, default=50, help="perturbed restarts of the reference (default 50)")
     ap.add_argument("--reps", type=int, default=5, help="timed runs per field (default 5)")
     ap.add_argument("--out", type=Path, help="replace this markdown file's Random fields section")
@@ -205,7 +219,7 @@ def main(argv=None) -> int:
     p400 = load_scenario(ROOT / "missions" / "paper-400km.toml")
     p_def, p_one, r, _ = timed_pair(p400, 21)
     p_before = timed_before(p400, 21)
-    cmd = "python tools/bench_fields.py" + (f" --seeds {args.seeds}" if args.seeds != "2000-2029,6000-6029" else "")
+    cmd = "python tools/bench_fields.py" + (f" --seeds {args.seeds}" if args.seeds != HELD_OUT else "")
     text = report(rows, args.restarts, args.seeds, load_before, load(), (p_def, p_one, r.optimized.cost, p_before), cmd)
     print(text)
     if args.out:

@@ -73,6 +73,13 @@ def register(sub) -> None:
         "(default 1, Dijkstra's)",
     )
     p.add_argument(
+        "--hops",
+        type=int,
+        metavar="N",
+        help="basin hops on the final route: N times every waypoint shaken at random and the route "
+        "optimised again, kept when better (default 5; 0: none; the same route each run)",
+    )
+    p.add_argument(
         "--robust",
         action="store_true",
         help="plan for expected survivability under the threats' errors (position_sigma_km, "
@@ -113,6 +120,8 @@ def check_args(args) -> None:
         raise InputError("--output", args.output[0], "--pareto gives several routes: write one with --max-length-km")
     if args.starts is not None and not 1 <= args.starts <= 64:
         raise InputError("--starts", args.starts, "must be from 1 to 64")
+    if args.hops is not None and not 0 <= args.hops <= 100:
+        raise InputError("--hops", args.hops, "must be from 0 to 100")
 
 
 def check_limit(scenario, max_length_km) -> None:
@@ -213,6 +222,7 @@ def run(args) -> int:
         search=args.search,
         prune=False if args.no_prune else None,
         starts=args.starts,
+        hops=args.hops,
         max_length_km=args.max_length_km,
     )
     speed = scenario.route.speed_m_s

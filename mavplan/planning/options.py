@@ -24,6 +24,10 @@ DEFAULT_STARTS = 1
 #: planned through only when it is then within a margin of the routes planned through
 #: (mavplan.planning.pipeline.SCREEN_MARGIN). With the segment-graph route, none are screened.
 DEFAULT_SCREEN = 4
+#: Basin hops on the default plan's final route (mavplan.planning.basin.basin_hop; issue 12):
+#: on 210 paper-like fields 5 took the plan from 197 to 203 within 0.1 of the best of 50
+#: restarts, at some 2.6 ms on paper-400km; 10 gave 203 and 15 gave 204.
+DEFAULT_HOPS = 5
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,8 @@ class PlanOptions:
     Screening and the moves apply to VVCO with pruning (the default pipeline) only.
     ``max_length_km``: the range limit (km): the most survivable route no longer than it
     (:func:`mavplan.planning.range_limit.plan_within`; None: no limit, or the scenario's).
+    ``hops``: basin hops on the final route after the moves
+    (:func:`mavplan.planning.basin.basin_hop`; default :data:`DEFAULT_HOPS`, 0 with ``paper``).
     ``segment_graph``: plan through the segment graph's route too
     (:mod:`mavplan.planning.segment_graph`: Dijkstra over straight joins between the roadmap's
     nodes priced by their exact J; default on, off with ``paper`` or the ``length`` edge cost).
@@ -61,6 +67,7 @@ class PlanOptions:
     rescan: bool | None = None
     max_length_km: float | None = None
     segment_graph: bool | None = None
+    hops: int | None = None
 
     def resolved(self) -> PlanOptions:
         if self.method not in METHODS:
@@ -79,6 +86,9 @@ class PlanOptions:
         if screen is not None and screen < 1:
             raise PlanningError(f"screen must be at least 1, got {self.screen!r}")
         rescan = local if self.rescan is None else bool(self.rescan)
+        hops = (DEFAULT_HOPS if local else 0) if self.hops is None else int(self.hops)
+        if hops < 0:
+            raise PlanningError(f"hops must be at least 0, got {self.hops!r}")
         graph = (not self.paper) if self.segment_graph is None else bool(self.segment_graph)
         return PlanOptions(
             self.method,
@@ -95,4 +105,5 @@ class PlanOptions:
             rescan,
             None if self.max_length_km is None else float(self.max_length_km),
             graph and edge == "exposure",
+            hops,
         )

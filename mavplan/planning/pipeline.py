@@ -20,7 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .basin import drop_rescan
+from .basin import escape_hops, escape_rescan
 from .options import DEFAULT_SCREEN, PlanOptions
 from .polyline import same_route
 from .prune import prune
@@ -40,12 +40,6 @@ SCREEN_SWEEPS = 3
 #: 0-29 and 1000-1029: a third of the fields plan one more start; 0 instead: 51 fields of 60
 #: within 0.1 of the best of 50 restarts and one worse than --paper; 0.05: 53 and none).
 SCREEN_MARGIN = 0.05
-#: Runs of up to this many waypoints are dropped by a drop-and-rescan move.
-RESCAN_MAX_DROP = 3
-#: A drop-and-rescan move re-places a neighbour on a grid of at most 12 x 12 points; on routes
-#: of more than 40 waypoints (fields of thousands of threats) 6 x 6: each round tries every run,
-#: so the fine grid made a 10,000-threat plan 1.2 s instead of 0.65 s for J lower by 0.016.
-RESCAN_SCAN_N, RESCAN_SCAN_N_LONG, RESCAN_LONG_WAYPOINTS = 12, 6, 40
 #: The segment graph's routes planned through (beside Dijkstra's), each with joins up to this
 #: fraction of the graph's reach. On 150 paper-like fields (seeds 0-29, 1000-1029, 2000-2029,
 #: 3000-3059) a second one with joins half as long took the default plan from 142 to 144 within
@@ -269,11 +263,14 @@ class RoutePlanner:
         the others. A route whose pruned form runs within the global scan's grid step of a lower
         one's goes no further (its polish would end in the same basin). With ``rescan``, every
         route planned through then gets drop-and-rescan moves
-        (:func:`~mavplan.planning.basin.drop_rescan`) and a polish, taken only when they lower J.
+        (:func:`~mavplan.planning.basin.drop_rescan`) and a polish, taken only when they lower J,
+        and the lowest route gets the options' basin hops
+        (:func:`~mavplan.planning.basin.basin_hop`) and a polish, taken likewise.
         The lowest J is kept, so the plan is not worse than Dijkstra's route alone but for a
         route left out beside a lower one (on 150 paper-like fields: worse on 1, by 0.003, and
         on 17 by less than 1e-5). ``starts`` in the result: the step 1 routes tried; ``refined``:
-        how many of them were planned through; ``rescans``: the moves taken on the route kept."""
+        how many of them were planned through; ``rescans``: the moves taken on the route kept;
+        ``hops``: the basin hops taken on it."""
         opts = self.opts
         search = opts.search if search is None else search
         lam = float(opts.length_weight if length_weight is None else length_weight)
@@ -309,10 +306,15 @@ class RoutePlanner:
             cost = path_cost(path, self.field, self.worst, lam)
             n_moves = 0
             if moves:  # on every route planned through: a route behind before the moves can win
-                path, n_moves, cost = self._rescan(path, lam, cost, search)
+                path, n_moves, cost = escape_rescan(path, cost, **self._escape_args(lam, search))
             tries[i] = (cost, path, sweeps, history, pruned, n_moves)
         best = min(chosen, key=lambda i: (tries[i][0], i))
-        _, path, sweeps, history, pruned, rescans = tries[best]
+        cost, path, sweeps, history, pruned, rescans = tries[best]
+        hops = 0
+        if moves and opts.hops:
+            path, hops, cost = escape_hops(
+                path, cost, hops=opts.hops, prune_tol=opts.prune_tol, **self._escape_args(lam, search)
+            )
         initial_path = routes[best]
         t2 = time.perf_counter()
         roadmap_s = 0.0 if self._charged else self.roadmap_s
@@ -334,7 +336,15 @@ class RoutePlanner:
             starts=len(routes),
             refined=len(chosen),
             rescans=rescans,
+            hops=hops,
         )
+
+    def _escape_args(self, lam: float, search: str) -> dict:
+        """The arguments of :mod:`~mavplan.planning.basin`'s escapes for this plan."""
+        return dict(
+            field=self.field, lower_km=self.lo, upper_km=self.hi, worst=self.worst, length_weight=lam,
+            rel_tol=self.opts.rel_tol, search=search,
+        )  # fmt: skip
 
     def _distinct_routes(self, chosen: list, results: dict) -> list:
         """The indices of ``chosen`` whose route (``results[i].path_km``, J ``results[i].cost``)
@@ -345,27 +355,6 @@ class RoutePlanner:
             if not any(same_route(results[i].path_km, results[j].path_km, step) for j in kept):
                 kept.append(i)
         return sorted(kept)
-
-    def _rescan(self, path, lam: float, cost: float, search: str):
-        """Drop-and-rescan moves on ``path`` (J ``cost``) and, when one was taken, VVCO's polish
-        with ``search`` (as the pruned route gets): (path, moves, J), the path unchanged unless J
-        fell."""
-        o = self.opts
-        r = drop_rescan(
-            path, self.field, self.lo, self.hi, worst=self.worst, length_weight=lam, rel_tol=o.rel_tol,
-            max_drop=RESCAN_MAX_DROP,
-            scan_max_n=RESCAN_SCAN_N if len(path) <= RESCAN_LONG_WAYPOINTS else RESCAN_SCAN_N_LONG,
-        )  # fmt: skip
-        if r.moves == 0:
-            return path, 0, cost
-        v = vvco(
-            r.path_km, self.field, self.lo, self.hi, worst=self.worst, length_weight=lam, rel_tol=o.rel_tol,
-            search=search,
-        )  # fmt: skip
-        P, J = (v.path_km, v.cost) if v.cost <= r.cost else (r.path_km, r.cost)
-        if J < cost:
-            return P, r.moves, J
-        return path, 0, cost
 
 
 def _distinct(routes: list) -> list:

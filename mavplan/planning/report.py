@@ -89,7 +89,8 @@ def plan_table(r: PlanResult, speed_m_s: float | None = None) -> str:
         f"{f' ({r.search} search)' if r.method == 'vvco' else ''}{', paper procedure' if r.paper else ''}",
         f"waypoints (start and goal included): {len(r.initial.waypoints_km)} initial, "
         f"{len(r.optimized.waypoints_km)} planned ({r.pruned} pruned); sweeps {r.sweeps}; "
-        f"step 1 routes {r.starts}, planned through {r.refined}",
+        f"step 1 routes {r.starts}, planned through {r.refined}; "
+        f"moves taken {r.rescans} drop-and-rescan, {r.hops} basin hops",
         f"time: roadmap {r.timing_s['roadmap'] * 1e3:.1f} ms, optimise {r.timing_s['optimize'] * 1e3:.1f} ms, "
         f"total {r.timing_s['total'] * 1e3:.1f} ms",
     ]

@@ -60,6 +60,7 @@ class PlanResult:
     starts: int = 1  # how many step 1 routes were tried (screened or planned through)
     refined: int = 1  # how many of them were planned through (step 2 and pruning)
     rescans: int = 0  # drop-and-rescan moves taken on the route kept
+    hops: int = 0  # basin hops taken on it (mavplan.planning.basin.basin_hop)
 
     def to_dict(self) -> dict:
         """The report object of ``mavplan plan --json``."""
@@ -69,6 +70,7 @@ class PlanResult:
             "starts": self.starts,
             "refined": self.refined,
             "rescans": self.rescans,
+            "hops": self.hops,
             "scenario": self.scenario,
             "method": self.method,
             "paper": self.paper,
