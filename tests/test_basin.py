@@ -184,3 +184,20 @@ def test_a_hop_leaves_a_basin_no_local_move_leaves():
     assert drop_rescan(P, f, lo, hi, max_drop=3).cost >= trapped.cost - 1e-3
     r = plan_route(f, lo, hi, a, b)
     assert r.hops >= 1 and r.optimized.cost < trapped.cost - 0.2
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_hops_within_a_range_limit_take_no_route_over_it(seed):
+    from mavplan.planning.polyline import length_km
+
+    f = field(600 + seed)
+    p = RoutePlanner(f, LO, HI, (5, 5), (195, 195))
+    free = p.plan(0.0, hops=0).optimized.waypoints_km
+    limit = 0.5 * (length_km(free) + float(np.hypot(190, 190)))  # half way down to the straight line
+    start = p.plan(0.02, hops=0).optimized.waypoints_km
+    if length_km(start) > limit:
+        start = np.array([[5.0, 5.0], [195.0, 195.0]])
+    r = basin_hop(start, f, LO, HI, length_weight=0.02, hops=6, max_length_km=limit)
+    assert length_km(r.path_km) <= limit and r.cost <= path_cost(start, f, False, 0.02) + 1e-12
+    path, hops = p.hops_within(start, 0.02, limit)
+    assert length_km(path) <= limit

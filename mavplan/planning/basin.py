@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .options import DEFAULT_PRUNE_TOL
+from .polyline import length_km
 from .prune import prune
 from .survivability import ThreatField, candidate_pairs, segments_cost
 from .vvco import default_scan_km, vvco
@@ -167,13 +168,15 @@ def basin_hop(
     hops: int = 5,
     scale_km: float | None = None,
     seed: int = 1,
+    max_length_km: float | None = None,
 ) -> HopResult:
     """Monotonic basin hopping on ``path_km`` ((n, 2) km; start and goal never move): ``hops``
     times, every interior waypoint of the best route so far moved by a normal step of
     ``scale_km`` on each axis (default: 1.5 times the field's median sigma; kept in the area),
     then VVCO's first stage ("nearest") and pruning from there (cut short when
     :data:`HOP_SCREEN_SWEEPS` sweeps leave it far above); the route found replaces the best when
-    its J is lower by more than ``rel_tol * max(1, J)``. A route a waypoint-at-a-time
+    its J is lower by more than ``rel_tol * max(1, J)`` (and, with ``max_length_km``, it is no
+    longer than that: hops within a range limit). A route a waypoint-at-a-time
     step cannot leave (a waypoint on the wrong side of a threat, two waypoints where one
     segment would do) is left this way. ``seed`` makes it reproducible. (scipy's
     ``basinhopping`` works on a vector of fixed length; pruning changes the route's.)
@@ -206,7 +209,9 @@ def basin_hop(
         if v.cost > cost + HOP_PRUNE_MARGIN:
             continue
         r = prune(v.path_km, field, lo, hi, worst=worst, length_weight=lam, tol=prune_tol, rel_tol=rel_tol)
-        if r.cost < cost - rel_tol * max(1.0, cost):
+        if r.cost < cost - rel_tol * max(1.0, cost) and (
+            max_length_km is None or length_km(r.path_km) <= max_length_km
+        ):
             P, cost, taken = r.path_km, r.cost, taken + 1
     return HopResult(P, cost, taken)
 
@@ -225,24 +230,28 @@ def escape_rescan(path_km, cost: float, *, field, lower_km, upper_km, worst, len
 
 
 def escape_hops(
-    path_km, cost: float, *, field, lower_km, upper_km, worst, length_weight, rel_tol, search, hops, prune_tol
-):
+    path_km, cost: float, *, field, lower_km, upper_km, worst, length_weight, rel_tol, search, hops, prune_tol,
+    max_length_km=None,
+):  # fmt: skip
     """The default plan's basin hops (:func:`basin_hop`, ``hops`` of them) on its final route
     (J ``cost``; routes of up to :data:`HOP_MAX_WAYPOINTS` waypoints), then VVCO's polish with
     ``search`` when one was taken: (path, hops taken, J), the path unchanged unless J fell; none
-    on fields of over :data:`HOP_MAX_THREATS` threats."""
+    on fields of over :data:`HOP_MAX_THREATS` threats. With ``max_length_km``, every route taken
+    is within it (:func:`basin_hop`; the polish only when it stays within)."""
     if len(path_km) > HOP_MAX_WAYPOINTS or len(field) > HOP_MAX_THREATS:
         return path_km, 0, cost
     kw = dict(worst=worst, length_weight=length_weight, rel_tol=rel_tol)
-    h = basin_hop(path_km, field, lower_km, upper_km, prune_tol=prune_tol, hops=hops, **kw)
-    return _polished(path_km, cost, h.path_km, h.cost, h.hops, field, lower_km, upper_km, search, kw)
+    h = basin_hop(path_km, field, lower_km, upper_km, prune_tol=prune_tol, hops=hops, max_length_km=max_length_km, **kw)
+    return _polished(path_km, cost, h.path_km, h.cost, h.hops, field, lower_km, upper_km, search, kw, max_length_km)
 
 
-def _polished(path_km, cost, moved_km, moved_cost, moves, field, lower_km, upper_km, search, kw):
+def _polished(path_km, cost, moved_km, moved_cost, moves, field, lower_km, upper_km, search, kw, max_length_km=None):
     """``moved_km`` (J ``moved_cost``, after ``moves`` moves) polished by VVCO with ``search``
-    and taken when it is lower than ``path_km``'s ``cost``: (path, moves taken, J)."""
+    (the polish kept when lower and within ``max_length_km``, if set) and taken when it is lower
+    than ``path_km``'s ``cost``: (path, moves taken, J)."""
     if moves == 0:
         return path_km, 0, cost
     v = vvco(moved_km, field, lower_km, upper_km, search=search, **kw)
-    P, J = (v.path_km, v.cost) if v.cost <= moved_cost else (moved_km, moved_cost)
+    within = max_length_km is None or length_km(v.path_km) <= max_length_km
+    P, J = (v.path_km, v.cost) if v.cost <= moved_cost and within else (moved_km, moved_cost)
     return (P, moves, J) if J < cost else (path_km, 0, cost)

@@ -246,11 +246,12 @@ class RoutePlanner:
         screen: int | None = None,
         rescan: bool | None = None,
         graph_only: bool = False,
+        hops: int | None = None,
     ) -> PlanResult:
         """One plan with ``length_weight`` (default: the options'); ``start_path_km``: step 2
         starts from that route instead of Dijkstra's (a warm start: no screening, no moves);
-        ``search``, ``screen``, ``rescan``: instead of the options' (a range limit's search makes
-        cheaper plans); ``graph_only``: only the segment graph's routes (Dijkstra's when there are
+        ``search``, ``screen``, ``rescan``, ``hops``: instead of the options' (a range limit's
+        search makes cheaper plans); ``graph_only``: only the segment graph's routes (Dijkstra's when there are
         none).
 
         Without ``start_path_km``, the segment graph's route
@@ -310,10 +311,10 @@ class RoutePlanner:
             tries[i] = (cost, path, sweeps, history, pruned, n_moves)
         best = min(chosen, key=lambda i: (tries[i][0], i))
         cost, path, sweeps, history, pruned, rescans = tries[best]
-        hops = 0
-        if moves and opts.hops:
+        n_hops, hops = (opts.hops if hops is None else int(hops)), 0
+        if moves and n_hops:
             path, hops, cost = escape_hops(
-                path, cost, hops=opts.hops, prune_tol=opts.prune_tol, **self._escape_args(lam, search)
+                path, cost, hops=n_hops, prune_tol=opts.prune_tol, **self._escape_args(lam, search)
             )
         initial_path = routes[best]
         t2 = time.perf_counter()
@@ -338,6 +339,17 @@ class RoutePlanner:
             rescans=rescans,
             hops=hops,
         )
+
+    def hops_within(self, path_km, length_weight: float, max_length_km: float):
+        """The options' basin hops on ``path_km`` at ``length_weight``, every route taken no
+        longer than ``max_length_km`` (a range limit's search): (path, hops taken)."""
+        o, lam = self.opts, float(length_weight)
+        cost = path_cost(path_km, self.field, self.worst, lam)
+        path, hops, _ = escape_hops(
+            path_km, cost, hops=o.hops, prune_tol=o.prune_tol, max_length_km=max_length_km,
+            **self._escape_args(lam, o.search),
+        )  # fmt: skip
+        return path, hops
 
     def _escape_args(self, lam: float, search: str) -> dict:
         """The arguments of :mod:`~mavplan.planning.basin`'s escapes for this plan."""

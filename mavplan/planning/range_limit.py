@@ -5,7 +5,8 @@ Both search the length weight ``w`` (1/km) of the one objective J = -ln S + w * 
 (:class:`~mavplan.planning.pipeline.RoutePlanner`): a larger ``w`` buys a shorter route with a
 lower S. The plan is a Lagrangian relaxation of "maximise S subject to length <= limit":
 
-1. plan with the options' weight; within the limit, that is the plan;
+1. plan with the options' weight (its basin hops left for the end); within the limit, that
+   is the plan, after the hops (each route they take within the limit);
 2. bracket: full plans at weights growing four-fold from a first guess (``J / length`` of the
    first plan, scaled by how much of its excess length must go) until one is within the limit,
    then bisection in log w (the length jumps where the route changes family: no interpolation);
@@ -13,7 +14,9 @@ lower S. The plan is a Lagrangian relaxation of "maximise S subject to length <=
    often stays in a better family than Dijkstra's route at that weight;
 4. every route over the limit is also drawn in to it (:func:`shrink_to`, same side of every
    threat), so that a detour too long for the range still gives one that goes round;
-5. the best route within the limit is polished by a full plan at its weight.
+5. the best route within the limit is polished by a full plan at its weight, then gets the
+   default plan's basin hops (:func:`~mavplan.planning.basin.basin_hop`), each route they take
+   within the limit.
 
 Every plan met is kept; the answer is the most survivable one within the limit, never one over
 it. The straight line from start to goal is within any limit not below its length, so there is
@@ -82,6 +85,15 @@ def shrink_to(path_km, limit_km: float) -> np.ndarray:
     return line + lo * (P - line)
 
 
+def _hopped(planner: RoutePlanner, result: PlanResult, w: float, limit: float) -> PlanResult:
+    """``result`` (within ``limit``) after the options' basin hops at weight ``w``, every route
+    they take within the limit."""
+    path, hops = planner.hops_within(result.optimized.waypoints_km, w, limit)
+    if not hops:
+        return result
+    return replace(result, optimized=RouteEval.of(path, planner.field, planner.worst, w), hops=hops)
+
+
 def _eval(result: PlanResult) -> tuple[float, float]:
     return result.optimized.length_km, result.optimized.survivability
 
@@ -115,7 +127,9 @@ def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "rou
         return ev.length_km
 
     w0 = float(planner.opts.length_weight)
-    r0 = planner.plan(w0, name=name)
+    r0 = planner.plan(w0, name=name, hops=0)  # (the hops come last, within the limit)
+    if r0.optimized.length_km <= limit:
+        r0 = _hopped(planner, r0, w0, limit)
     if note(w0, r0.optimized.waypoints_km, r0, True) > limit:
         # (a) plans afresh (Dijkstra at the weight, VVCO, pruning): the bracket grows four-fold
         # until a route is within the limit, then bisection in log w (the length can jump where
@@ -157,6 +171,11 @@ def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "rou
             _, _, w, ev, _ = max(within, key=lambda b: b[:2])
             r = planner.plan(w, name=name, start_path_km=ev.waypoints_km)
             note(w, r.optimized.waypoints_km, r, True)
+            # (d) the options' basin hops on the best route within, each route taken within
+            _, _, w, ev, _ = max(within, key=lambda b: b[:2])
+            path, hops = planner.hops_within(ev.waypoints_km, w, limit)
+            if hops:
+                note(w, path, replace(r, hops=hops))
         else:  # the straight line, within any limit not below it
             note(MAX_WEIGHT, np.vstack([start, goal]))
     _, _, w, ev, result = max(within, key=lambda b: b[:2])
