@@ -9,6 +9,7 @@ Pure: arrays in, arrays out (numba kernels, a grid of the sites for culling,
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numba
 import numpy as np
@@ -71,6 +72,14 @@ class ThreatField:
     @property
     def rcut_max_km(self) -> float:
         return float(self.rcut_km.max()) if len(self) else 0.0
+
+    @cached_property
+    def sigma_range_km(self) -> tuple[float, float]:
+        """The smallest and the largest sigma (km), (0, 0) without threats: read by every VVCO
+        call (its trust region and scan grid), so kept once computed (the arrays never change)."""
+        if not len(self):
+            return 0.0, 0.0
+        return float(self.sigma_km.min()), float(self.sigma_km.max())
 
 
 # --------------------------------------------------------------------------- kernels (numba)

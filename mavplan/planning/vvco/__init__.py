@@ -52,20 +52,26 @@ class VVCOResult:
 
 def default_trust_km(field: ThreatField, lower_km, upper_km) -> float:
     """How far a waypoint may move in one sweep: twice the largest sigma (at most the area size)."""
-    span = float(np.max(np.asarray(upper_km) - np.asarray(lower_km)))
+    span = _span_km(lower_km, upper_km)
     if len(field) == 0:
         return span
-    return float(min(span, 2.0 * field.sigma_km.max()))
+    return min(span, 2.0 * field.sigma_range_km[1])
 
 
 def default_scan_km(field: ThreatField, lower_km, upper_km) -> tuple[float, float]:
     """The global scan's reach and grid step (km): five times the largest sigma (at most the
     area size) about the segment joining a waypoint's neighbours, in steps of twice the smallest
     sigma (a basin of the cost is about a sigma across)."""
-    span = float(np.max(np.asarray(upper_km) - np.asarray(lower_km)))
+    span = _span_km(lower_km, upper_km)
     if len(field) == 0:
         return span, span
-    return float(min(span, 5.0 * field.sigma_km.max())), float(min(span, 2.0 * field.sigma_km.min()))
+    smin, smax = field.sigma_range_km
+    return min(span, 5.0 * smax), min(span, 2.0 * smin)
+
+
+def _span_km(lower_km, upper_km) -> float:
+    """The area's larger side (km)."""
+    return float(max(float(upper_km[0]) - float(lower_km[0]), float(upper_km[1]) - float(lower_km[1])))
 
 
 def vvco(
