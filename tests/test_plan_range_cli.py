@@ -46,7 +46,13 @@ def test_a_limit_below_the_straight_line_is_exit_2_naming_both_numbers(capsys):
     assert main(["plan", P400, "--max-length-km", "400"]) == 2
     err = capsys.readouterr().err
     assert "--max-length-km" in err and "400" in err and f"{DIRECT_400:.3f} km" in err
-    for argv in (["--max-length-km", "nan"], ["--max-length-km", "-5"], ["--pareto", "1"], ["--starts", "0"]):
+    for argv in (
+        ["--max-length-km", "nan"],
+        ["--max-length-km", "-5"],
+        ["--pareto", "1"],
+        ["--starts", "0"],
+        ["--hops", "-1"],
+    ):
         assert main(["plan", P400, *argv]) == 2
         assert argv[0] in capsys.readouterr().err
     assert main(["plan", P400, "--pareto", "4", "-o", "x.plan"]) == 2
@@ -92,3 +98,10 @@ def test_more_starts_are_never_worse_and_are_reported(capsys):
     four = run_json(capsys, P400, "--starts", "4")
     assert four["refined"] == 4 and one["refined"] <= 2 and four["starts"] >= 4
     assert -math.log(four["optimized"]["survivability"]) <= -math.log(one["optimized"]["survivability"]) + 1e-9
+
+
+def test_hops_are_reported_and_zero_hops_is_never_better(capsys):
+    five = run_json(capsys, P400)
+    none = run_json(capsys, P400, "--hops", "0")
+    assert none["hops"] == 0 and 0 <= five["hops"] <= 5
+    assert -math.log(five["optimized"]["survivability"]) <= -math.log(none["optimized"]["survivability"]) + 1e-12

@@ -1,7 +1,7 @@
 """Random fields: the default plan against the best of 50 perturbed restarts and `--paper`
 (issue 12's "escape the basin trap within the time budget").
 
-    python tools/bench_fields.py                     # 4 x 30 held-out fields, prints the section
+    python tools/bench_fields.py                     # 6 x 30 held-out fields, prints the section
     python tools/bench_fields.py --seeds 0-29        # fields the constants were tuned on
     python tools/bench_fields.py --out docs/benchmarks.md   # also replace its "## Random fields" section
 
@@ -9,11 +9,12 @@ The paper-like generator (tools/make_scenarios.py's ``random_field``): 100 threa
 400 x 400 km, sigma U[5, 20] km, pk_max 1, start (10, 10) km, goal (390, 390) km. The tests use
 their own generators. The screening's constants were chosen on seeds 0-29 and 1000-1029, the
 segment graph's (mavplan/planning/segment_graph.py) on those, 2000-2029 and 3000-3059, the
-basin hops' (mavplan/planning/basin.py) on those, 4000-4029 and 6000-6029; seeds 8000-8029 and
-9000-9029 were used to choose nothing (2000-2029 were, until the segment graph, and 6000-6029
-until the hops). Each group of 30 seeds is one row of targets. For each field: the default
-plan, the default of the previous stop (no basin hops: ``hops=0``), the default of before issue 12 (Dijkstra's
-route alone, no drop-and-rescan moves), ``--paper``, and the best J of 50 perturbed restarts
+basin hops' (mavplan/planning/basin.py) on those, 4000-4029 and 6000-6029; seeds 8000-8029,
+9000-9029, 10000-10029 and 11000-11029 were used to choose nothing (2000-2029 were, until the
+segment graph, and 6000-6029 until the hops). Each group of 30 seeds is one row of targets.
+For each field: the default plan, the default of the previous stop (no basin hops:
+``hops=0``), the default of before issue 12 (Dijkstra's route alone, no drop-and-rescan
+moves), ``--paper``, and the best J of 50 perturbed restarts
 (tools/bench.py's ``restarts_reference``). Times are medians of in-process runs after a warm-up, the default and
 the single start interleaved in the same run; the machine's load average is printed with them
 (2 cores shared: read ratios, not absolute times).
@@ -49,7 +50,7 @@ PREVIOUS = PlanOptions(hops=0)  # the default plan of the previous stop, before 
 #: is dropped when that costs less; --paper keeps every waypoint)
 PAPER_TOL = 1e-3
 PAPER = PlanOptions(paper=True)
-HELD_OUT = "2000-2029,6000-6029,8000-8029,9000-9029"
+HELD_OUT = "2000-2029,6000-6029,8000-8029,9000-9029,10000-10029,11000-11029"
 
 
 def paper_like(seed: int):
@@ -174,7 +175,7 @@ def report(rows, restarts, seeds_text, load_before, load_after, paper400, cmd) -
         "(10, 10), goal (390, 390). *default*: the plan as `mavplan plan` makes it; *previous*: the default of "
         "the previous stop (no basin hops); *single*: the default before issue 12 (Dijkstra's route alone, "
         f"no drop-and-rescan moves); *best*: the best J of {restarts} perturbed restarts (tools/bench.py). "
-        "Gap = J - best (negative: better than every restart). Seeds 8000-8029 and 9000-9029 chose nothing.",
+        "Gap = J - best (negative: better than every restart). Seeds 8000-8029 to 11000-11029 chose nothing.",
         "",
         "| target | measured | met |",
         "|---|---|---|",

@@ -91,6 +91,13 @@ def run_one(case: str, n: int, runs: int) -> dict:
         ("prune", "prune"),
     ):
         setattr(pipeline, name, timed(stage, getattr(pipeline, name)))
+    try:  # the default's escapes (drop-and-rescan, basin hops) call VVCO and pruning from here
+        from mavplan.planning import basin
+    except ImportError:  # (a baseline from before it)
+        basin = None
+    for stage, name in (("vvco", "vvco"), ("prune", "prune")):
+        if basin is not None and hasattr(basin, name):
+            setattr(basin, name, timed(stage, getattr(basin, name)))
     if hasattr(pipeline.RoutePlanner, "segment_routes"):  # (a baseline from before it has none)
         pipeline.RoutePlanner.segment_routes = timed("segments", pipeline.RoutePlanner.segment_routes)
     pipeline.warm_up()
