@@ -77,7 +77,8 @@ def register(sub) -> None:
         type=int,
         metavar="N",
         help="basin hops on the final route: N times every waypoint shaken at random and the route "
-        "optimised again, kept when better (default 5; 0: none; the same route each run)",
+        "optimised again, kept when better (default 5; 0: none; the same route each run; none with "
+        "--paper or --no-prune)",
     )
     p.add_argument(
         "--robust",
