@@ -26,7 +26,7 @@ DEFAULT_STARTS = 1
 DEFAULT_SCREEN = 4
 #: Basin hops on the default plan's final route (mavplan.planning.basin.basin_hop; issue 12):
 #: on 210 paper-like fields 5 took the plan from 197 to 203 within 0.1 of the best of 50
-#: restarts, at some 2.6 ms on paper-400km; 10 gave 203 and 15 gave 204.
+#: restarts, at some 3 ms on paper-400km; 10 gave 203 and 15 gave 204.
 DEFAULT_HOPS = 5
 
 
@@ -47,7 +47,8 @@ class PlanOptions:
     ``max_length_km``: the range limit (km): the most survivable route no longer than it
     (:func:`mavplan.planning.range_limit.plan_within`; None: no limit, or the scenario's).
     ``hops``: basin hops on the final route after the moves
-    (:func:`mavplan.planning.basin.basin_hop`; default :data:`DEFAULT_HOPS`, 0 with ``paper``).
+    (:func:`mavplan.planning.basin.basin_hop`; default :data:`DEFAULT_HOPS`; none where there
+    are no moves: with ``paper``, without pruning, with SLSQP).
     ``segment_graph``: plan through the segment graph's route too
     (:mod:`mavplan.planning.segment_graph`: Dijkstra over straight joins between the roadmap's
     nodes priced by their exact J; default on, off with ``paper`` or the ``length`` edge cost).
