@@ -108,7 +108,7 @@ def drop_rescan(
     lam = float(length_weight)
     seg = _segment_costs(P, field, worst, lam)
     margin, step = default_scan_km(field, lo, hi)
-    tx, ty = field.xy_km[:, 0].copy(), field.xy_km[:, 1].copy()
+    tx, ty = field.sites_km
     moves = 0
     while moves < max_moves and len(field):
         R = _move_rows(len(P), max_drop, insert)

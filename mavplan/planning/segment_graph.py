@@ -146,7 +146,7 @@ class SegmentGraph:
         pred = _lazy_dijkstra(
             N[:, 0].copy(), N[:, 1].copy(), self._ptr, self._nbr, self._jlen, self._jedge,
             float(reach) * self.reach_km, self._tptr, self._tidx, int(rm.start),
-            int(rm.goal), f.xy_km[:, 0].copy(), f.xy_km[:, 1].copy(), f.kappa, f.pk_max, self._qcut, self.worst,
+            int(rm.goal), *f.sites_km, f.kappa, f.pk_max, self._qcut, self.worst,
             float(length_weight) + TIE_LENGTH_WEIGHT,
         )  # fmt: skip
         if rm.goal != rm.start and pred[rm.goal] < 0:

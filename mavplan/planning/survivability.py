@@ -74,6 +74,12 @@ class ThreatField:
         return float(self.rcut_km.max()) if len(self) else 0.0
 
     @cached_property
+    def sites_km(self) -> tuple[np.ndarray, np.ndarray]:
+        """The sites' x and y (km) as two contiguous arrays, as the kernels take them (made once:
+        the kernels are called hundreds of times a plan)."""
+        return np.ascontiguousarray(self.xy_km[:, 0]), np.ascontiguousarray(self.xy_km[:, 1])
+
+    @cached_property
     def sigma_range_km(self) -> tuple[float, float]:
         """The smallest and the largest sigma (km), (0, 0) without threats: read by every VVCO
         call (its trust region and scan grid), so kept once computed (the arrays never change)."""
@@ -286,12 +292,10 @@ def candidate_pairs(a_km: np.ndarray, b_km: np.ndarray, field: ThreatField, marg
     if len(field) == 0 or n == 0:
         return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
     if n * len(field) <= _DIRECT_PAIRS:  # a few segments: every pair tested at once, no grid walk
-        return _all_near_pairs(
-            a[:, 0], a[:, 1], b[:, 0], b[:, 1], field.xy_km[:, 0], field.xy_km[:, 1], field.rcut_km, float(margin_km)
-        )
+        return _all_near_pairs(a[:, 0], a[:, 1], b[:, 0], b[:, 1], *field.sites_km, field.rcut_km, float(margin_km))
     g = field.grid
     return _grid_pairs(
-        a[:, 0], a[:, 1], b[:, 0], b[:, 1], field.xy_km[:, 0], field.xy_km[:, 1], field.rcut_km,
+        a[:, 0], a[:, 1], b[:, 0], b[:, 1], *field.sites_km, field.rcut_km,
         float(margin_km), *g.args(), g.runs_buffer(),
     )  # fmt: skip
 
@@ -310,7 +314,7 @@ def segments_cost(a_km, b_km, field: ThreatField, worst: bool = False, pairs=Non
     b = np.ascontiguousarray(b_km, dtype=float).reshape(-1, 2)
     if len(field) == 0:
         return np.zeros(a.shape[0]), np.zeros((a.shape[0], 4))
-    threats = (field.xy_km[:, 0], field.xy_km[:, 1], field.kappa, field.pk_max, field.qcut)
+    threats = (*field.sites_km, field.kappa, field.pk_max, field.qcut)
     if pairs is None:
         # no pair lists: the grid finds each segment's threats as it is evaluated (memory O(n))
         g = field.grid

@@ -150,7 +150,7 @@ def vvco(
         return VVCOResult(P, history[0], 0, tuple(history))
     interior = np.zeros(len(P), dtype=np.bool_)
     interior[order] = True
-    tx, ty = field.xy_km[:, 0].copy(), field.xy_km[:, 1].copy()
+    tx, ty = field.sites_km
     args = (tx, ty, field.kappa, field.pk_max, field.qcut)
     to_scan = interior.copy()
     while len(history) <= max_sweeps:
