@@ -21,9 +21,15 @@ def random_field(rng, m=30, size=100.0):
 
 
 def brute_force_segment_S(a, b, field, worst=False, n=20001):
-    """Survivability of a segment from dense sampling of its points (closest approach by search)."""
-    t = np.linspace(0, 1, n)[:, None]
-    pts = a + t * (b - a)
+    """Survivability of a segment from dense sampling of its points (closest approach by search).
+    The samples include each threat's foot on the segment: near a pk_max-1 centre J is so steep
+    that the grid's spacing alone (segment / n) moved it by half (hypothesis drew a segment
+    through a centre: the model's capped 27.6 against the samples' 13.8)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    ab = b - a
+    feet = np.clip(((field.xy_km - a) @ ab) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+    t = np.concatenate([np.linspace(0, 1, n), feet])[:, None]
+    pts = a + t * ab
     d = np.sqrt(((pts[:, None, :] - field.xy_km[None, :, :]) ** 2).sum(-1)).min(axis=0)
     # (a kill probability is capped below 1 as the model caps it, survivability._PK_CAP, so that
     # a segment through a centre with pk_max = 1 keeps a finite J)
