@@ -28,6 +28,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -101,6 +102,23 @@ def parse_seeds(text: str) -> list[int]:
     return out
 
 
+class Row(NamedTuple):
+    """One field: J of each plan, the reference, the default's counts and times (s)."""
+
+    seed: int
+    j_default: float
+    j_single: float
+    j_paper: float
+    best: float
+    starts: int
+    refined: int
+    moves: int
+    t_default: float
+    t_single: float
+    j_previous: float
+    hops: int
+
+
 def run(seeds, restarts, reps):
     rows = []
     for seed in seeds:
@@ -109,22 +127,8 @@ def run(seeds, restarts, reps):
         jp = plan(s, PAPER).optimized.cost
         jprev = plan(s, PREVIOUS).optimized.cost
         best = restarts_reference(s, restarts)
-        rows.append(
-            (
-                seed,
-                r.optimized.cost,
-                r1.optimized.cost,
-                jp,
-                best,
-                r.starts,
-                r.refined,
-                r.rescans,
-                t_def,
-                t_one,
-                jprev,
-                r.hops,
-            )
-        )
+        j, j1 = r.optimized.cost, r1.optimized.cost
+        rows.append(Row(seed, j, j1, jp, best, r.starts, r.refined, r.rescans, t_def, t_one, jprev, r.hops))
         print(f"seed {seed}: J {r.optimized.cost:.3f} best-of-{restarts} {best:.3f}", file=sys.stderr, flush=True)
     return rows
 
@@ -133,17 +137,17 @@ def groups(rows):
     """The rows by seed group (seed // 1000): [(label, rows)]."""
     out = {}
     for r in rows:
-        out.setdefault(r[0] // 1000, []).append(r)
-    return [(f"{g[0][0]}-{g[-1][0]}", g) for g in out.values()]
+        out.setdefault(r.seed // 1000, []).append(r)
+    return [(f"{g[0].seed}-{g[-1].seed}", g) for g in out.values()]
 
 
 def target_rows(label, rows, restarts):
-    gap = np.array([r[1] - r[4] for r in rows])
-    gap_prev = np.array([r[10] - r[4] for r in rows])
-    gap1 = np.array([r[2] - r[4] for r in rows])
-    vs_paper = np.array([r[1] - r[3] for r in rows])
-    prev_paper = np.array([r[10] - r[3] for r in rows])
-    never_worse = int(np.sum([r[1] <= r[2] + PAPER_TOL for r in rows]))
+    gap = np.array([r.j_default - r.best for r in rows])
+    gap_prev = np.array([r.j_previous - r.best for r in rows])
+    gap1 = np.array([r.j_single - r.best for r in rows])
+    vs_paper = np.array([r.j_default - r.j_paper for r in rows])
+    prev_paper = np.array([r.j_previous - r.j_paper for r in rows])
+    never_worse = int(np.sum([r.j_default <= r.j_single + PAPER_TOL for r in rows]))
     n = len(rows)
     need = n - n // 30
     return [
@@ -159,11 +163,11 @@ def target_rows(label, rows, restarts):
 
 
 def report(rows, restarts, seeds_text, load_before, load_after, paper400, cmd) -> str:
-    gap = np.array([r[1] - r[4] for r in rows])
-    gap1 = np.array([r[2] - r[4] for r in rows])
-    vs_paper = np.array([r[1] - r[3] for r in rows])
-    t_def = statistics.median(r[8] for r in rows)
-    t_one = statistics.median(r[9] for r in rows)
+    gap = np.array([r.j_default - r.best for r in rows])
+    gap1 = np.array([r.j_single - r.best for r in rows])
+    vs_paper = np.array([r.j_default - r.j_paper for r in rows])
+    t_def = statistics.median(r.t_default for r in rows)
+    t_one = statistics.median(r.t_single for r in rows)
     n = len(rows)
     p_def, p_one, p_res, p_before = paper400
     lines = [

@@ -47,8 +47,8 @@ class PlanOptions:
     ``max_length_km``: the range limit (km): the most survivable route no longer than it
     (:func:`mavplan.planning.range_limit.plan_within`; None: no limit, or the scenario's).
     ``hops``: basin hops on the final route after the moves
-    (:func:`mavplan.planning.basin.basin_hop`; default :data:`DEFAULT_HOPS`; none where there
-    are no moves: with ``paper``, without pruning, with SLSQP).
+    (:func:`mavplan.planning.basin.basin_hop`; default :data:`DEFAULT_HOPS`; resolved to 0
+    where there are no moves: with ``paper``, without pruning, with SLSQP).
     ``segment_graph``: plan through the segment graph's route too
     (:mod:`mavplan.planning.segment_graph`: Dijkstra over straight joins between the roadmap's
     nodes priced by their exact J; default on, off with ``paper`` or the ``length`` edge cost).
@@ -90,6 +90,8 @@ class PlanOptions:
         hops = (DEFAULT_HOPS if local else 0) if self.hops is None else int(self.hops)
         if hops < 0:
             raise PlanningError(f"hops must be at least 0, got {self.hops!r}")
+        if not (rescan and self.method == "vvco"):
+            hops = 0  # hops come after the moves: none where a plan makes none
         graph = (not self.paper) if self.segment_graph is None else bool(self.segment_graph)
         return PlanOptions(
             self.method,

@@ -344,7 +344,7 @@ class RoutePlanner:
         """The options' basin hops on ``path_km`` at ``length_weight``, every route taken no
         longer than ``max_length_km`` (a range limit's search): (path, hops taken)."""
         o, lam = self.opts, float(length_weight)
-        if not (o.rescan and o.method == "vvco"):  # (where a plan makes no moves, no hops)
+        if not o.hops:
             return path_km, 0
         cost = path_cost(path_km, self.field, self.worst, lam)
         path, hops, _ = escape_hops(

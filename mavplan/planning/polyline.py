@@ -63,12 +63,13 @@ def distance_to_km(points_km, route_km) -> np.ndarray:
 def densify_km(route_km, step_km: float) -> np.ndarray:
     """The route's waypoints with points inserted every ``step_km`` at most along each leg."""
     line = np.asarray(route_km, dtype=float).reshape(-1, 2)
-    pts = [line[:1]]
-    for a, b in zip(line[:-1], line[1:]):
-        n = max(1, int(np.ceil(np.hypot(*(b - a)) / step_km)))
-        t = np.linspace(0.0, 1.0, n + 1)[1:, None]
-        pts.append(a + t * (b - a))
-    return np.vstack(pts)
+    d = np.diff(line, axis=0)
+    n = np.maximum(1, np.ceil(np.hypot(d[:, 0], d[:, 1]) / step_km).astype(np.int64))
+    leg = np.repeat(np.arange(len(d)), n)
+    k = np.arange(1, len(leg) + 1) - np.repeat(np.cumsum(n) - n, n)  # 1 .. n on each leg
+    t = k * (1.0 / n[leg])  # (numpy's linspace: k times the step, the last point exactly 1)
+    t[k == n[leg]] = 1.0
+    return np.vstack([line[:1], line[:-1][leg] + t[:, None] * d[leg]])
 
 
 def route_distance_km(a_km, b_km, step_km: float = 0.25) -> float:

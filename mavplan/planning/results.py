@@ -11,7 +11,7 @@ from dataclasses import field as dc_field
 import numpy as np
 
 from .roadmap import Roadmap
-from .survivability import ThreatField, path_cost, path_segment_costs
+from .survivability import ThreatField, path_segment_costs
 
 
 @dataclass(frozen=True)
@@ -27,7 +27,10 @@ class RouteEval:
     def of(cls, path_km, field: ThreatField, worst: bool, length_weight: float = 0.0) -> RouteEval:
         P = np.asarray(path_km, dtype=float).reshape(-1, 2)
         J = path_segment_costs(P, field, worst)
-        return cls(P, float(np.exp(-J.sum())), np.exp(-J), path_cost(P, field, worst, length_weight))
+        cost = float(J.sum())  # path_cost's sum, without evaluating the segments again
+        if length_weight:
+            cost += length_weight * float(np.hypot(*np.diff(P, axis=0).T).sum())
+        return cls(P, float(np.exp(-J.sum())), np.exp(-J), cost)
 
     @property
     def length_km(self) -> float:

@@ -137,6 +137,7 @@ class SegmentGraph:
         rcut = np.sqrt(self._qcut / field.kappa)
         self._tptr, self._tidx = _threat_lists(N, longest, np.ascontiguousarray(field.xy_km, dtype=float), rcut)
         self._N = N
+        self._nx, self._ny = np.ascontiguousarray(N[:, 0]), np.ascontiguousarray(N[:, 1])
 
     def route(self, length_weight: float = 0.0, reach: float = 1.0) -> np.ndarray:
         """The lowest-cost route (J plus ``length_weight`` per km, plus :data:`TIE_LENGTH_WEIGHT`)
@@ -144,7 +145,7 @@ class SegmentGraph:
         fraction of :attr:`reach_km` (the roadmap's edges always)."""
         rm, f, N = self.roadmap, self.field, self._N
         pred = _lazy_dijkstra(
-            N[:, 0].copy(), N[:, 1].copy(), self._ptr, self._nbr, self._jlen, self._jedge,
+            self._nx, self._ny, self._ptr, self._nbr, self._jlen, self._jedge,
             float(reach) * self.reach_km, self._tptr, self._tidx, int(rm.start),
             int(rm.goal), *f.sites_km, f.kappa, f.pk_max, self._qcut, self.worst,
             float(length_weight) + TIE_LENGTH_WEIGHT,
