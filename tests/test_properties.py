@@ -29,6 +29,7 @@ from mavplan.planning.roadmap import Roadmap, shortest_route
 from mavplan.planning.scenario import Origin
 from mavplan.planning.survivability import ThreatField, path_cost
 from mavplan.planning.vvco import vvco
+from mavplan.planning.vvco._local import _pairwise_sum, _total
 
 LO, HI = np.array([0.0, 0.0]), np.array([100.0, 100.0])
 PROPS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -62,6 +63,18 @@ def test_vvco_never_raises_j_keeps_the_ends_and_stays_in_the_box(field, P, searc
     assert np.all(r.path_km >= LO - 1e-9) and np.all(r.path_km <= HI + 1e-9)
     assert r.cost == pytest.approx(path_cost(r.path_km, field, worst, lam), rel=1e-9, abs=1e-12)
     assert r.cost <= path_cost(P, field, worst, lam) + 1e-9
+
+
+@PROPS
+@given(st.integers(0, 700), st.integers(0, 2**32 - 1), st.floats(0.0, 0.1))
+def test_the_compiled_local_stage_sums_j_as_numpy_does(n, seed, lam):
+    # the local stage stops on J's gain after each sweep; summed in numpy's order (pairwise),
+    # it stops at the same sweep as the numpy sum did, so the plans are the same to the bit
+    rng = np.random.default_rng(seed)
+    seg = rng.random(n) * 10.0 ** rng.uniform(-6, 3, n)
+    P = rng.uniform(0.0, 400.0, (n + 1, 2))
+    assert _pairwise_sum(seg, 0, n) == seg.sum()
+    assert _total(P, seg, lam) == seg.sum() + (lam * np.hypot(*np.diff(P, axis=0).T).sum() if lam else 0.0)
 
 
 @PROPS

@@ -35,7 +35,7 @@ import numpy as np
 from ...errors import PlanningError
 from ..options import SEARCHES
 from ..survivability import ThreatField, candidate_pairs
-from ._newton import _sweep
+from ._local import _local_stage
 from ._scan import _scan_sweep
 
 
@@ -153,42 +153,24 @@ def vvco(
     tx, ty = field.sites_km
     args = (tx, ty, field.kappa, field.pk_max, field.qcut)
     to_scan = interior.copy()
+    hist = np.empty(max_sweeps + 1)  # the local stage's history, as the compiled loop fills it
     while len(history) <= max_sweeps:
         # local sweeps (the paper's VVCO) until the gain is below the threshold
         before = anchor = P.copy()  # (anchor is replaced, never written, when the lists are rebuilt)
         dirty = interior.copy()
-        while len(history) <= max_sweeps:
-            moved = _sweep(
-                P,
-                seg_J,
-                dirty,
-                anchor,
-                *args,
-                ptr,
-                idx,
-                bool(worst),
-                lam,
-                lo[0],
-                hi[0],
-                lo[1],
-                hi[1],
-                trust,
-                xtol_km,
-                max_newton,
-                order,
-                0.1 * rel_tol * max(1.0, history[-1]) / len(order),
-            )
-            dirty &= interior
-            J = total(seg_J)
-            gain = history[-1] - J
-            history.append(J)
-            if moved == 0 or not dirty.any() or gain <= rel_tol * max(1.0, history[-2]):
+        while True:
+            hist[len(history) - 1] = history[-1]  # (the stage starts from the last J)
+            n_hist, rebuild = _local_stage(
+                P, seg_J, dirty, interior, anchor, *args, ptr, idx, bool(worst), lam, lo[0], hi[0], lo[1], hi[1],
+                trust, xtol_km, max_newton, order, rel_tol, hist, len(history), max_sweeps,
+            )  # fmt: skip
+            history.extend(hist[len(history) : n_hist].tolist())
+            if not rebuild:
                 break
-            if np.max(np.hypot(*(P - anchor).T)) > 0.5 * trust:
-                # rebuild the candidate lists about where the waypoints are now
-                ptr, idx = candidate_pairs(P[:-1], P[1:], field, margin_km=trust)
-                anchor = P.copy()
-                dirty |= interior
+            # rebuild the candidate lists about where the waypoints are now
+            ptr, idx = candidate_pairs(P[:-1], P[1:], field, margin_km=trust)
+            anchor = P.copy()
+            dirty |= interior
         if search == "nearest" or len(field) == 0 or len(history) > max_sweeps:
             break
         # a waypoint's scan changes only when a neighbour has moved since its last one; moves
