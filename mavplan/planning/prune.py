@@ -39,16 +39,19 @@ class _Path:
     def __init__(self, P, field, worst, lam):
         self.field, self.worst, self.lam = field, worst, lam
         self.P = np.array(P, dtype=float)
-        self.seg = self._seg_cost(self.P[:-1], self.P[1:])
-        self.skip = self._seg_cost(self.P[:-2], self.P[2:])
+        self.seg, self.skip = self._seg_costs(self.P[:-1], self.P[1:], self.P[:-2], self.P[2:])
 
-    def _seg_cost(self, a, b):
-        if len(a) == 0:
-            return np.zeros(0)
-        J = segments_cost(a, b, self.field, self.worst)[0]
+    def _seg_costs(self, a, b, c, d):
+        """The costs of the segments a[k] -> b[k] and of c[k] -> d[k], in one evaluation (each
+        segment's J is its own, so the same as two)."""
+        n = len(a)
+        if n + len(c) == 0:
+            return np.zeros(0), np.zeros(0)
+        A, B = np.concatenate([a, c]), np.concatenate([b, d])
+        J = segments_cost(A, B, self.field, self.worst)[0]
         if self.lam:
-            J = J + self.lam * np.hypot(*(b - a).T)
-        return J
+            J = J + self.lam * np.hypot(*(B - A).T)
+        return J[:n], J[n:]
 
     @property
     def cost(self) -> float:
@@ -68,13 +71,14 @@ class _Path:
         s0, s1 = max(lo_pt - 1, 0), min(hi_pt, len(Q) - 2)
         seg[:s0] = self.seg[:s0]
         seg[s1 + 1 :] = self.seg[s1 + 1 - shift :]
-        seg[s0 : s1 + 1] = self._seg_cost(Q[s0 : s1 + 1], Q[s0 + 1 : s1 + 2])
         k0, k1 = max(lo_pt - 2, 0), min(hi_pt, len(Q) - 3)
         if len(skip):
             skip[:k0] = self.skip[:k0]
             skip[k1 + 1 :] = self.skip[k1 + 1 - shift :]
-            if k1 >= k0:
-                skip[k0 : k1 + 1] = self._seg_cost(Q[k0 : k1 + 1], Q[k0 + 2 : k1 + 3])
+        k1 = max(k1, k0 - 1) if len(skip) else k0 - 1  # (no skip segments to re-cost)
+        seg[s0 : s1 + 1], skip[k0 : k1 + 1] = self._seg_costs(
+            Q[s0 : s1 + 1], Q[s0 + 1 : s1 + 2], Q[k0 : k1 + 1], Q[k0 + 2 : k1 + 3]
+        )
         self.P, self.seg, self.skip = Q, seg, skip
 
 
@@ -99,7 +103,6 @@ def prune(
             return Q, 0.0
         a, b = ks[0] - 1, ks[-1] + 1
         W = Q[a : b + 1]
-        before = path_cost(W, field, worst, length_weight)
         r = vvco(
             W,
             field,
@@ -113,7 +116,7 @@ def prune(
         )
         Q = Q.copy()
         Q[a : b + 1] = r.path_km
-        return Q, r.cost - before
+        return Q, r.cost - r.history[0]  # (VVCO's J of the window before and after, one sum)
 
     path = _Path(path_km, field, worst, length_weight)
     while True:
@@ -149,7 +152,7 @@ def _drops(path, reopt, tol):
         accepted = False
         for m in np.argsort(rise, kind="stable"):
             k = int(m) + 1
-            Q = np.delete(path.P, k, axis=0)
+            Q = _without(path.P, k)
             delta = float(rise[m])
             lo_pt, hi_pt = k - 1, k - 1
             if delta > tol:
@@ -165,6 +168,14 @@ def _drops(path, reopt, tol):
         if not accepted:
             break
     return path
+
+
+def _without(P, k: int) -> np.ndarray:
+    """P without its point k (np.delete's result, with less set-up: pruning tries every drop)."""
+    Q = np.empty((len(P) - 1, 2))
+    Q[:k] = P[:k]
+    Q[k:] = P[k + 1 :]
+    return Q
 
 
 def _first_crossing(P):

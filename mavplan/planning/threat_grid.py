@@ -21,6 +21,7 @@ Pure: numpy and numba. Units: km.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numba
 import numpy as np
@@ -95,12 +96,21 @@ class ThreatGrid:
 
     def args(self) -> tuple:
         """The grid as the kernels take it: (x0, y0, cell, nx, ny, reach, base, cell_start, members)."""
+        return self._args
+
+    @cached_property
+    def _args(self) -> tuple:
+        # (made once: the kernels are called hundreds of times a plan)
         return (self.x0_km, self.y0_km, self.cell_km, self.nx, self.ny, self.reach_km, self.base,
                 self.cell_start, self.members)  # fmt: skip
 
     def runs_buffer(self) -> np.ndarray:
         """Scratch for :func:`grid_runs`: one (begin, end) row per column of every layer."""
-        return np.empty((max(int(self.nx.sum()), 1), 2), dtype=np.int64)
+        return np.empty((self._columns, 2), dtype=np.int64)
+
+    @cached_property
+    def _columns(self) -> int:
+        return max(int(self.nx.sum()), 1)
 
 
 def _layer(xy, rcut):

@@ -35,7 +35,7 @@ import numpy as np
 from ...errors import PlanningError
 from ..options import SEARCHES
 from ..survivability import ThreatField, candidate_pairs
-from ._local import _local_stage
+from ._local import _local_stage, _path_costs, _total
 from ._scan import _scan_sweep
 
 
@@ -52,21 +52,24 @@ class VVCOResult:
 
 def default_trust_km(field: ThreatField, lower_km, upper_km) -> float:
     """How far a waypoint may move in one sweep: twice the largest sigma (at most the area size)."""
-    span = _span_km(lower_km, upper_km)
-    if len(field) == 0:
-        return span
-    return min(span, 2.0 * field.sigma_range_km[1])
+    return _defaults_km(field, lower_km, upper_km)[0]
 
 
 def default_scan_km(field: ThreatField, lower_km, upper_km) -> tuple[float, float]:
     """The global scan's reach and grid step (km): five times the largest sigma (at most the
     area size) about the segment joining a waypoint's neighbours, in steps of twice the smallest
     sigma (a basin of the cost is about a sigma across)."""
+    return _defaults_km(field, lower_km, upper_km)[1:]
+
+
+def _defaults_km(field: ThreatField, lower_km, upper_km) -> tuple[float, float, float]:
+    """(trust, scan reach, scan step) in km, as :func:`default_trust_km` and
+    :func:`default_scan_km` give them."""
     span = _span_km(lower_km, upper_km)
     if len(field) == 0:
-        return span, span
+        return span, span, span
     smin, smax = field.sigma_range_km
-    return min(span, 5.0 * smax), min(span, 2.0 * smin)
+    return min(span, 2.0 * smax), min(span, 5.0 * smax), min(span, 2.0 * smin)
 
 
 def _span_km(lower_km, upper_km) -> float:
@@ -119,8 +122,8 @@ def vvco(
     P = np.array(path_km, dtype=float).reshape(-1, 2)
     lo = np.asarray(lower_km, dtype=float)
     hi = np.asarray(upper_km, dtype=float)
-    trust = default_trust_km(field, lo, hi) if trust_km is None else float(trust_km)
-    margin, step = default_scan_km(field, lo, hi)
+    trust, margin, step = _defaults_km(field, lo, hi)
+    trust = trust if trust_km is None else float(trust_km)
     margin = margin if scan_margin_km is None else float(scan_margin_km)
     step = step if scan_step_km is None else float(scan_step_km)
     if not (step > 0.0 and 0.0 <= margin < np.inf and scan_max_n >= 2):
@@ -133,25 +136,19 @@ def vvco(
         if waypoints is None
         else np.asarray(waypoints, dtype=np.int64).reshape(-1)
     )
-    if np.any((order < 1) | (order > len(P) - 2)):
+    if len(order) and (order.min() < 1 or order.max() > len(P) - 2):
         raise PlanningError(f"waypoints must be interior indices 1 .. {len(P) - 2}, got {order.tolist()}")
     lam = float(length_weight)
 
-    def total(seg_J):
-        J = float(seg_J.sum())
-        if lam:
-            J += lam * float(np.hypot(*np.diff(P, axis=0).T).sum())
-        return J
-
     ptr, idx = candidate_pairs(P[:-1], P[1:], field, margin_km=trust)
-    seg_J = _seg_J(P, field, ptr, idx, worst)
-    history = [total(seg_J)]
+    tx, ty = field.sites_km
+    args = (tx, ty, field.kappa, field.pk_max, field.qcut)
+    seg_J = _path_costs(P, *args, ptr, idx, bool(worst))
+    history = [_total(P, seg_J, lam)]
     if len(order) == 0 or (len(field) == 0 and lam == 0.0):
         return VVCOResult(P, history[0], 0, tuple(history))
     interior = np.zeros(len(P), dtype=np.bool_)
     interior[order] = True
-    tx, ty = field.sites_km
-    args = (tx, ty, field.kappa, field.pk_max, field.qcut)
     to_scan = interior.copy()
     hist = np.empty(max_sweeps + 1)  # the local stage's history, as the compiled loop fills it
     while len(history) <= max_sweeps:
@@ -206,14 +203,8 @@ def vvco(
                 half,
                 rel_tol * max(1.0, history[-1]),
             )
-        history.append(total(seg_J))
+        history.append(_total(P, seg_J, lam))
         if moved == 0:
             break
         ptr, idx = candidate_pairs(P[:-1], P[1:], field, margin_km=trust)
     return VVCOResult(P, history[-1], len(history) - 1, tuple(history))
-
-
-def _seg_J(P, field, ptr, idx, worst):
-    from ..survivability import segments_cost
-
-    return segments_cost(P[:-1], P[1:], field, worst, pairs=(ptr, idx))[0].copy()

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..survivability import _segment_cost
 from ._newton import _sweep
 
 #: numpy's pairwise summation: blocks of at most this many terms are summed by 8 partial sums.
@@ -89,6 +90,20 @@ def _total(P, seg_J, lam):
         for k in range(n):
             L[k] = np.hypot(P[k + 1, 0] - P[k, 0], P[k + 1, 1] - P[k, 1])
         J += lam * _pairwise_sum(L, 0, n)
+    return J
+
+
+@numba.njit(cache=True)
+def _path_costs(P, tx, ty, kappa, pk, qcut, ptr, idx, worst):
+    """J of each segment of the path P over its candidates idx[ptr[k]:ptr[k + 1]]: the
+    arithmetic of :func:`mavplan.planning.survivability.segments_cost` with pair lists, in one
+    call from the path (a window's VVCO is mostly such set-up)."""
+    n = P.shape[0] - 1
+    J = np.empty(max(n, 0))
+    for k in range(n):
+        J[k] = _segment_cost(
+            P[k, 0], P[k, 1], P[k + 1, 0], P[k + 1, 1], tx, ty, kappa, pk, qcut, idx, ptr[k], ptr[k + 1], worst
+        )[0]
     return J
 
 
