@@ -12,7 +12,7 @@ segment graph's (mavplan/planning/segment_graph.py) on those, 2000-2029 and 3000
 basin hops' (mavplan/planning/basin.py) on those, 4000-4029 and 6000-6029; seeds 8000-8029,
 9000-9029, 10000-10029 and 11000-11029 were used to choose nothing (2000-2029 were, until the
 segment graph, and 6000-6029 until the hops). Each group of 30 seeds is one row of targets.
-For each field: the default plan, the default of the previous stop (no basin hops:
+For each field: the default plan, the default without basin hops (the stop before the last:
 ``hops=0``), the default of before issue 12 (Dijkstra's route alone, no drop-and-rescan
 moves), ``--paper``, and the best J of 50 perturbed restarts
 (tools/bench.py's ``restarts_reference``). Times are medians of in-process runs after a warm-up, the default and
@@ -46,12 +46,14 @@ from mavplan.planning.scenario import load_scenario, scenario_from_dict  # noqa:
 
 SECTION = "## Random fields"
 SINGLE = PlanOptions(screen=1, rescan=False, segment_graph=False)  # the default plan before issue 12
-PREVIOUS = PlanOptions(hops=0)  # the default plan of the previous stop, before the basin hops
+PREVIOUS = PlanOptions(hops=0)  # the default plan without the basin hops (two stops ago)
 #: "worse than --paper" counts a J higher by more than this: the pruning tolerance (a waypoint
 #: is dropped when that costs less; --paper keeps every waypoint)
 PAPER_TOL = 1e-3
 PAPER = PlanOptions(paper=True)
-HELD_OUT = "2000-2029,6000-6029,8000-8029,9000-9029,10000-10029,11000-11029"
+HELD_OUT = (
+    "2000-2029,6000-6029,8000-8029,9000-9029,10000-10029,11000-11029,12000-12029,13000-13029,14000-14029,15000-15029"
+)
 
 
 def paper_like(seed: int):
@@ -152,11 +154,11 @@ def target_rows(label, rows, restarts):
     need = n - n // 30
     return [
         f"| seeds {label}: default J within 0.1 of the best of {restarts} restarts on 29 of 30 fields "
-        f"| {(gap <= 0.1).sum()} of {n} (previous stop: {(gap_prev <= 0.1).sum()}; before issue 12: "
+        f"| {(gap <= 0.1).sum()} of {n} (without hops: {(gap_prev <= 0.1).sum()}; before issue 12: "
         f"{(gap1 <= 0.1).sum()}) | {'yes' if (gap <= 0.1).sum() >= need else 'no'} |",
         f"| seeds {label}: default never worse than `--paper` (by more than {PAPER_TOL:g}) "
         f"| worse on {(vs_paper > PAPER_TOL).sum()} of {n} (by any amount: {(vs_paper > 1e-9).sum()}; "
-        f"previous stop: {(prev_paper > PAPER_TOL).sum()}) | {'yes' if (vs_paper <= PAPER_TOL).all() else 'no'} |",
+        f"without hops: {(prev_paper > PAPER_TOL).sum()}) | {'yes' if (vs_paper <= PAPER_TOL).all() else 'no'} |",
         f"| seeds {label}: (default never worse than before issue 12, by more than {PAPER_TOL:g}) "
         f"| {never_worse} of {n} | {'yes' if never_worse == n else 'no'} |",
     ]
@@ -176,10 +178,11 @@ def report(rows, restarts, seeds_text, load_before, load_after, paper400, cmd) -
         f"`{cmd}` (seeds {seeds_text}; load average {load_before} before, {load_after} after, 2 cores shared).",
         "",
         "The paper-like generator: 100 threats uniform in 400 x 400 km, sigma U[5, 20] km, pk_max 1, start "
-        "(10, 10), goal (390, 390). *default*: the plan as `mavplan plan` makes it; *previous*: the default of "
-        "the previous stop (no basin hops); *single*: the default before issue 12 (Dijkstra's route alone, "
+        "(10, 10), goal (390, 390). *default*: the plan as `mavplan plan` makes it; *previous*: the default without "
+        "its basin hops (`--hops 0`); *single*: the default before issue 12 (Dijkstra's route alone, "
         f"no drop-and-rescan moves); *best*: the best J of {restarts} perturbed restarts (tools/bench.py). "
-        "Gap = J - best (negative: better than every restart). Seeds 8000-8029 to 11000-11029 chose nothing.",
+        "Gap = J - best (negative: better than every restart). Seeds 8000-8029 to 15000-15029 chose nothing "
+        "(12000-15029 drawn after the last change to the plan).",
         "",
         "| target | measured | met |",
         "|---|---|---|",
