@@ -81,6 +81,13 @@ def register(sub) -> None:
         "--paper or --no-prune)",
     )
     p.add_argument(
+        "--paper-start",
+        action="store_true",
+        help="plan the paper's start too (the shortest Voronoi route, every waypoint given a coarse global "
+        "scan, then pruned and hopped) on a second core, and keep the best: on 800 random fields never worse "
+        "than --paper (the default: on 13), for some 12 ms more CPU a plan (none with --paper or --no-prune)",
+    )
+    p.add_argument(
         "--robust",
         action="store_true",
         help="plan for expected survivability under the threats' errors (position_sigma_km, "
@@ -225,6 +232,7 @@ def run(args) -> int:
         starts=args.starts,
         hops=args.hops,
         max_length_km=args.max_length_km,
+        paper_start=args.paper_start,
     )
     speed = scenario.route.speed_m_s
     warm_up()  # timings in the report are of the planning, not of loading compiled code

@@ -52,7 +52,11 @@ class PlanOptions:
     ``segment_graph``: plan through the segment graph's route too
     (:mod:`mavplan.planning.segment_graph`: Dijkstra over straight joins between the roadmap's
     nodes priced by their exact J; default on, off with ``paper`` or the ``length`` edge cost).
-    ``screen`` left None: :data:`DEFAULT_SCREEN` when there is no segment-graph route, else 1."""
+    ``paper_start``: plan the paper's start too, the roadmap's shortest route, optimised by
+    VVCO with a coarse global scan on all its waypoints, pruned and hopped, on a second core
+    (:mod:`mavplan.planning.paper_start`; default off: some 12 ms more CPU on paper-400km; only
+    where there are moves, as ``hops``). ``screen`` left None:
+    :data:`DEFAULT_SCREEN` when there is no segment-graph route, else 1."""
 
     method: str = "vvco"
     paper: bool = False
@@ -69,6 +73,7 @@ class PlanOptions:
     max_length_km: float | None = None
     segment_graph: bool | None = None
     hops: int | None = None
+    paper_start: bool = False
 
     def resolved(self) -> PlanOptions:
         if self.method not in METHODS:
@@ -90,8 +95,9 @@ class PlanOptions:
         hops = (DEFAULT_HOPS if local else 0) if self.hops is None else int(self.hops)
         if hops < 0:
             raise PlanningError(f"hops must be at least 0, got {self.hops!r}")
+        paper_start = bool(self.paper_start)
         if not (rescan and self.method == "vvco"):
-            hops = 0  # hops come after the moves: none where a plan makes none
+            hops, paper_start = 0, False  # they come with the moves: none where a plan makes none
         graph = (not self.paper) if self.segment_graph is None else bool(self.segment_graph)
         return PlanOptions(
             self.method,
@@ -109,4 +115,5 @@ class PlanOptions:
             None if self.max_length_km is None else float(self.max_length_km),
             graph and edge == "exposure",
             hops,
+            paper_start and edge == "exposure",
         )

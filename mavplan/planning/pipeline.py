@@ -21,8 +21,10 @@ from dataclasses import replace
 import numpy as np
 
 from .basin import escape_hops, escape_rescan
+from .beside import beside
 from .options import DEFAULT_SCREEN, PlanOptions
-from .polyline import same_route
+from .paper_start import paper_start_plan
+from .polyline import distinct, distinct_lowest
 from .prune import prune
 from .results import PlanResult, RouteEval
 from .roadmap import EXPOSURE_LENGTH_WEIGHT, RouteGraph, build_roadmap, edge_costs, shortest_route
@@ -124,6 +126,12 @@ class RoutePlanner:
         rm = self.roadmap
         a, b = rm.nodes_km[rm.edges[:, 0]], rm.nodes_km[rm.edges[:, 1]]
         self.edge_length_km = np.hypot(*(b - a).T)
+        # the paper's start for the options' plan, begun at once on a second core (it needs the
+        # roadmap alone); the first plan with the options' weight, hops and search takes it
+        self._paper = None
+        if self.opts.paper_start and self.opts.max_length_km is None:
+            key = (float(self.opts.length_weight), self.opts.hops, self.opts.search)
+            self._paper = (key, beside(self._paper_start, *key))
         exposure = self.opts.edge_cost == "exposure"
         self.edge_exposure = edge_costs(rm, field, "exposure", self.worst, length_weight=0.0) if exposure else None
         self.roadmap_s = time.perf_counter() - t0
@@ -209,7 +217,7 @@ class RoutePlanner:
             return []
         if self._segments is None:
             self._segments = SegmentGraph(self.roadmap, self.field, self.lo, self.hi, self.worst)
-        return _distinct([self._segments.route(length_weight, reach=reach) for reach in reaches])
+        return distinct([self._segments.route(length_weight, reach=reach) for reach in reaches])
 
     def _starts(self, lam: float, screen: int | None, graph_only: bool = False) -> tuple[list, int]:
         """The step 1 routes of a plan and how many of them are planned through: the segment
@@ -231,11 +239,24 @@ class RoutePlanner:
                 self._graph = RouteGraph(self.roadmap)
             routes = self._graph.diverse_routes(self._step1_weights(lam), k)
             if screen > 1:
-                shortest = self.roadmap.nodes_km[self._graph.route_nodes(self.edge_length_km)]
-                routes.append(shortest)
-        routes = _distinct(head + routes)
+                routes.append(self.shortest_route())
+        routes = distinct(head + routes)
         n_full = min(len(head) + (1 if graph_only else o.starts), len(routes))
         return routes, n_full
+
+    def _paper_start(self, length_weight: float, hops: int, search: str):
+        """:func:`~mavplan.planning.paper_start.paper_start_plan` for this plan."""
+        o = self.opts
+        return paper_start_plan(
+            self.roadmap, self.edge_length_km, self.field, self.lo, self.hi, worst=self.worst,
+            length_weight=length_weight, rel_tol=o.rel_tol, prune_tol=o.prune_tol, hops=hops, search=search,
+        )  # fmt: skip
+
+    def shortest_route(self) -> np.ndarray:
+        """The roadmap's shortest route (km): the paper's step 1 (its ``length`` edge cost)."""
+        if self._graph is None:
+            self._graph = RouteGraph(self.roadmap)
+        return self.roadmap.nodes_km[self._graph.route_nodes(self.edge_length_km)]
 
     def plan(
         self,
@@ -247,12 +268,13 @@ class RoutePlanner:
         rescan: bool | None = None,
         graph_only: bool = False,
         hops: int | None = None,
+        paper_start: bool | None = None,
     ) -> PlanResult:
         """One plan with ``length_weight`` (default: the options'); ``start_path_km``: step 2
         starts from that route instead of Dijkstra's (a warm start: no screening, no moves);
-        ``search``, ``screen``, ``rescan``, ``hops``: instead of the options' (a range limit's
-        search makes cheaper plans); ``graph_only``: only the segment graph's routes (Dijkstra's when there are
-        none).
+        ``search``, ``screen``, ``rescan``, ``hops``, ``paper_start``: instead of the options' (a
+        range limit's search makes cheaper plans); ``graph_only``: only the segment graph's
+        routes (Dijkstra's when there are none).
 
         Without ``start_path_km``, the segment graph's route
         (:mod:`~mavplan.planning.segment_graph`, when the options have it and the roadmap is
@@ -266,7 +288,9 @@ class RoutePlanner:
         route planned through then gets drop-and-rescan moves
         (:func:`~mavplan.planning.basin.drop_rescan`) and a polish, taken only when they lower J,
         and the lowest route gets the options' basin hops
-        (:func:`~mavplan.planning.basin.basin_hop`) and a polish, taken likewise.
+        (:func:`~mavplan.planning.basin.basin_hop`) and a polish, taken likewise. With
+        ``paper_start`` (and the moves) the paper's start and its hops are planned too, on a
+        second core (:mod:`~mavplan.planning.paper_start`), and kept when they end lower.
         The lowest J is kept, so the plan is not worse than Dijkstra's route alone but for a
         route left out beside a lower one (on 150 paper-like fields: worse on 1, by 0.003, and
         on 17 by less than 1e-5). ``starts`` in the result: the step 1 routes tried; ``refined``:
@@ -276,6 +300,16 @@ class RoutePlanner:
         search = opts.search if search is None else search
         lam = float(opts.length_weight if length_weight is None else length_weight)
         t0 = time.perf_counter()
+        moves = (opts.rescan if rescan is None else rescan) and opts.method == "vvco" and start_path_km is None
+        n_hops = opts.hops if hops is None else int(hops)
+        paper = None
+        if moves and not graph_only and (opts.paper_start if paper_start is None else paper_start):
+            # the paper's start and its hops, on a second core while the other routes are planned
+            key = (lam, n_hops, search)
+            if self._paper is not None and self._paper[0] == key:
+                paper, self._paper = self._paper[1], None
+            else:
+                paper = beside(self._paper_start, *key)
         if start_path_km is not None:
             routes, n_full = [np.asarray(start_path_km, dtype=float)], 1
         else:
@@ -295,13 +329,14 @@ class RoutePlanner:
             if firsts[alt].cost <= (1.0 + SCREEN_MARGIN) * min(firsts[i].cost for i in chosen):
                 chosen.append(alt)
                 firsts[alt] = self._first_stage(firsts[alt].path_km, lam)
-        moves = (opts.rescan if rescan is None else rescan) and opts.method == "vvco" and start_path_km is None
         tries = {}
         optimised = {i: self._optimise(routes[i], lam, search, firsts[i]) for i in chosen}
         if len(chosen) > 1 and opts.prune and opts.method == "vvco":
             # a route whose pruned form runs beside a lower one's (within the global scan's grid
             # step) is planned no further: its polish would find the same route
-            chosen = self._distinct_routes(chosen, {i: optimised[i][4] for i in chosen})
+            step = default_scan_km(self.field, self.lo, self.hi)[1]
+            prs = {i: optimised[i][4] for i in chosen}
+            chosen = distinct_lowest({i: prs[i].path_km for i in chosen}, {i: prs[i].cost for i in chosen}, step)
         for i in chosen:
             path, sweeps, history, pruned = self._polish(optimised[i], lam, search)
             cost = path_cost(path, self.field, self.worst, lam)
@@ -311,12 +346,19 @@ class RoutePlanner:
             tries[i] = (cost, path, sweeps, history, pruned, n_moves)
         best = min(chosen, key=lambda i: (tries[i][0], i))
         cost, path, sweeps, history, pruned, rescans = tries[best]
-        n_hops, hops = (opts.hops if hops is None else int(hops)), 0
+        hops = 0
         if moves and n_hops:
             path, hops, cost = escape_hops(
                 path, cost, hops=n_hops, prune_tol=opts.prune_tol, **self._escape_args(lam, search)
             )
         initial_path = routes[best]
+        path0, extra = (None, None) if paper is None else paper.result()
+        if extra is not None:
+            # the paper's start, hopped too, is kept when it ends lower
+            routes.append(path0)
+            chosen.append(len(routes) - 1)
+            if extra[0] < cost:
+                (cost, path, sweeps, history, pruned, hops), rescans, initial_path = extra, 0, path0
         t2 = time.perf_counter()
         roadmap_s = 0.0 if self._charged else self.roadmap_s
         self._charged = True
@@ -359,22 +401,3 @@ class RoutePlanner:
             field=self.field, lower_km=self.lo, upper_km=self.hi, worst=self.worst, length_weight=lam,
             rel_tol=self.opts.rel_tol, search=search,
         )  # fmt: skip
-
-    def _distinct_routes(self, chosen: list, results: dict) -> list:
-        """The indices of ``chosen`` whose route (``results[i].path_km``, J ``results[i].cost``)
-        does not run within the global scan's grid step of a lower one."""
-        step = default_scan_km(self.field, self.lo, self.hi)[1]
-        kept = []
-        for i in sorted(chosen, key=lambda i: (results[i].cost, i)):
-            if not any(same_route(results[i].path_km, results[j].path_km, step) for j in kept):
-                kept.append(i)
-        return sorted(kept)
-
-
-def _distinct(routes: list) -> list:
-    """``routes`` without repeats (the same waypoints), in order."""
-    out = []
-    for P in routes:
-        if not any(len(P) == len(Q) and np.array_equal(P, Q) for Q in out):
-            out.append(P)
-    return out

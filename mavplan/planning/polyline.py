@@ -82,3 +82,22 @@ def same_route(a_km, b_km, tol_km: float) -> bool:
     """True when the two routes lie within ``tol_km`` of each other everywhere (their
     :func:`route_distance_km`, sampled every ``tol_km`` / 2, is at most ``tol_km``)."""
     return route_distance_km(a_km, b_km, step_km=max(tol_km / 2.0, 1e-3)) <= tol_km
+
+
+def distinct(routes: list) -> list:
+    """``routes`` without repeats (the same waypoints), in order."""
+    out = []
+    for P in routes:
+        if not any(len(P) == len(Q) and np.array_equal(P, Q) for Q in out):
+            out.append(P)
+    return out
+
+
+def distinct_lowest(routes: dict, costs: dict, tol_km: float) -> list:
+    """The keys of ``routes`` (key: polyline) whose route does not run within ``tol_km`` of one
+    of lower cost (``costs[key]``; ties by key), sorted (:func:`same_route`)."""
+    kept = []
+    for i in sorted(routes, key=lambda i: (costs[i], i)):
+        if not any(same_route(routes[i], routes[j], tol_km) for j in kept):
+            kept.append(i)
+    return sorted(kept)

@@ -189,7 +189,7 @@ def _first_crossing(P):
     return i, j, P[i] + s * (P[i + 1] - P[i])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _crossing(P):
     """(i, j, s) of the first i, then first j > i + 1, where segment i crosses segment j
     strictly inside both (at P[i] + s (P[i+1] - P[i])); (-1, -1, 0) if none. O(n^2) in one

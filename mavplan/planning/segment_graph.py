@@ -43,7 +43,7 @@ MAX_NODES = 3000
 TIE_LENGTH_WEIGHT = 1e-5
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _join_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam, cap):
     """J of the segment a -> b over the threats idx[lo:hi] plus ``lam`` per km; inf as soon as
     it exceeds ``cap``. (The closest-approach cost of survivability's ``_pair_cost``, inlined
@@ -81,7 +81,7 @@ def _join_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam,
     return J + worst_J
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _lazy_dijkstra(
     nx, ny, ptr, nbr, jlen, jedge, max_join, tptr, tidx, start, goal, tx, ty, kappa, pk, qcut, worst, lam
 ):
@@ -158,7 +158,7 @@ class SegmentGraph:
         return N[ids[::-1]].copy()
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _joins(nodes_km, edges, reach_km):
     """CSR lists (ptr, nbr) of each node's joins: the nodes within ``reach_km`` and its roadmap
     edges, with each join's length (km) and whether it is a roadmap edge; and each node's
@@ -194,7 +194,7 @@ def _joins(nodes_km, edges, reach_km):
     return ptr, nbr, jlen, jedge, longest
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _threat_lists(nodes_km, reach_km, xy_km, rcut_km):
     """CSR lists (ptr, idx) of the threats within ``reach_km[u] + rcut_km[k]`` of node u: every
     threat that can count on a join from u (no longer than reach_km[u]), in increasing order.

@@ -125,7 +125,7 @@ def _pair_cost(ax, ay, bx, by, cx, cy, kappa, pk, qcut):
     return J, f * vx * (1.0 - t), f * vy * (1.0 - t), f * vx * t, f * vy * t
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _segment_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst):
     """Cost J_i of one segment over the candidate threats idx[lo:hi], with its gradient."""
     J = 0.0
@@ -148,7 +148,7 @@ def _segment_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst):
     return J, gax, gay, gbx, gby
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, ptr, idx, worst):
     """J of each segment k (a[k] -> b[k]) over its candidates idx[ptr[k]:ptr[k+1]]; grads (n, 4)."""
     n = ax.shape[0]
@@ -170,7 +170,7 @@ def _segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, ptr, idx, worst):
 _REACH_PAD_KM = 1e-9
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _grid_segments_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, pad, x0, y0, cell, nx, ny, reach, base, cstart,
                         members, runs, worst):  # fmt: skip
     """J of each segment k (a[k] -> b[k]) over the threats the grid finds within their layer's
@@ -220,7 +220,7 @@ def _within(ax, ay, ex, ey, L2, cx, cy, r):
     return vx * vx + vy * vy <= r * r
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _grid_pairs(ax, ay, bx, by, tx, ty, rcut, margin, x0, y0, cell, nx, ny, reach, base, cstart, members, runs):
     """CSR (ptr, idx) of the threats j within rcut[j] + margin of each segment, by increasing j."""
     n = ax.shape[0]
@@ -254,7 +254,7 @@ def _grid_pairs(ax, ay, bx, by, tx, ty, rcut, margin, x0, y0, cell, nx, ny, reac
 _DIRECT_PAIRS = 8192
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _all_near_pairs(ax, ay, bx, by, tx, ty, rcut, margin):
     """(ptr, idx) of every (segment, threat) pair within rcut + margin, in (segment, threat)
     order: :func:`_near_pairs`'s test on all pairs, for small inputs."""

@@ -131,7 +131,7 @@ def _layer(xy, rcut):
     return float(lo[0]), float(lo[1]), float(cell), int(nx), int(ny), reach, cell_start, order
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def grid_runs(ax, ay, bx, by, margin, x0, y0, cell, nx, ny, reach, base, cell_start, out):
     """The runs of ``members`` holding every threat within its layer's reach plus ``margin`` of
     the segment a -> b (one run per grid column of each layer): (begin, end) rows written into
@@ -143,7 +143,7 @@ def grid_runs(ax, ay, bx, by, margin, x0, y0, cell, nx, ny, reach, base, cell_st
     return k
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def column_runs(ax, ay, bx, by, reach, x0, y0, cell, nx, ny, cell_start, out, k):
     """The runs of ``members`` (one per grid column of one layer) holding every threat within
     ``reach`` of the segment a -> b: (begin, end) rows written into ``out`` from row ``k`` on;

@@ -14,7 +14,7 @@ from ._newton import _solve_waypoint
 from ._scan import _scan_waypoint
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _rescan_batch(
     A, B, ptr, idx, caps, tx, ty, kappa, pk, qcut, worst, lam, xlo, xhi, ylo, yhi, margin, step, max_n, xtol
 ):

@@ -17,7 +17,7 @@ from ._newton import _sweep
 _PW_BLOCK = 128
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _block_sum(a, lo, n):
     """numpy's sum of a block of at most :data:`_PW_BLOCK` terms a[lo:lo + n]: a plain loop
     below 8 terms, else 8 interleaved partial sums joined pairwise, then the remainder."""
@@ -41,7 +41,7 @@ def _block_sum(a, lo, n):
     return s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _pairwise_sum(a, lo, n):
     """The sum of a[lo:lo + n] in numpy's order (its pairwise summation of a contiguous float64
     array: blocks of at most 128 terms, halved above that, the halves' sums added), so that a J
@@ -80,7 +80,7 @@ def _pairwise_sum(a, lo, n):
     return sums[0]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _total(P, seg_J, lam):
     """The path's J: its segments' J plus ``lam`` times its length (km), summed as numpy does."""
     J = _pairwise_sum(seg_J, 0, seg_J.shape[0])
@@ -93,7 +93,7 @@ def _total(P, seg_J, lam):
     return J
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _path_costs(P, tx, ty, kappa, pk, qcut, ptr, idx, worst):
     """J of each segment of the path P over its candidates idx[ptr[k]:ptr[k + 1]]: the
     arithmetic of :func:`mavplan.planning.survivability.segments_cost` with pair lists, in one
@@ -107,7 +107,7 @@ def _path_costs(P, tx, ty, kappa, pk, qcut, ptr, idx, worst):
     return J
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _local_stage(
     P, seg_J, dirty, interior, anchor, tx, ty, kappa, pk, qcut, ptr, idx, worst, lam, xlo, xhi, ylo, yhi, trust,
     xtol, max_iter, order, rel_tol, history, n_hist, max_sweeps,

@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _end_terms(ax, ay, wx, wy, tx, ty, kappa, pk, qcut, idx, lo, hi, worst):
     """J of segment a -> w over candidates, with gradient (2) and Hessian (3: xx, xy, yy) in w."""
     ex = wx - ax
@@ -91,7 +91,7 @@ def _end_terms(ax, ay, wx, wy, tx, ty, kappa, pk, qcut, idx, lo, hi, worst):
     return J, gx, gy, hxx, hxy, hyy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _local_terms(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1, lo2, hi2, worst, lam):
     """Cost of the two segments a -> w -> b (plus the length term) with its gradient and Hessian
     in w: (f, c1, c2, gx, gy, hxx, hxy, hyy); c1, c2 the segments' own J."""
@@ -121,7 +121,7 @@ def _local_terms(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo1, hi1,
     return f, c1, c2, gx, gy, hxx, hxy, hyy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _solve_waypoint(
     ax,
     ay,
@@ -259,7 +259,7 @@ def _solve_waypoint(
     return wx, wy, f, c1, c2, converged
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _waypoint_cost(P, seg_J, k, lam):
     """Cost of waypoint k's two segments as they stand: their J (seg_J) plus the length term."""
     f = seg_J[k - 1] + seg_J[k]
@@ -271,7 +271,7 @@ def _waypoint_cost(P, seg_J, k, lam):
     return f
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _sweep(
     P,
     seg_J,

@@ -13,7 +13,7 @@ from ..survivability import _pair_cost
 from ._newton import _solve_waypoint, _waypoint_cost
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _capped_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f, cap):
     """``f`` plus the cost of segment a -> b over the candidates idx[lo:hi]; stops summing as
     soon as the total exceeds ``cap`` (every term is >= 0, so the rest cannot bring it back)."""
@@ -30,7 +30,7 @@ def _capped_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f,
     return f + J
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _two_segment_cost(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam, cap):
     """Cost of a -> w -> b over the candidates idx[lo:hi] (one list for both segments), with the
     length term; a value above ``cap`` is only known to be above it."""
@@ -45,7 +45,7 @@ def _two_segment_cost(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, 
     return _capped_cost(wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f, cap)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _scan_waypoint(
     ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam, xlo, xhi, ylo, yhi, margin, step, max_n, cap
 ):
@@ -86,7 +86,7 @@ def _scan_waypoint(
     return best_x, best_y, best
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _scan_sweep(
     P,
     seg_J,
