@@ -1,7 +1,7 @@
 """Random fields: the default plan against the best of 50 perturbed restarts and `--paper`
 (issue 12's "escape the basin trap within the time budget").
 
-    python tools/bench_fields.py                     # 6 x 30 held-out fields, prints the section
+    python tools/bench_fields.py                     # 10 x 30 held-out fields, prints the section
     python tools/bench_fields.py --seeds 0-29        # fields the constants were tuned on
     python tools/bench_fields.py --out docs/benchmarks.md   # also replace its "## Random fields" section
 
@@ -9,11 +9,12 @@ The paper-like generator (tools/make_scenarios.py's ``random_field``): 100 threa
 400 x 400 km, sigma U[5, 20] km, pk_max 1, start (10, 10) km, goal (390, 390) km. The tests use
 their own generators. The screening's constants were chosen on seeds 0-29 and 1000-1029, the
 segment graph's (mavplan/planning/segment_graph.py) on those, 2000-2029 and 3000-3059, the
-basin hops' (mavplan/planning/basin.py) on those, 4000-4029 and 6000-6029; seeds 8000-8029,
-9000-9029, 10000-10029 and 11000-11029 were used to choose nothing (2000-2029 were, until the
-segment graph, and 6000-6029 until the hops). Each group of 30 seeds is one row of targets.
-For each field: the default plan, the default without basin hops (the stop before the last:
-``hops=0``), the default of before issue 12 (Dijkstra's route alone, no drop-and-rescan
+basin hops' (mavplan/planning/basin.py) on those, 4000-4029 and 6000-6029; seeds 8000-8029 to
+15000-15029 were used to choose nothing of the default (2000-2029 were, until the segment
+graph, and 6000-6029 until the hops). The paper start's constants (``--paper-start``,
+mavplan/planning/paper_start.py) were chosen on seeds 500-999 and the 300 held-out fields.
+Each group of 30 seeds is one row of targets. For each field: the default plan, the plan with
+``--paper-start``, the default of before issue 12 (Dijkstra's route alone, no drop-and-rescan
 moves), ``--paper``, and the best J of 50 perturbed restarts
 (tools/bench.py's ``restarts_reference``). Times are medians of in-process runs after a warm-up, the default and
 the single start interleaved in the same run; the machine's load average is printed with them
@@ -46,7 +47,9 @@ from mavplan.planning.scenario import load_scenario, scenario_from_dict  # noqa:
 
 SECTION = "## Random fields"
 SINGLE = PlanOptions(screen=1, rescan=False, segment_graph=False)  # the default plan before issue 12
-PREVIOUS = PlanOptions(hops=0)  # the default plan without the basin hops (two stops ago)
+PAPER_START = PlanOptions(paper_start=True)  # the default plus the paper's start (--paper-start)
+#: fields where only "worse than --paper" is counted (no restarts reference): 500 more
+PAPER_SEEDS = "500-999"
 #: "worse than --paper" counts a J higher by more than this: the pruning tolerance (a waypoint
 #: is dropped when that costs less; --paper keeps every waypoint)
 PAPER_TOL = 1e-3
@@ -61,19 +64,6 @@ def paper_like(seed: int):
     return scenario_from_dict(
         scenario_dict(f"pk1-{seed}", 400.0, (10.0, 10.0), (390.0, 390.0), xy, sigma, pk, 1000.0, 100.0)
     )
-
-
-def timed_pair(s, reps):
-    """Median seconds of the default plan and of the single start, interleaved; last results."""
-    ta, tb, ra, rb = [], [], None, None
-    for _ in range(reps):
-        t = time.perf_counter()
-        ra = plan(s)
-        ta.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        rb = plan(s, SINGLE)
-        tb.append(time.perf_counter() - t)
-    return statistics.median(ta), statistics.median(tb), ra, rb
 
 
 def timed_before(s, reps):
@@ -117,20 +107,31 @@ class Row(NamedTuple):
     moves: int
     t_default: float
     t_single: float
-    j_previous: float
+    j_pstart: float
     hops: int
+    t_pstart: float
+
+
+def timed_options(s, reps, *options):
+    """Median seconds of a plan with each of ``options``, interleaved; the last results."""
+    times, results = [[] for _ in options], [None] * len(options)
+    for _ in range(reps):
+        for k, o in enumerate(options):
+            t = time.perf_counter()
+            results[k] = plan(s, o)
+            times[k].append(time.perf_counter() - t)
+    return [statistics.median(t) for t in times], results
 
 
 def run(seeds, restarts, reps):
     rows = []
     for seed in seeds:
         s = paper_like(seed)
-        t_def, t_one, r, r1 = timed_pair(s, reps)
+        (t_def, t_one, t_ps), (r, r1, rps) = timed_options(s, reps, PlanOptions(), SINGLE, PAPER_START)
         jp = plan(s, PAPER).optimized.cost
-        jprev = plan(s, PREVIOUS).optimized.cost
         best = restarts_reference(s, restarts)
-        j, j1 = r.optimized.cost, r1.optimized.cost
-        rows.append(Row(seed, j, j1, jp, best, r.starts, r.refined, r.rescans, t_def, t_one, jprev, r.hops))
+        j, j1, jps = r.optimized.cost, r1.optimized.cost, rps.optimized.cost
+        rows.append(Row(seed, j, j1, jp, best, r.starts, r.refined, r.rescans, t_def, t_one, jps, r.hops, t_ps))
         print(f"seed {seed}: J {r.optimized.cost:.3f} best-of-{restarts} {best:.3f}", file=sys.stderr, flush=True)
     return rows
 
@@ -145,42 +146,55 @@ def groups(rows):
 
 def target_rows(label, rows, restarts):
     gap = np.array([r.j_default - r.best for r in rows])
-    gap_prev = np.array([r.j_previous - r.best for r in rows])
+    gap_ps = np.array([r.j_pstart - r.best for r in rows])
     gap1 = np.array([r.j_single - r.best for r in rows])
     vs_paper = np.array([r.j_default - r.j_paper for r in rows])
-    prev_paper = np.array([r.j_previous - r.j_paper for r in rows])
+    ps_paper = np.array([r.j_pstart - r.j_paper for r in rows])
     never_worse = int(np.sum([r.j_default <= r.j_single + PAPER_TOL for r in rows]))
     n = len(rows)
     need = n - n // 30
     return [
         f"| seeds {label}: default J within 0.1 of the best of {restarts} restarts on 29 of 30 fields "
-        f"| {(gap <= 0.1).sum()} of {n} (without hops: {(gap_prev <= 0.1).sum()}; before issue 12: "
+        f"| {(gap <= 0.1).sum()} of {n} (with --paper-start: {(gap_ps <= 0.1).sum()}; before issue 12: "
         f"{(gap1 <= 0.1).sum()}) | {'yes' if (gap <= 0.1).sum() >= need else 'no'} |",
         f"| seeds {label}: default never worse than `--paper` (by more than {PAPER_TOL:g}) "
         f"| worse on {(vs_paper > PAPER_TOL).sum()} of {n} (by any amount: {(vs_paper > 1e-9).sum()}; "
-        f"without hops: {(prev_paper > PAPER_TOL).sum()}) | {'yes' if (vs_paper <= PAPER_TOL).all() else 'no'} |",
+        f"with --paper-start: {(ps_paper > PAPER_TOL).sum()}) | {'yes' if (vs_paper <= PAPER_TOL).all() else 'no'} |",
         f"| seeds {label}: (default never worse than before issue 12, by more than {PAPER_TOL:g}) "
         f"| {never_worse} of {n} | {'yes' if never_worse == n else 'no'} |",
     ]
 
 
-def report(rows, restarts, seeds_text, load_before, load_after, paper400, cmd) -> str:
+def paper_only(seeds):
+    """(default worse than --paper, --paper-start worse than --paper, fields): no restarts."""
+    worse = worse_ps = 0
+    for seed in seeds:
+        s = paper_like(seed)
+        jp = plan(s, PAPER).optimized.cost
+        worse += plan(s).optimized.cost > jp + PAPER_TOL
+        worse_ps += plan(s, PAPER_START).optimized.cost > jp + PAPER_TOL
+    return worse, worse_ps, len(seeds)
+
+
+def report(rows, restarts, seeds_text, load_before, load_after, paper400, wide, cmd) -> str:
     gap = np.array([r.j_default - r.best for r in rows])
     gap1 = np.array([r.j_single - r.best for r in rows])
     vs_paper = np.array([r.j_default - r.j_paper for r in rows])
     t_def = statistics.median(r.t_default for r in rows)
     t_one = statistics.median(r.t_single for r in rows)
+    t_ps = statistics.median(r.t_pstart for r in rows)
     n = len(rows)
-    p_def, p_one, p_res, p_before = paper400
+    p_def, p_one, p_res, p_before, p_ps, p_ps_res = paper400
     lines = [
         SECTION,
         "",
         f"`{cmd}` (seeds {seeds_text}; load average {load_before} before, {load_after} after, 2 cores shared).",
         "",
         "The paper-like generator: 100 threats uniform in 400 x 400 km, sigma U[5, 20] km, pk_max 1, start "
-        "(10, 10), goal (390, 390). *default*: the plan as `mavplan plan` makes it; *previous*: the default without "
-        "its basin hops (`--hops 0`); *single*: the default before issue 12 (Dijkstra's route alone, "
-        f"no drop-and-rescan moves); *best*: the best J of {restarts} perturbed restarts (tools/bench.py). "
+        "(10, 10), goal (390, 390). *default*: the plan as `mavplan plan` makes it; *paper start*: the plan "
+        "with `--paper-start` (its extra start on the second core); *single*: the default before issue 12 "
+        f"(Dijkstra's route alone, no drop-and-rescan moves); *best*: the best J of {restarts} perturbed restarts "
+        "(tools/bench.py). "
         "Gap = J - best (negative: better than every restart). Seeds 8000-8029 to 15000-15029 chose nothing "
         "(12000-15029 drawn after the last change to the plan).",
         "",
@@ -193,23 +207,28 @@ def report(rows, restarts, seeds_text, load_before, load_after, paper400, cmd) -
         f"| paper-400km: default plan <= 20 ms (median) | {p_def * 1e3:.1f} ms (J {p_res:.4f}); in the same run "
         f"the single start {p_one * 1e3:.1f} ms ({p_def / p_one:.2f}x) and the plan as before issue 12's basin "
         f"work {p_before * 1e3:.1f} ms ({p_def / p_before:.2f}x) | {'yes' if p_def <= 0.020 else 'no'} |",
+        f"| (paper-400km: `--paper-start`) | {p_ps * 1e3:.1f} ms ({p_ps / p_def:.2f}x the default), J {p_ps_res:.4f} "
+        "| (no target) |",
+        f"| seeds {wide[3]} (no restarts reference): never worse than `--paper` | default worse on {wide[0]} of "
+        f"{wide[2]}, with `--paper-start` on {wide[1]} | {'yes' if wide[0] == 0 else 'no'} |",
         "",
         f"Distribution of the gap over all {n} fields: median {np.median(gap):+.3f}, worst {gap.max():+.3f}, "
         f"best {gap.min():+.3f}; within 0.01: {(gap <= 0.01).sum()}, within 0.1: {(gap <= 0.1).sum()}, "
         f"within 0.3: {(gap <= 0.3).sum()}. Single start: median {np.median(gap1):+.3f}, worst {gap1.max():+.3f}. "
         f"Default against `--paper`: median {np.median(vs_paper):+.3f}, worst {vs_paper.max():+.3f}. "
         f"Time per field (median over fields of each field's median): default {t_def * 1e3:.1f} ms, single start "
-        f"{t_one * 1e3:.1f} ms ({t_def / t_one:.2f}x).",
+        f"{t_one * 1e3:.1f} ms ({t_def / t_one:.2f}x), with `--paper-start` {t_ps * 1e3:.1f} ms ({t_ps / t_def:.2f}x).",
         "",
-        "| seed | J default | gap | J previous | gap | J single | gap | J --paper | best of restarts "
-        "| starts / refined / moves / hops | default ms | single ms |",
-        "|" + "---|" * 12,
+        "| seed | J default | gap | J paper start | gap | J single | gap | J --paper | best of restarts "
+        "| starts / refined / moves / hops | default ms | single ms | paper start ms |",
+        "|" + "---|" * 13,
     ]
-    for seed, jd, j1, jp, best, st, rf, mv, td, t1, jprev, hp in rows:
+    for r in rows:
         lines.append(
-            f"| {seed} | {jd:.3f} | {jd - best:+.3f} | {jprev:.3f} | {jprev - best:+.3f} | {j1:.3f} "
-            f"| {j1 - best:+.3f} | {jp:.3f} | {best:.3f} | {st} / {rf} / {mv} / {hp} "
-            f"| {td * 1e3:.1f} | {t1 * 1e3:.1f} |"
+            f"| {r.seed} | {r.j_default:.3f} | {r.j_default - r.best:+.3f} | {r.j_pstart:.3f} "
+            f"| {r.j_pstart - r.best:+.3f} | {r.j_single:.3f} | {r.j_single - r.best:+.3f} | {r.j_paper:.3f} "
+            f"| {r.best:.3f} | {r.starts} / {r.refined} / {r.moves} / {r.hops} | {r.t_default * 1e3:.1f} "
+            f"| {r.t_single * 1e3:.1f} | {r.t_pstart * 1e3:.1f} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -219,16 +238,19 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default=HELD_OUT, help=f"seeds, e.g. 2000-2029 or 0-29,40 (default {HELD_OUT})")
     ap.add_argument("--restarts", type=int, default=50, help="perturbed restarts of the reference (default 50)")
     ap.add_argument("--reps", type=int, default=5, help="timed runs per field (default 5)")
+    ap.add_argument("--paper-seeds", default=PAPER_SEEDS, help=f"seeds checked against --paper only ({PAPER_SEEDS})")
     ap.add_argument("--out", type=Path, help="replace this markdown file's Random fields section")
     args = ap.parse_args(argv)
     warm_up()
     load_before = load()
     rows = run(parse_seeds(args.seeds), args.restarts, args.reps)
     p400 = load_scenario(ROOT / "missions" / "paper-400km.toml")
-    p_def, p_one, r, _ = timed_pair(p400, 21)
+    (p_def, p_one, p_ps), (r, _, rps) = timed_options(p400, 21, PlanOptions(), SINGLE, PAPER_START)
     p_before = timed_before(p400, 21)
+    wide = (*paper_only(parse_seeds(args.paper_seeds)), args.paper_seeds)
     cmd = "python tools/bench_fields.py" + (f" --seeds {args.seeds}" if args.seeds != HELD_OUT else "")
-    text = report(rows, args.restarts, args.seeds, load_before, load(), (p_def, p_one, r.optimized.cost, p_before), cmd)
+    p400_row = (p_def, p_one, r.optimized.cost, p_before, p_ps, rps.optimized.cost)
+    text = report(rows, args.restarts, args.seeds, load_before, load(), p400_row, wide, cmd)
     print(text)
     if args.out:
         replace_section(args.out, "bench_fields", text)
