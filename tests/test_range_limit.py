@@ -56,6 +56,24 @@ def test_a_plan_is_never_longer_than_its_limit(seed):
             assert len(tried) == 1  # the plan within the limit is the plan
 
 
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("seed", range(20, 26))
+def test_a_range_plan_is_no_worse_than_a_full_plan_from_dijkstras_route_at_its_weight(seed):
+    # the search's plans start from the segment graph's routes without moves; its last step is
+    # a full plan (drop-and-rescan moves) from Dijkstra's route at the weight of the best route
+    # within the limit, which the answer, the best route met within it, is never worse than
+    s = field(seed)
+    limit = 1.15 * direct_km(s)
+    r, tried = plan_within(planner(s), limit)
+    assert r.optimized.length_km <= limit + 1e-9
+    if r.length_weight > 0:  # (the limit was binding: a search was made)
+        assert any(t.full and t.length_weight == r.length_weight for t in tried)
+        full = planner(s).plan(r.length_weight, hops=0, screen=1, segment_graph=False)
+        assert full.starts == 1  # Dijkstra's route alone
+        if full.optimized.length_km <= limit:
+            assert r.optimized.survivability >= full.optimized.survivability * (1 - 1e-9)
+
+
 def test_a_limit_the_plan_meets_changes_nothing():
     s = field(3)
     free = plan(s)

@@ -219,13 +219,13 @@ class RoutePlanner:
             self._segments = SegmentGraph(self.roadmap, self.field, self.lo, self.hi, self.worst)
         return distinct([self._segments.route(length_weight, reach=reach) for reach in reaches])
 
-    def _starts(self, lam: float, screen: int | None, graph_only: bool = False) -> tuple[list, int]:
+    def _starts(self, lam: float, screen: int | None, graph_only: bool = False, graph: bool = True) -> tuple[list, int]:
         """The step 1 routes of a plan and how many of them are planned through: the segment
         graph's route (when there is one), the first ``starts`` of Dijkstra's (Dijkstra's
         first), then the screened ones, then the shortest route. ``graph_only``: the segment
-        graph's routes alone (Dijkstra's when there are none)."""
+        graph's routes alone (Dijkstra's when there are none); ``graph=False``: none of them."""
         o = self.opts
-        head = self.segment_routes(lam, GRAPH_ONLY_STARTS if graph_only else SEGMENT_STARTS)
+        head = self.segment_routes(lam, GRAPH_ONLY_STARTS if graph_only else SEGMENT_STARTS) if graph else []
         if screen is None:
             screen = 1 if head else DEFAULT_SCREEN
         # (with the paper's length edge costs, Dijkstra's route alone, as before issue 12)
@@ -269,12 +269,13 @@ class RoutePlanner:
         graph_only: bool = False,
         hops: int | None = None,
         paper_start: bool | None = None,
+        segment_graph: bool = True,
     ) -> PlanResult:
         """One plan with ``length_weight`` (default: the options'); ``start_path_km``: step 2
         starts from that route instead of Dijkstra's (a warm start: no screening, no moves);
         ``search``, ``screen``, ``rescan``, ``hops``, ``paper_start``: instead of the options' (a
         range limit's search makes cheaper plans); ``graph_only``: only the segment graph's
-        routes (Dijkstra's when there are none).
+        routes (Dijkstra's when there are none); ``segment_graph=False``: none of them.
 
         Without ``start_path_km``, the segment graph's route
         (:mod:`~mavplan.planning.segment_graph`, when the options have it and the roadmap is
@@ -313,7 +314,8 @@ class RoutePlanner:
         if start_path_km is not None:
             routes, n_full = [np.asarray(start_path_km, dtype=float)], 1
         else:
-            routes, n_full = self._starts(lam, opts.screen if screen is None else int(screen), graph_only)
+            screen = opts.screen if screen is None else int(screen)
+            routes, n_full = self._starts(lam, screen, graph_only, segment_graph)
         t1 = time.perf_counter()
         screened = opts.method == "vvco" and opts.prune and len(routes) > n_full
         firsts = [None] * len(routes)

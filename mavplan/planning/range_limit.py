@@ -14,9 +14,10 @@ lower S. The plan is a Lagrangian relaxation of "maximise S subject to length <=
    often stays in a better family than Dijkstra's route at that weight;
 4. every route over the limit is also drawn in to it (:func:`shrink_to`, same side of every
    threat), so that a detour too long for the range still gives one that goes round;
-5. the best route within the limit is polished by a full plan at its weight, then gets the
-   default plan's basin hops (:func:`~mavplan.planning.basin.basin_hop`), each route they take
-   within the limit.
+5. at the weight of the best route within the limit, a full plan from Dijkstra's route (its
+   drop-and-rescan moves; the search's plans have the segment graph's routes alone, without
+   moves), then the default plan's basin hops (:func:`~mavplan.planning.basin.basin_hop`) on
+   the best route within, each route they take within the limit.
 
 Every plan met is kept; the answer is the most survivable one within the limit, never one over
 it. The straight line from start to goal is within any limit not below its length, so there is
@@ -167,9 +168,12 @@ def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "rou
                     w_hi = w
                 else:
                     w_lo, path = w, P
-        if within:  # (c) the best route within, polished by a full plan at its weight
+        if within:  # (c) at the best route's weight, a full plan from Dijkstra's route with its moves
+            # (on 200 random fields, seeds 7000-7199, J within 0.1 of the 40-weight sweep at 1.3x
+            # on 200 instead of 199 and at 1.1x on 197 instead of 195, for some 7 ms; the
+            # previous step, step 2 warm-started from the best route, finds no route this does not)
             _, _, w, ev, _ = max(within, key=lambda b: b[:2])
-            r = planner.plan(w, name=name, start_path_km=ev.waypoints_km)
+            r = planner.plan(w, name=name, hops=0, screen=1, segment_graph=False)
             note(w, r.optimized.waypoints_km, r, True)
             # (d) the options' basin hops on the best route within, each route taken within
             _, _, w, ev, _ = max(within, key=lambda b: b[:2])
