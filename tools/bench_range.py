@@ -135,7 +135,7 @@ def fields_table(n: int) -> tuple[str, dict]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=7, help="runs per timing (median), default 7")
-    ap.add_argument("--fields", type=int, default=100, help="random fields, default 100")
+    ap.add_argument("--fields", type=int, default=200, help="random fields (seeds 7000 on), default 200")
     ap.add_argument("--out", type=Path, help="write the tables into this markdown file's bench_range section")
     args = ap.parse_args(argv)
     warm_up()

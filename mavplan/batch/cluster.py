@@ -46,15 +46,20 @@ def open_client(scheduler: str | None = None, workers: int | None = None):
             from ..errors import MavplanError
 
             raise MavplanError(f"no Dask scheduler at {scheduler}: {e}") from None
+    import dask
+
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
+    # no dashboard, so the workers' statistical profiler (a thread sampling the running task's
+    # stack every 10 ms) is seen by no one: off, its share of each plan with it
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
     return Client(cluster), cluster
 
 
