@@ -15,12 +15,14 @@ import threading
 
 
 class _Done:
-    """A value made at once, read as a call's :meth:`result`."""
+    """A call made at once: :meth:`result` gives its value, or raises its error, as a thread's."""
 
-    def __init__(self, value):
-        self._value = value
+    def __init__(self, value=None, error=None):
+        self._value, self._error = value, error
 
     def result(self):
+        if self._error is not None:
+            raise self._error
         return self._value
 
 
@@ -63,15 +65,5 @@ def beside(fn, *args, **kw):
         try:
             return _Done(fn(*args, **kw))
         except Exception as e:
-            return _Raised(e)
+            return _Done(error=e)
     return _Running(fn, args, kw)
-
-
-class _Raised:
-    """An error of a call made at once, raised by :meth:`result` (as a thread's would be)."""
-
-    def __init__(self, error):
-        self._error = error
-
-    def result(self):
-        raise self._error
