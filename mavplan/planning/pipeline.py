@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
+from functools import cached_property
 
 import numpy as np
 
@@ -126,8 +127,7 @@ class RoutePlanner:
         rm = self.roadmap
         a, b = rm.nodes_km[rm.edges[:, 0]], rm.nodes_km[rm.edges[:, 1]]
         self.edge_length_km = np.hypot(*(b - a).T)
-        # the paper's start for the options' plan, begun at once on a second core (it needs the
-        # roadmap alone); the first plan with the options' weight, hops and search takes it
+        # the paper's start, begun at once (it needs the roadmap alone) for the first plan to take
         self._paper = None
         if self.opts.paper_start and self.opts.max_length_km is None:
             key = (float(self.opts.length_weight), self.opts.hops, self.opts.search)
@@ -136,7 +136,6 @@ class RoutePlanner:
         self.edge_exposure = edge_costs(rm, field, "exposure", self.worst, length_weight=0.0) if exposure else None
         self.roadmap_s = time.perf_counter() - t0
         self._charged = False  # the roadmap's time is reported with the first plan
-        self._graph = None  # the roadmap's graph for several step 1 routes, built when first needed
         # the segment graph (its route planned through beside Dijkstra's), built when first needed
         self._segments = None
         self.has_segment_graph = bool(self.opts.segment_graph) and len(rm.nodes_km) <= MAX_NODES  # (exposure only)
@@ -153,20 +152,14 @@ class RoutePlanner:
     def refine(self, path_km, length_weight: float, search: str = "nearest") -> np.ndarray:
         """VVCO alone from ``path_km`` with ``length_weight``: a warm start, for following a
         route as the weight changes (no Dijkstra, no pruning)."""
-        o = self.opts
-        return vvco(
-            path_km, self.field, self.lo, self.hi, worst=self.worst, length_weight=float(length_weight),
-            rel_tol=o.rel_tol, search=search,
-        ).path_km  # fmt: skip
+        return vvco(path_km, self.field, self.lo, self.hi, worst=self.worst, length_weight=float(length_weight),
+                    rel_tol=self.opts.rel_tol, search=search).path_km  # fmt: skip
 
     def _first_stage(self, initial_path, lam: float, max_sweeps: int = 200):
         """VVCO's first stage before pruning ("nearest"), at most ``max_sweeps`` sweeps (the
         screening of starts makes :data:`SCREEN_SWEEPS`)."""
-        o = self.opts
-        return vvco(
-            initial_path, self.field, self.lo, self.hi, worst=self.worst, length_weight=lam, rel_tol=o.rel_tol,
-            max_sweeps=max_sweeps,
-        )  # fmt: skip
+        return vvco(initial_path, self.field, self.lo, self.hi, worst=self.worst, length_weight=lam,
+                    rel_tol=self.opts.rel_tol, max_sweeps=max_sweeps)  # fmt: skip
 
     def _optimise(self, initial_path, lam: float, search: str, first_stage=None):
         """Step 2 and pruning from one step 1 route, before the pruned route's polish
@@ -235,9 +228,7 @@ class RoutePlanner:
         if k == 1 or graph_only:
             routes = [self.step1(lam)]
         else:
-            if self._graph is None:
-                self._graph = RouteGraph(self.roadmap)
-            routes = self._graph.diverse_routes(self._step1_weights(lam), k)
+            routes = self._route_graph.diverse_routes(self._step1_weights(lam), k)
             if screen > 1:
                 routes.append(self.shortest_route())
         routes = distinct(head + routes)
@@ -246,17 +237,18 @@ class RoutePlanner:
 
     def _paper_start(self, length_weight: float, hops: int, search: str):
         """:func:`~mavplan.planning.paper_start.paper_start_plan` for this plan."""
-        o = self.opts
-        return paper_start_plan(
-            self.roadmap, self.edge_length_km, self.field, self.lo, self.hi, worst=self.worst,
-            length_weight=length_weight, rel_tol=o.rel_tol, prune_tol=o.prune_tol, hops=hops, search=search,
-        )  # fmt: skip
+        kw = dict(worst=self.worst, rel_tol=self.opts.rel_tol, prune_tol=self.opts.prune_tol)
+        return paper_start_plan(self.roadmap, self.edge_length_km, self.field, self.lo, self.hi,
+                                length_weight=length_weight, hops=hops, search=search, **kw)  # fmt: skip
+
+    @cached_property
+    def _route_graph(self) -> RouteGraph:
+        """The roadmap's graph for several step 1 routes, built when first needed."""
+        return RouteGraph(self.roadmap)
 
     def shortest_route(self) -> np.ndarray:
         """The roadmap's shortest route (km): the paper's step 1 (its ``length`` edge cost)."""
-        if self._graph is None:
-            self._graph = RouteGraph(self.roadmap)
-        return self.roadmap.nodes_km[self._graph.route_nodes(self.edge_length_km)]
+        return self.roadmap.nodes_km[self._route_graph.route_nodes(self.edge_length_km)]
 
     def plan(
         self,
@@ -292,11 +284,10 @@ class RoutePlanner:
         (:func:`~mavplan.planning.basin.basin_hop`) and a polish, taken likewise. With
         ``paper_start`` (and the moves) the paper's start and its hops are planned too, on a
         second core (:mod:`~mavplan.planning.paper_start`), and kept when they end lower.
-        The lowest J is kept, so the plan is not worse than Dijkstra's route alone but for a
-        route left out beside a lower one (on 150 paper-like fields: worse on 1, by 0.003, and
-        on 17 by less than 1e-5). ``starts`` in the result: the step 1 routes tried; ``refined``:
-        how many of them were planned through; ``rescans``: the moves taken on the route kept;
-        ``hops``: the basin hops taken on it."""
+        The lowest J is kept: not worse than Dijkstra's route alone but for a route left out
+        beside a lower one (150 paper-like fields: worse on 1, by 0.003). In the result
+        ``starts``: the step 1 routes tried; ``refined``: those planned through; ``rescans``,
+        ``hops``: the moves and the basin hops taken on the route kept."""
         opts = self.opts
         search = opts.search if search is None else search
         lam = float(opts.length_weight if length_weight is None else length_weight)
