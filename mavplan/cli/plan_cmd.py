@@ -85,7 +85,7 @@ def register(sub) -> None:
         action="store_true",
         help="plan the paper's start too (the shortest Voronoi route, every waypoint given a coarse global "
         "scan, then pruned and hopped) on a second core, and keep the best: on 800 random fields never worse "
-        "than --paper (the default: on 13), for some 12 ms more CPU a plan (none with --paper or --no-prune)",
+        "than --paper (the default: on 13), for some 11 ms more CPU a plan (none with --paper or --no-prune)",
     )
     p.add_argument(
         "--robust",

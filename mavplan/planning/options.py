@@ -54,7 +54,7 @@ class PlanOptions:
     nodes priced by their exact J; default on, off with ``paper`` or the ``length`` edge cost).
     ``paper_start``: plan the paper's start too, the roadmap's shortest route, optimised by
     VVCO with a coarse global scan on all its waypoints, pruned and hopped, on a second core
-    (:mod:`mavplan.planning.paper_start`; default off: some 12 ms more CPU on paper-400km; only
+    (:mod:`mavplan.planning.paper_start`; default off: some 11 ms more CPU on paper-400km; only
     where there are moves, as ``hops``). ``screen`` left None:
     :data:`DEFAULT_SCREEN` when there is no segment-graph route, else 1."""
 
