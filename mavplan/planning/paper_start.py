@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from .basin import HOP_MAX_THREATS, escape_hops
 from .prune import prune
-from .roadmap import RouteGraph
+from .roadmap import shortest_route
 from .survivability import ThreatField, path_cost
 from .vvco import vvco
 
@@ -63,12 +63,13 @@ def paper_start_plan(
     roadmap, edge_length_km, field: ThreatField, lower_km, upper_km, *, worst, length_weight, rel_tol, prune_tol,
     hops, search,
 ):  # fmt: skip
-    """The paper's start as a plan makes it: the roadmap's shortest route (by ``edge_length_km``,
-    on a graph of its own, so that it is safe beside a plan on another thread),
+    """The paper's start as a plan makes it: the roadmap's shortest route
+    (:func:`~mavplan.planning.roadmap.shortest_route` by ``edge_length_km``, on a graph of its
+    own, so that it is safe beside a plan on another thread),
     :func:`paper_start_route` on it, then ``hops`` basin hops
     (:func:`mavplan.planning.basin.escape_hops`, polished with ``search``): (route,
     (J, path, sweeps, history, pruned, hops)), or (route, None) on a route or field too large."""
-    path0 = roadmap.nodes_km[RouteGraph(roadmap).route_nodes(edge_length_km)]
+    path0 = shortest_route(roadmap, edge_length_km)
     kw = dict(worst=worst, length_weight=float(length_weight), rel_tol=rel_tol)
     got = paper_start_route(path0, field, lower_km, upper_km, prune_tol=prune_tol, **kw)
     if got is None:

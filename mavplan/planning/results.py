@@ -10,6 +10,7 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
+from .polyline import length_km
 from .roadmap import Roadmap
 from .survivability import ThreatField, path_segment_costs
 
@@ -27,14 +28,13 @@ class RouteEval:
     def of(cls, path_km, field: ThreatField, worst: bool, length_weight: float = 0.0) -> RouteEval:
         P = np.asarray(path_km, dtype=float).reshape(-1, 2)
         J = path_segment_costs(P, field, worst)
-        cost = float(J.sum())  # path_cost's sum, without evaluating the segments again
-        if length_weight:
-            cost += length_weight * float(np.hypot(*np.diff(P, axis=0).T).sum())
-        return cls(P, float(np.exp(-J.sum())), np.exp(-J), cost)
+        S = float(J.sum())  # path_cost's sums, without evaluating the segments again
+        cost = S + length_weight * length_km(P) if length_weight else S
+        return cls(P, float(np.exp(-S)), np.exp(-J), cost)
 
     @property
     def length_km(self) -> float:
-        return float(np.hypot(*np.diff(self.waypoints_km, axis=0).T).sum())
+        return length_km(self.waypoints_km)
 
     def to_dict(self) -> dict:
         return {
