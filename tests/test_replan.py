@@ -451,6 +451,11 @@ def test_bad_threats_are_rejected_with_the_field_and_a_flood_does_not_starve_the
         la, lo = e7(29.0, 1.0)
         for i in range(5000):  # one sender floods updates of one far threat
             tx.mav.threat_send(0, 0, 0, 93, 2, la, lo, 200.0 + i % 50, 0.3)
+            # a breath every 100 (some 50 ms in all), so that the link's reader thread gets the GIL
+            # before the socket's buffer fills: without it how many the kernel kept was up to the
+            # scheduler (one CI run read 980 of the 5000; the assertion below needs over 1000)
+            if i % 100 == 99:
+                time.sleep(0.001)
         quiet, last = 0, -1
         for _ in range(400):  # until the flood has been read (the kernel may drop some of it)
             rp.step()
