@@ -58,15 +58,17 @@ def _segment_costs(P, field, worst, lam):
 def _move_rows(n: int, max_drop: int, insert: bool) -> np.ndarray:
     """The moves on a path of n points as rows (k0, k1, j, a, b): waypoints k0..k1 - 1 dropped
     (none when k0 == k1), the point j re-placed (j == -1: a new point inserted after a), a and b
-    its neighbours once the others are gone; the segments a .. b - 1 are replaced by a -> w -> b."""
+    its neighbours once the others are gone; the segments a .. b - 1 are replaced by a -> w -> b.
+
+    A move is its neighbours a and b alone: the route after it is P[:a + 1], w, P[b:], whichever
+    waypoint between them is said to be re-placed, and w is the best point between a and b. So
+    each pair (a, b) is one row, the waypoint after the dropped run re-placed (re-placing the one
+    before it gave the same routes at twice the cost)."""
     rows = []
     for d in range(1, max_drop + 1):
-        for k0 in range(1, n - d):
-            k1 = k0 + d  # dropped: k0 .. k1 - 1, all interior
-            if k0 - 1 >= 1:
-                rows.append((k0, k1, k0 - 1, k0 - 2, k1))
-            if k1 <= n - 2:
-                rows.append((k0, k1, k1, k0 - 1, k1 + 1))
+        for k0 in range(1, n - d - 1):
+            k1 = k0 + d  # dropped: k0 .. k1 - 1, all interior; k1 re-placed between k0 - 1 and k1 + 1
+            rows.append((k0, k1, k1, k0 - 1, k1 + 1))
     if insert:
         rows += [(i + 1, i + 1, -1, i, i + 1) for i in range(n - 1)]
     return np.array(rows, dtype=np.int64).reshape(-1, 5)
