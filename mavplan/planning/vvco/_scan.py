@@ -9,18 +9,38 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..survivability import _pair_cost
 from ._newton import _solve_waypoint, _waypoint_cost
 
 
 @numba.njit(cache=True, nogil=True)
-def _capped_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f, cap):
-    """``f`` plus the cost of segment a -> b over the candidates idx[lo:hi]; stops summing as
-    soon as the total exceeds ``cap`` (every term is >= 0, so the rest cannot bring it back)."""
+def _capped_cost(ax, ay, bx, by, cx, cy, ck, cp, cq, worst, f, cap):
+    """``f`` plus the cost of segment a -> b over the candidates gathered in cx .. cq (their
+    sites, kappa, pk_max and qcut, contiguous); stops summing as soon as the total exceeds
+    ``cap`` (every term is >= 0, so the rest cannot bring it back). The arithmetic of
+    survivability's ``_pair_cost``, to the bit, with the segment's terms out of the loop."""
+    ex = bx - ax
+    ey = by - ay
+    L2 = ex * ex + ey * ey
     J = 0.0
-    for m in range(lo, hi):
-        j = idx[m]
-        c = _pair_cost(ax, ay, bx, by, tx[j], ty[j], kappa[j], pk[j], qcut[j])[0]
+    for m in range(cx.shape[0]):
+        rx = cx[m] - ax
+        ry = cy[m] - ay
+        t = 0.0
+        if L2 > 0.0:
+            t = (rx * ex + ry * ey) / L2
+            if t < 0.0:
+                t = 0.0
+            elif t > 1.0:
+                t = 1.0
+        vx = rx - t * ex
+        vy = ry - t * ey
+        q = ck[m] * (vx * vx + vy * vy)
+        if q > cq[m]:
+            continue
+        u = cp[m] * np.exp(-q)
+        if u > 1.0 - 1e-12:
+            u = 1.0 - 1e-12
+        c = -np.log1p(-u)
         if worst:
             J = max(J, c)
         else:
@@ -31,18 +51,18 @@ def _capped_cost(ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f,
 
 
 @numba.njit(cache=True, nogil=True)
-def _two_segment_cost(ax, ay, wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam, cap):
-    """Cost of a -> w -> b over the candidates idx[lo:hi] (one list for both segments), with the
+def _two_segment_cost(ax, ay, wx, wy, bx, by, cx, cy, ck, cp, cq, worst, lam, cap):
+    """Cost of a -> w -> b over the gathered candidates (one list for both segments), with the
     length term; a value above ``cap`` is only known to be above it."""
     f = 0.0
     if lam > 0.0:
         f = lam * (np.hypot(wx - ax, wy - ay) + np.hypot(bx - wx, by - wy))
     if f > cap:
         return f
-    f = _capped_cost(ax, ay, wx, wy, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f, cap)
+    f = _capped_cost(ax, ay, wx, wy, cx, cy, ck, cp, cq, worst, f, cap)
     if f > cap:
         return f
-    return _capped_cost(wx, wy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, f, cap)
+    return _capped_cost(wx, wy, bx, by, cx, cy, ck, cp, cq, worst, f, cap)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -51,7 +71,8 @@ def _scan_waypoint(
 ):
     """The best point below ``cap`` of a grid (spacing about ``step``, at most ``max_n`` per
     axis) over the points within ``margin`` of the segment a -> b and inside the box:
-    (x, y, cost); cost inf when no point is below ``cap``."""
+    (x, y, cost); cost inf when no point is below ``cap``. The candidates idx[lo:hi] are
+    gathered once, contiguous, for all the grid's points."""
     x0 = max(min(ax, bx) - margin, xlo)
     x1 = min(max(ax, bx) + margin, xhi)
     y0 = max(min(ay, by) - margin, ylo)
@@ -59,6 +80,19 @@ def _scan_waypoint(
     # (counts in floats first: a tiny step must not overflow the integer)
     nx = int(min(float(max_n), np.ceil(max(x1 - x0, 0.0) / step) + 1.0))
     ny = int(min(float(max_n), np.ceil(max(y1 - y0, 0.0) / step) + 1.0))
+    n = hi - lo
+    cx = np.empty(n)
+    cy = np.empty(n)
+    ck = np.empty(n)
+    cp = np.empty(n)
+    cq = np.empty(n)
+    for m in range(n):
+        j = idx[lo + m]
+        cx[m] = tx[j]
+        cy[m] = ty[j]
+        ck[m] = kappa[j]
+        cp[m] = pk[j]
+        cq[m] = qcut[j]
     ex = bx - ax
     ey = by - ay
     L2 = ex * ex + ey * ey
@@ -75,7 +109,7 @@ def _scan_waypoint(
                 t = min(1.0, max(0.0, ((gx - ax) * ex + (gy - ay) * ey) / L2))
             if np.hypot(gx - ax - t * ex, gy - ay - t * ey) > margin:
                 continue
-            f = _two_segment_cost(ax, ay, gx, gy, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam, best)
+            f = _two_segment_cost(ax, ay, gx, gy, bx, by, cx, cy, ck, cp, cq, worst, lam, best)
             if f < best:
                 best = f
                 best_x = gx
