@@ -66,13 +66,34 @@ def _two_segment_cost(ax, ay, wx, wy, bx, by, cx, cy, ck, cp, cq, worst, lam, ca
 
 
 @numba.njit(cache=True, nogil=True)
+def _gathered(tx, ty, kappa, pk, qcut, idx, lo, order):
+    """The candidates idx[lo + order[m]] as contiguous arrays (sites, kappa, pk_max, qcut)."""
+    n = order.shape[0]
+    cx = np.empty(n)
+    cy = np.empty(n)
+    ck = np.empty(n)
+    cp = np.empty(n)
+    cq = np.empty(n)
+    for m in range(n):
+        j = idx[lo + order[m]]
+        cx[m] = tx[j]
+        cy[m] = ty[j]
+        ck[m] = kappa[j]
+        cp[m] = pk[j]
+        cq[m] = qcut[j]
+    return cx, cy, ck, cp, cq
+
+
+@numba.njit(cache=True, nogil=True)
 def _scan_waypoint(
     ax, ay, bx, by, tx, ty, kappa, pk, qcut, idx, lo, hi, worst, lam, xlo, xhi, ylo, yhi, margin, step, max_n, cap
 ):
     """The best point below ``cap`` of a grid (spacing about ``step``, at most ``max_n`` per
     axis) over the points within ``margin`` of the segment a -> b and inside the box:
     (x, y, cost); cost inf when no point is below ``cap``. The candidates idx[lo:hi] are
-    gathered once, contiguous, for all the grid's points."""
+    gathered once, contiguous, for all the grid's points. A point is costed in index order (the
+    sums of the other kernels) only once it is below the best in a costliest-first order: the
+    same points and costs (but for ties to the last bit), at half the terms a point."""
     x0 = max(min(ax, bx) - margin, xlo)
     x1 = min(max(ax, bx) + margin, xhi)
     y0 = max(min(ay, by) - margin, ylo)
@@ -80,22 +101,25 @@ def _scan_waypoint(
     # (counts in floats first: a tiny step must not overflow the integer)
     nx = int(min(float(max_n), np.ceil(max(x1 - x0, 0.0) / step) + 1.0))
     ny = int(min(float(max_n), np.ceil(max(y1 - y0, 0.0) / step) + 1.0))
-    n = hi - lo
-    cx = np.empty(n)
-    cy = np.empty(n)
-    ck = np.empty(n)
-    cp = np.empty(n)
-    cq = np.empty(n)
-    for m in range(n):
-        j = idx[lo + m]
-        cx[m] = tx[j]
-        cy[m] = ty[j]
-        ck[m] = kappa[j]
-        cp[m] = pk[j]
-        cq[m] = qcut[j]
     ex = bx - ax
     ey = by - ay
     L2 = ex * ex + ey * ey
+    # the candidates in index order (exact sums), and again likeliest-to-cost-most first (the
+    # early exit's sums): by kappa d^2 - ln pk about the segment a -> b, the grid's middle
+    n = hi - lo
+    key = np.empty(n)
+    for m in range(n):
+        j = idx[lo + m]
+        rx = tx[j] - ax
+        ry = ty[j] - ay
+        t = 0.0
+        if L2 > 0.0:
+            t = min(1.0, max(0.0, (rx * ex + ry * ey) / L2))
+        vx = rx - t * ex
+        vy = ry - t * ey
+        key[m] = kappa[j] * (vx * vx + vy * vy) - np.log(max(pk[j], 1e-300))
+    cx, cy, ck, cp, cq = _gathered(tx, ty, kappa, pk, qcut, idx, lo, np.arange(n))
+    ox, oy, ok, op, oq = _gathered(tx, ty, kappa, pk, qcut, idx, lo, np.argsort(key))
     best_x = ax
     best_y = ay
     best = cap
@@ -109,6 +133,11 @@ def _scan_waypoint(
                 t = min(1.0, max(0.0, ((gx - ax) * ex + (gy - ay) * ey) / L2))
             if np.hypot(gx - ax - t * ex, gy - ay - t * ey) > margin:
                 continue
+            # most points are above the best: the big terms first find that after a few
+            f = _two_segment_cost(ax, ay, gx, gy, bx, by, ox, oy, ok, op, oq, worst, lam, best)
+            if not f < best:
+                continue
+            # below it (in that order's rounding): the cost summed in index order, as ever
             f = _two_segment_cost(ax, ay, gx, gy, bx, by, cx, cy, ck, cp, cq, worst, lam, best)
             if f < best:
                 best = f
