@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
@@ -243,26 +244,37 @@ def _group_rows(key):
 
 
 def _clip_segments(a, b, lo, hi):
-    """Liang-Barsky clip of segments a[k]-b[k] to the box, vectorised: (a', b', inside)."""
-    d = b - a
-    t0 = np.zeros(len(a))
-    t1 = np.ones(len(a))
-    inside = np.ones(len(a), dtype=bool)
-    for p, q in (
-        (-d[:, 0], a[:, 0] - lo[0]),
-        (d[:, 0], hi[0] - a[:, 0]),
-        (-d[:, 1], a[:, 1] - lo[1]),
-        (d[:, 1], hi[1] - a[:, 1]),
-    ):
-        par = p == 0.0
-        inside &= ~(par & (q < 0.0))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(par, 0.0, q / np.where(par, 1.0, p))
-        t0 = np.where(~par & (p < 0.0), np.maximum(t0, r), t0)
-        t1 = np.where(~par & (p > 0.0), np.minimum(t1, r), t1)
-    inside &= t1 - t0 > 0.0
-    ca = np.clip(a + t0[:, None] * d, lo, hi)
-    cb = np.clip(a + t1[:, None] * d, lo, hi)
+    """Liang-Barsky clip of segments a[k]-b[k] to the box: (a', b', inside)."""
+    a = np.ascontiguousarray(a, dtype=float).reshape(-1, 2)
+    b = np.ascontiguousarray(b, dtype=float).reshape(-1, 2)
+    return _clip_kernel(a, b, float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+
+
+@numba.njit(cache=True, nogil=True)
+def _clip_kernel(a, b, lox, loy, hix, hiy):
+    n = a.shape[0]
+    ca = np.empty((n, 2))
+    cb = np.empty((n, 2))
+    inside = np.ones(n, dtype=np.bool_)
+    for k in range(n):
+        dx = b[k, 0] - a[k, 0]
+        dy = b[k, 1] - a[k, 1]
+        t0 = 0.0
+        t1 = 1.0
+        for p, q in ((-dx, a[k, 0] - lox), (dx, hix - a[k, 0]), (-dy, a[k, 1] - loy), (dy, hiy - a[k, 1])):
+            if p == 0.0:
+                if q < 0.0:
+                    inside[k] = False  # parallel to that side and outside it
+            elif p < 0.0:
+                t0 = max(t0, q / p)
+            else:
+                t1 = min(t1, q / p)
+        if not t1 - t0 > 0.0:
+            inside[k] = False
+        ca[k, 0] = min(max(a[k, 0] + t0 * dx, lox), hix)
+        ca[k, 1] = min(max(a[k, 1] + t0 * dy, loy), hiy)
+        cb[k, 0] = min(max(a[k, 0] + t1 * dx, lox), hix)
+        cb[k, 1] = min(max(a[k, 1] + t1 * dy, loy), hiy)
     return ca, cb, inside
 
 
@@ -274,8 +286,10 @@ def _perimeter_param(p, lo, hi, tol=1e-9):
     """Position along the border (km), counter-clockwise from the lower-left corner."""
     w, h = hi - lo
     x, y = (p - lo).T
-    return np.select(
-        [np.abs(y) <= tol, np.abs(x - w) <= tol, np.abs(y - h) <= tol], [x, w + y, 2 * w + h - x], 2 * w + 2 * h - y
+    return np.where(
+        np.abs(y) <= tol,
+        x,
+        np.where(np.abs(x - w) <= tol, w + y, np.where(np.abs(y - h) <= tol, 2 * w + h - x, 2 * w + 2 * h - y)),
     )
 
 
@@ -283,6 +297,7 @@ def _point_at(s, lo, hi):
     """The border point at perimeter positions s (km), inverse of :func:`_perimeter_param`."""
     w, h = hi - lo
     s = np.mod(s, 2 * (w + h))
-    x = np.select([s <= w, s <= w + h, s <= 2 * w + h], [s, w, 2 * w + h - s], 0.0)
-    y = np.select([s <= w, s <= w + h, s <= 2 * w + h], [0.0, s - w, h], 2 * w + 2 * h - s)
+    first, second, third = s <= w, s <= w + h, s <= 2 * w + h
+    x = np.where(first, s, np.where(second, w, np.where(third, 2 * w + h - s, 0.0)))
+    y = np.where(first, 0.0, np.where(second, s - w, np.where(third, h, 2 * w + 2 * h - s)))
     return lo + np.c_[x, y]
