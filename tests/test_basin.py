@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mavplan.errors import PlanningError
-from mavplan.planning.basin import basin_hop, drop_rescan
+from mavplan.planning.basin import _move_rows, basin_hop, drop_rescan
 from mavplan.planning.options import DEFAULT_HOPS, DEFAULT_PRUNE_TOL, PlanOptions
 from mavplan.planning.pipeline import RoutePlanner, plan_route
 from mavplan.planning.roadmap import RouteGraph
@@ -127,6 +127,21 @@ def test_drop_and_rescan_never_raises_j_and_reports_its_true_cost(seed):
     assert np.array_equal(r.path_km[[0, -1]], P[[0, -1]])
     assert len(r.path_km) <= len(P)  # drops only (no insertions by default)
     assert (r.moves == 0) == np.array_equal(r.path_km, P)
+
+
+@pytest.mark.parametrize("n", range(2, 12))
+@pytest.mark.parametrize("max_drop", [1, 2, 3])
+def test_a_round_of_moves_scans_each_pair_of_neighbours_once(n, max_drop):
+    """A move is the pair (a, b) it joins (the route after it is P[:a + 1], w, P[b:]): each pair
+    that drops 1 .. max_drop interior waypoints comes once, and its row says what it drops."""
+    R = _move_rows(n, max_drop, insert=False)
+    pairs = [(int(a), int(b)) for a, b in R[:, 3:5]]
+    assert len(set(pairs)) == len(pairs)
+    assert set(pairs) == {(a, a + d + 2) for d in range(1, max_drop + 1) for a in range(n - d - 2)}
+    for k0, k1, j, a, b in R:
+        assert 1 <= k0 < k1 <= n - 2 and j == k1 and a == k0 - 1 and b == k1 + 1  # k0 .. k1 - 1 go, k1 moves
+    rows = _move_rows(n, max_drop, insert=True)
+    assert [tuple(r) for r in rows[len(R) :]] == [(i + 1, i + 1, -1, i, i + 1) for i in range(n - 1)]
 
 
 def test_one_long_segment_across_replaces_a_way_round_by_the_border():
