@@ -27,9 +27,10 @@ from mavplan.planning.pipeline import plan_route
 from mavplan.planning.prune import _first_crossing, prune
 from mavplan.planning.roadmap import Roadmap, shortest_route
 from mavplan.planning.scenario import Origin
-from mavplan.planning.survivability import ThreatField, path_cost
+from mavplan.planning.survivability import ThreatField, candidate_pairs, path_cost, segments_cost
 from mavplan.planning.vvco import vvco
 from mavplan.planning.vvco._local import _pairwise_sum, _total
+from mavplan.planning.vvco._scan import _scan_waypoint
 
 LO, HI = np.array([0.0, 0.0]), np.array([100.0, 100.0])
 PROPS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -75,6 +76,53 @@ def test_the_compiled_local_stage_sums_j_as_numpy_does(n, seed, lam):
     P = rng.uniform(0.0, 400.0, (n + 1, 2))
     assert _pairwise_sum(seg, 0, n) == seg.sum()
     assert _total(P, seg, lam) == seg.sum() + (lam * np.hypot(*np.diff(P, axis=0).T).sum() if lam else 0.0)
+
+
+@PROPS
+@given(
+    fields(max_size=12), st.tuples(coord, coord), st.tuples(coord, coord), st.booleans(),
+    st.sampled_from([0.0, 0.01]), st.floats(0.0, 3.0), st.integers(2, 12),
+)  # fmt: skip
+def test_the_scan_finds_the_grid_point_every_point_summed_in_full_finds(field, a, b, worst, lam, extra, max_n):
+    # the scan sums a point costliest threat first to stop early, then in index order once it is
+    # below the best: it must pick the point and the cost of summing every point in full
+    margin, step = 30.0, 7.0
+    ptr, idx = candidate_pairs(np.array([a]), np.array([b]), field, margin_km=margin + step)
+    tx, ty = field.sites_km
+    ax, ay, bx, by = *a, *b
+    seg = segments_cost(np.array([a, b]), np.array([b, a]), field, worst)[0]  # (any cap will do)
+    cap = float(seg[0]) + extra
+    x, y, f = _scan_waypoint(
+        ax, ay, bx, by, tx, ty, field.kappa, field.pk_max, field.qcut, idx, 0, ptr[1], worst, lam,
+        LO[0], HI[0], LO[1], HI[1], margin, step, max_n, cap,
+    )  # fmt: skip
+    # every grid point of the scan, in its order, summed in full over the same candidates
+    x0, x1 = max(min(ax, bx) - margin, LO[0]), min(max(ax, bx) + margin, HI[0])
+    y0, y1 = max(min(ay, by) - margin, LO[1]), min(max(ay, by) + margin, HI[1])
+    nx = int(min(float(max_n), np.ceil(max(x1 - x0, 0.0) / step) + 1.0))
+    ny = int(min(float(max_n), np.ceil(max(y1 - y0, 0.0) / step) + 1.0))
+    pairs = (np.array([0, ptr[1]]), idx)
+    best, at = cap, None
+    for i in range(nx):
+        gx = min(max(x0 + (x1 - x0) * i / max(nx - 1, 1), LO[0]), HI[0])
+        for k in range(ny):
+            gy = min(max(y0 + (y1 - y0) * k / max(ny - 1, 1), LO[1]), HI[1])
+            ex, ey = bx - ax, by - ay
+            L2 = ex * ex + ey * ey
+            t = min(1.0, max(0.0, ((gx - ax) * ex + (gy - ay) * ey) / L2)) if L2 > 0.0 else 0.0
+            if np.hypot(gx - ax - t * ex, gy - ay - t * ey) > margin:
+                continue  # (the scan's own test: the points within the margin of a -> b)
+            w = np.array([gx, gy])
+            J1 = segments_cost(np.array([a]), w[None], field, worst, pairs=pairs)[0][0]
+            J2 = segments_cost(w[None], np.array([b]), field, worst, pairs=pairs)[0][0]
+            c = lam * (np.hypot(gx - ax, gy - ay) + np.hypot(bx - gx, by - gy)) if lam > 0 else 0.0
+            c = c + J1 + J2  # (with worst: each segment's worst threat, the two added, as the scan does)
+            if c < best:
+                best, at = c, (gx, gy)
+    if at is None:
+        assert f == np.inf
+    else:
+        assert (x, y) == at and f == best
 
 
 @PROPS
