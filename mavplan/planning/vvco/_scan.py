@@ -17,7 +17,8 @@ def _capped_cost(ax, ay, bx, by, cx, cy, ck, cp, cq, worst, f, cap):
     """``f`` plus the cost of segment a -> b over the candidates gathered in cx .. cq (their
     sites, kappa, pk_max and qcut, contiguous); stops summing as soon as the total exceeds
     ``cap`` (every term is >= 0, so the rest cannot bring it back). The arithmetic of
-    survivability's ``_pair_cost``, to the bit, with the segment's terms out of the loop."""
+    survivability's ``_pair_cost``, to the bit, with the segment's terms out of the loop (written
+    out: on shared compiled helpers the plans took 1.04-1.10x as long, tools/bench_ab.py)."""
     ex = bx - ax
     ey = by - ay
     L2 = ex * ex + ey * ey
