@@ -252,6 +252,8 @@ def _clip_segments(a, b, lo, hi):
 
 @numba.njit(cache=True, nogil=True)
 def _clip_kernel(a, b, lox, loy, hix, hiy):
+    """:func:`_clip_segments`, a segment at a time: each side's entry (p < 0) raises t0, its exit
+    (p > 0) lowers t1, a segment parallel to a side and outside it (p == 0, q < 0) is out."""
     n = a.shape[0]
     ca = np.empty((n, 2))
     cb = np.empty((n, 2))
