@@ -42,10 +42,11 @@ def test_the_default_is_never_worse_than_a_single_start_and_says_how_many_it_tri
         assert r.optimized.cost == pytest.approx(path_cost(r.optimized.waypoints_km, f, False, lam), rel=1e-9)
         assert r.optimized.cost <= r.initial.cost + 1e-12
         assert np.array_equal(r.optimized.waypoints_km[[0, -1]], [a, b])
+        # (and the paper's start, planned through: one start more)
         if opts.segment_graph is None:  # the graph's route and Dijkstra's, both planned through
-            assert r.starts == 2 and 1 <= r.refined <= 2
+            assert r.starts == 3 and 2 <= r.refined <= 3
         else:  # 4 routes round the threats and the shortest screened, repeats dropped
-            assert 1 <= r.refined <= 2 <= r.starts <= 5
+            assert 2 <= r.refined <= 3 <= r.starts <= 6
         d = r.to_dict()
         assert (d["starts"], d["refined"], d["rescans"]) == (r.starts, r.refined, r.rescans)
     assert one.starts == one.refined == 1 and one.rescans == 0

@@ -96,7 +96,8 @@ def test_pareto_lists_routes_shorter_and_less_survivable_in_turn(tmp_path, capsy
 def test_more_starts_are_never_worse_and_are_reported(capsys):
     one = run_json(capsys, P400)
     four = run_json(capsys, P400, "--starts", "4")
-    assert four["refined"] == 4 and one["refined"] <= 2 and four["starts"] >= 4
+    # (and --paper's plan, one more start in each)
+    assert four["refined"] == 5 and one["refined"] <= 3 and four["starts"] >= 5
     assert -math.log(four["optimized"]["survivability"]) <= -math.log(one["optimized"]["survivability"]) + 1e-9
 
 

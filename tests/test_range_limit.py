@@ -68,7 +68,7 @@ def test_a_range_plan_is_no_worse_than_a_full_plan_from_dijkstras_route_at_its_w
     assert r.optimized.length_km <= limit + 1e-9
     if r.length_weight > 0:  # (the limit was binding: a search was made)
         assert any(t.full and t.length_weight == r.length_weight for t in tried)
-        full = planner(s).plan(r.length_weight, hops=0, screen=1, segment_graph=False)
+        full = planner(s).plan(r.length_weight, hops=0, screen=1, segment_graph=False, paper_start=False)
         assert full.starts == 1  # Dijkstra's route alone
         if full.optimized.length_km <= limit:
             assert r.optimized.survivability >= full.optimized.survivability * (1 - 1e-9)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -38,7 +39,8 @@ sys.path.insert(0, str(ROOT / "tools"))
 from doc_section import replace_section  # noqa: E402
 from make_scenarios import random_field  # noqa: E402
 
-from mavplan.planning.pipeline import plan, plan_route  # noqa: E402
+from mavplan.planning.options import PlanOptions  # noqa: E402
+from mavplan.planning.pipeline import plan, plan_route, warm_up  # noqa: E402
 from mavplan.planning.prune import prune  # noqa: E402
 from mavplan.planning.roadmap import build_roadmap, edge_costs, shortest_route  # noqa: E402
 from mavplan.planning.scenario import load_scenario  # noqa: E402
@@ -155,11 +157,13 @@ def scenarios(quick):
         s = load_scenario(ROOT / "missions" / f"{name}.toml")
         reps = 5 if quick else 21
         t_def, r = timed(lambda: plan(s), reps)
+        t_nps, r_nps = timed(lambda: plan(s, PlanOptions(paper_start=False)), reps)
         t_pap, rp = timed(lambda: plan(s, paper=True), reps)
         t_near, rn = timed(lambda: plan(s, paper=True, search="nearest"), reps)
         t_sq, rs = timed(lambda: plan(s, method="simultaneous", paper=True), max(3, reps // 4))
         for label, t, res in (
             ("default", t_def, r),
+            ("--no-paper-start", t_nps, r_nps),
             ("--paper", t_pap, rp),
             ("--paper --search nearest", t_near, rn),
             ("--paper --method simultaneous", t_sq, rs),
@@ -184,8 +188,33 @@ def scenarios(quick):
             f"{rn.optimized.cost:.4f} | {rs.optimized.cost:.4f} | {rel * 100:+.2f}% | {rel_near * 100:+.2f}% "
             f"| {j_sv:.4f} | {j_vs:.4f} |"
         )
-        results[name] = (t_def, gap, rel, rel_near, t_sq / t_pap)
+        results[name] = (t_def, gap, rel, rel_near, t_sq / t_pap, t_nps, one_core_s(name, reps))
     return "\n".join(out), "\n".join(quality), results
+
+
+_ONE_CORE = """
+import os, statistics, sys, time
+os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+from mavplan.planning.pipeline import plan, warm_up
+from mavplan.planning.scenario import load_scenario
+warm_up(helper=True)  # (no helper on one core: the paper start is made in turn)
+s = load_scenario(sys.argv[1])
+times = []
+for _ in range(int(sys.argv[2])):
+    t = time.perf_counter()
+    plan(s)
+    times.append(time.perf_counter() - t)
+print(statistics.median(times))
+"""
+
+
+def one_core_s(name, reps):
+    """Median seconds of the default plan of ``missions/NAME.toml`` in a process bound to one
+    core (no helper: the paper start made in turn)."""
+    path = str(ROOT / "missions" / f"{name}.toml")
+    out = subprocess.run([sys.executable, "-c", _ONE_CORE, path, str(reps)], capture_output=True, text=True,
+                         timeout=600, check=True, cwd=ROOT)  # fmt: skip
+    return float(out.stdout.split()[-1])
 
 
 def paper_vs_slsqp(quick, n_pairs=None, seed=4):
@@ -266,7 +295,9 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repeats and restarts")
     ap.add_argument("--out", type=Path, help="also write the tables to this markdown file")
     args = ap.parse_args(argv)
-    plan(load_scenario(ROOT / "missions" / "paper-30km.toml"))  # warm-up: load compiled kernels
+    # warm-up: load the compiled kernels, start the helper process (the paper start's second core)
+    helper = warm_up(helper=True)
+    plan(load_scenario(ROOT / "missions" / "paper-30km.toml"))
     t14, rows14 = fig14(args.quick)
     tsc, tq, sres = scenarios(args.quick)
     tl, lres = large(args.quick)
@@ -274,13 +305,18 @@ def main(argv=None) -> int:
     n24 = min(rows14, key=lambda r: abs(r[0] - 24))
     head = (
         f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
-        f"`python tools/bench.py{' --quick' if args.quick else ''}`."
+        f"`python tools/bench.py{' --quick' if args.quick else ''}`; the paper start "
+        f"{'in the helper process (a second core)' if helper else 'made in turn (no helper process)'}."
     )
     summary = [
         "| target | measured | met |",
         "|---|---|---|",
         f"| 400 km / 100 threats: whole default plan <= 20 ms (median) | {sres['paper-400km'][0] * 1e3:.1f} ms "
         f"| {'yes' if sres['paper-400km'][0] <= 0.020 else 'no'} |",
+        f"| (the same plan in one process on one core, the paper start made in turn; no target) "
+        f"| {sres['paper-400km'][6] * 1e3:.1f} ms | - |",
+        f"| (the plan without the paper start, `--no-paper-start`; no target) | {sres['paper-400km'][5] * 1e3:.1f} ms "
+        f"| - |",
         f"| VVCO (nearest, the paper's Fig. 14) >= 20x faster than SLSQP (analytic gradient), {n24[0]} waypoints "
         f"| {n24[4] / n24[2]:.0f}x | {'yes' if n24[4] / n24[2] >= 20 else 'no'} |",
         f"| VVCO (nearest) >= 200x faster than SLSQP (finite differences), {n24[0]} waypoints | {n24[6] / n24[2]:.0f}x "
@@ -288,7 +324,7 @@ def main(argv=None) -> int:
         f"| (VVCO with the global scan against SLSQP (analytic), {n24[0]} waypoints; no target) "
         f"| {n24[4] / n24[8]:.1f}x | - |",
     ]
-    for name, (_, gap, rel, rel_near, _) in sres.items():
+    for name, (_, gap, rel, rel_near, *_) in sres.items():
         summary.append(
             f"| {name}: default J within 0.5 of best restart | {gap:+.3f} | {'yes' if gap <= 0.5 else 'no'} |"
         )

@@ -107,7 +107,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="mavplan-ab-") as scratch:
         base = load_baseline(args.baseline, Path(scratch))
         base.warm_up()
-        this.warm_up()
+        this.warm_up(helper=True)  # (as a planner that plans again: --paper's plan on a second core)
         scenarios = [load_scenario(ROOT / "missions" / "paper-400km.toml")]
         scenarios += [paper_like(seed) for seed in parse_seeds(args.seeds)]
         rows = run(base, scenarios, args.reps)

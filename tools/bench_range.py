@@ -138,7 +138,7 @@ def main(argv=None) -> int:
     ap.add_argument("--fields", type=int, default=200, help="random fields (seeds 7000 on), default 200")
     ap.add_argument("--out", type=Path, help="write the tables into this markdown file's bench_range section")
     args = ap.parse_args(argv)
-    warm_up()
+    warm_up(helper=True)  # (the Pareto front's first plan makes --paper's on a second core)
     plan(load_scenario(ROOT / "missions" / "paper-400km.toml"))
     load = os.getloadavg()[0]
     t_tab = timing(args.runs)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
@@ -82,10 +83,11 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--paper-start",
-        action="store_true",
-        help="plan the paper's start too (the shortest Voronoi route, every waypoint given a coarse global "
-        "scan, then pruned and hopped) on a second core, and keep the best: on 800 random fields never worse "
-        "than --paper (the default: on 13), for some 11 ms more CPU a plan (none with --paper or --no-prune)",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="make --paper's plan too (the shortest Voronoi route, VVCO on every waypoint) and keep it when it "
+        "ends lower, so that the plan is never worse than --paper; some 13 ms more CPU a plan, on a second core "
+        "where a helper process runs (default on; --no-paper-start leaves it out; none with --paper or --no-prune)",
     )
     p.add_argument(
         "--robust",

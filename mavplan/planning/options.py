@@ -52,10 +52,13 @@ class PlanOptions:
     ``segment_graph``: plan through the segment graph's route too
     (:mod:`mavplan.planning.segment_graph`: Dijkstra over straight joins between the roadmap's
     nodes priced by their exact J; default on, off with ``paper`` or the ``length`` edge cost).
-    ``paper_start``: plan the paper's start too, the roadmap's shortest route, optimised by
-    VVCO with a coarse global scan on all its waypoints, pruned and hopped, on a second core
-    (:mod:`mavplan.planning.paper_start`; default off: some 11 ms more CPU on paper-400km; only
-    where there are moves, as ``hops``). ``screen`` left None:
+    ``paper_start``: make ``--paper``'s plan too (the roadmap's shortest route, optimised by
+    VVCO with this ``search`` on all its waypoints) and keep it when it ends lower, in the helper
+    process when there is one (:mod:`mavplan.planning.paper_start`,
+    :func:`mavplan.planning.beside.start_helper`; default on: the plan is never worse than
+    ``--paper``, for some 13 ms more CPU on paper-400km; only where there are moves, as
+    ``hops``, and not within a range limit, whose search makes its own plans). ``screen`` left
+    None:
     :data:`DEFAULT_SCREEN` when there is no segment-graph route, else 1."""
 
     method: str = "vvco"
@@ -73,7 +76,7 @@ class PlanOptions:
     max_length_km: float | None = None
     segment_graph: bool | None = None
     hops: int | None = None
-    paper_start: bool = False
+    paper_start: bool = True
 
     def resolved(self) -> PlanOptions:
         if self.method not in METHODS:
@@ -115,5 +118,5 @@ class PlanOptions:
             None if self.max_length_km is None else float(self.max_length_km),
             graph and edge == "exposure",
             hops,
-            paper_start and edge == "exposure",
+            paper_start and edge == "exposure" and self.max_length_km is None,
         )

@@ -22,9 +22,9 @@ from functools import cached_property
 import numpy as np
 
 from .basin import escape_hops, escape_rescan
-from .beside import beside
+from .beside import start_helper
 from .options import DEFAULT_SCREEN, PlanOptions
-from .paper_start import paper_start_plan
+from .paper_start import begin_paper_plan
 from .polyline import distinct, distinct_lowest
 from .prune import prune
 from .results import PlanResult, RouteEval
@@ -54,12 +54,18 @@ SEGMENT_STARTS = (1.0,)
 GRAPH_ONLY_STARTS = (1.0, 0.5)
 
 
-def warm_up() -> None:
+def warm_up(helper: bool = False, wait_s: float = 30.0) -> bool:
     """Load the compiled kernels (numba's on-disk cache) so that the first timed plan is not
-    charged for it; about 0.2 s once per process."""
+    charged for it; about 0.2 s once per process. ``helper``: start the helper process too
+    (:func:`~mavplan.planning.beside.start_helper`: the paper's start on a second core, for a
+    caller that plans more than once) and wait up to ``wait_s`` seconds for it (some 1-2 s):
+    whether it is ready."""
+    if helper:
+        start_helper(0.0)  # (it loads its kernels while this process loads its own)
     f = ThreatField.from_arrays([[5.0, 5.0], [3.0, 7.0], [7.0, 2.0]], [1.0, 1.5, 2.0], [0.9, 0.5, 0.7])
     plan_route(f, (0.0, 0.0), (10.0, 10.0), (1.0, 1.0), (9.0, 9.0))
     plan_route(f, (0.0, 0.0), (10.0, 10.0), (1.0, 1.0), (9.0, 9.0), worst=True)
+    return start_helper(wait_s) if helper else False
 
 
 def plan(scenario: Scenario, options: PlanOptions | None = None, **kw) -> PlanResult:
@@ -127,11 +133,9 @@ class RoutePlanner:
         rm = self.roadmap
         a, b = rm.nodes_km[rm.edges[:, 0]], rm.nodes_km[rm.edges[:, 1]]
         self.edge_length_km = np.hypot(*(b - a).T)
-        # the paper's start, begun at once (it needs the roadmap alone) for the first plan to take
-        self._paper = None
-        if self.opts.paper_start and self.opts.max_length_km is None:
-            key = (float(self.opts.length_weight), self.opts.hops, self.opts.search)
-            self._paper = (key, beside(self._paper_start, *key))
+        # --paper's plan, begun at once (it needs the roadmap alone) for the first plan to take
+        key = (float(self.opts.length_weight), self.opts.search)
+        self._paper = (key, self._paper_start(*key)) if self.opts.paper_start else None
         exposure = self.opts.edge_cost == "exposure"
         self.edge_exposure = edge_costs(rm, field, "exposure", self.worst, length_weight=0.0) if exposure else None
         self.roadmap_s = time.perf_counter() - t0
@@ -235,11 +239,10 @@ class RoutePlanner:
         n_full = min(len(head) + (1 if graph_only else o.starts), len(routes))
         return routes, n_full
 
-    def _paper_start(self, length_weight: float, hops: int, search: str):
-        """:func:`~mavplan.planning.paper_start.paper_start_plan` for this plan."""
-        kw = dict(worst=self.worst, rel_tol=self.opts.rel_tol, prune_tol=self.opts.prune_tol)
-        return paper_start_plan(self.roadmap, self.edge_length_km, self.field, self.lo, self.hi,
-                                length_weight=length_weight, hops=hops, search=search, **kw)  # fmt: skip
+    def _paper_start(self, lam: float, search: str):
+        """:func:`~mavplan.planning.paper_start.begin_paper_plan` for this plan."""
+        kw = dict(worst=self.worst, length_weight=lam, rel_tol=self.opts.rel_tol, search=search)
+        return begin_paper_plan(self.roadmap, self.edge_length_km, self.field, self.lo, self.hi, **kw)
 
     @cached_property
     def _route_graph(self) -> RouteGraph:
@@ -282,10 +285,12 @@ class RoutePlanner:
         (:func:`~mavplan.planning.basin.drop_rescan`) and a polish, taken only when they lower J,
         and the lowest route gets the options' basin hops
         (:func:`~mavplan.planning.basin.basin_hop`) and a polish, taken likewise. With
-        ``paper_start`` (and the moves) the paper's start and its hops are planned too, on a
-        second core (:mod:`~mavplan.planning.paper_start`), and kept when they end lower.
-        The lowest J is kept: not worse than Dijkstra's route alone but for a route left out
-        beside a lower one (150 paper-like fields: worse on 1, by 0.003). In the result
+        ``paper_start`` (and the moves; the default) ``--paper``'s plan is made too, in the
+        helper process when there is one (:mod:`~mavplan.planning.paper_start`,
+        :mod:`~mavplan.planning.beside`), and kept when it ends lower than the others' best:
+        never worse than ``--paper`` (in fields where it is made). The lowest J is kept: not
+        worse than Dijkstra's route alone but for a route left out beside a lower one (150
+        paper-like fields: worse on 1, by 0.003). In the result
         ``starts``: the step 1 routes tried; ``refined``: those planned through; ``rescans``,
         ``hops``: the moves and the basin hops taken on the route kept."""
         opts = self.opts
@@ -296,12 +301,11 @@ class RoutePlanner:
         n_hops = opts.hops if hops is None else int(hops)
         paper = None
         if moves and not graph_only and (opts.paper_start if paper_start is None else paper_start):
-            # the paper's start and its hops, on a second core while the other routes are planned
-            key = (lam, n_hops, search)
-            if self._paper is not None and self._paper[0] == key:
+            # --paper's plan, on a second core while the other routes are planned
+            if self._paper is not None and self._paper[0] == (lam, search):
                 paper, self._paper = self._paper[1], None
             else:
-                paper = beside(self._paper_start, *key)
+                paper = self._paper_start(lam, search)
         if start_path_km is not None:
             routes, n_full = [np.asarray(start_path_km, dtype=float)], 1
         else:
@@ -347,11 +351,11 @@ class RoutePlanner:
         initial_path = routes[best]
         path0, extra = (None, None) if paper is None else paper.result()
         if extra is not None:
-            # the paper's start, hopped too, is kept when it ends lower
+            # --paper's plan is kept when it ends lower than the others after their moves and hops
             routes.append(path0)
             chosen.append(len(routes) - 1)
             if extra[0] < cost:
-                (cost, path, sweeps, history, pruned, hops), rescans, initial_path = extra, 0, path0
+                (cost, path, sweeps, history, pruned), rescans, hops, initial_path = extra, 0, 0, path0
         t2 = time.perf_counter()
         roadmap_s = 0.0 if self._charged else self.roadmap_s
         self._charged = True

@@ -128,7 +128,8 @@ def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "rou
         return ev.length_km
 
     w0 = float(planner.opts.length_weight)
-    r0 = planner.plan(w0, name=name, hops=0)  # (the hops come last, within the limit)
+    # (the hops come last, within the limit; no --paper plan here, as in the options with a limit)
+    r0 = planner.plan(w0, name=name, hops=0, paper_start=False)
     if r0.optimized.length_km <= limit:
         r0 = _hopped(planner, r0, w0, limit)
     if note(w0, r0.optimized.waypoints_km, r0, True) > limit:
@@ -173,7 +174,7 @@ def plan_within(planner: RoutePlanner, max_length_km: float, *, name: str = "rou
             # on 200 instead of 199 and at 1.1x on 197 instead of 195, for some 7 ms; the
             # previous step, step 2 warm-started from the best route, finds no route this does not)
             _, _, w, ev, _ = max(within, key=lambda b: b[:2])
-            r = planner.plan(w, name=name, hops=0, screen=1, segment_graph=False)
+            r = planner.plan(w, name=name, hops=0, screen=1, segment_graph=False, paper_start=False)
             note(w, r.optimized.waypoints_km, r, True)
             # (d) the options' basin hops on the best route within, each route taken within
             _, _, w, ev, _ = max(within, key=lambda b: b[:2])
