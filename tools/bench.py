@@ -59,6 +59,18 @@ def timed(fn, repeats):
     return statistics.median(times), out
 
 
+def timed_options(s, reps, *options):
+    """Median seconds of a plan of scenario ``s`` with each of ``options``, interleaved (a
+    machine whose speed drifts slows them alike); the last results."""
+    times, results = [[] for _ in options], [None] * len(options)
+    for _ in range(reps):
+        for k, o in enumerate(options):
+            t = time.perf_counter()
+            results[k] = plan(s, o)
+            times[k].append(time.perf_counter() - t)
+    return [statistics.median(t) for t in times], results
+
+
 def initial_route(field, lo, hi, start, goal, cost="length"):
     rm = build_roadmap(field.xy_km, lo, hi, start, goal)
     return shortest_route(rm, edge_costs(rm, field, cost))
@@ -156,8 +168,7 @@ def scenarios(quick):
     for name in ("paper-30km", "paper-400km"):
         s = load_scenario(ROOT / "missions" / f"{name}.toml")
         reps = 5 if quick else 21
-        t_def, r = timed(lambda: plan(s), reps)
-        t_nps, r_nps = timed(lambda: plan(s, PlanOptions(paper_start=False)), reps)
+        (t_def, t_nps), (r, r_nps) = timed_options(s, 2 * reps, PlanOptions(), PlanOptions(paper_start=False))
         t_pap, rp = timed(lambda: plan(s, paper=True), reps)
         t_near, rn = timed(lambda: plan(s, paper=True, search="nearest"), reps)
         t_sq, rs = timed(lambda: plan(s, method="simultaneous", paper=True), max(3, reps // 4))
@@ -308,15 +319,15 @@ def main(argv=None) -> int:
         f"`python tools/bench.py{' --quick' if args.quick else ''}`; the paper start "
         f"{'in the helper process (a second core)' if helper else 'made in turn (no helper process)'}."
     )
+    p4 = sres["paper-400km"]
     summary = [
         "| target | measured | met |",
         "|---|---|---|",
-        f"| 400 km / 100 threats: whole default plan <= 20 ms (median) | {sres['paper-400km'][0] * 1e3:.1f} ms "
-        f"| {'yes' if sres['paper-400km'][0] <= 0.020 else 'no'} |",
-        f"| (the same plan in one process on one core, the paper start made in turn; no target) "
-        f"| {sres['paper-400km'][6] * 1e3:.1f} ms | - |",
-        f"| (the plan without the paper start, `--no-paper-start`; no target) | {sres['paper-400km'][5] * 1e3:.1f} ms "
-        f"| - |",
+        f"| 400 km / 100 threats: whole default plan <= 20 ms (median) | {p4[0] * 1e3:.1f} ms ({p4[0] / p4[5]:.2f}x "
+        f"the plan without --paper's, `--no-paper-start`, {p4[5] * 1e3:.1f} ms, interleaved in the same run) "
+        f"| {'yes' if p4[0] <= 0.020 else 'no'} |",
+        f"| (the same plan in a process bound to one core, --paper's plan made in turn; no target) "
+        f"| {p4[6] * 1e3:.1f} ms | - |",
         f"| VVCO (nearest, the paper's Fig. 14) >= 20x faster than SLSQP (analytic gradient), {n24[0]} waypoints "
         f"| {n24[4] / n24[2]:.0f}x | {'yes' if n24[4] / n24[2] >= 20 else 'no'} |",
         f"| VVCO (nearest) >= 200x faster than SLSQP (finite differences), {n24[0]} waypoints | {n24[6] / n24[2]:.0f}x "

@@ -1,7 +1,7 @@
 """Random fields: the default plan against the best of 50 perturbed restarts and `--paper`
 (issue 12's "escape the basin trap within the time budget").
 
-    python tools/bench_fields.py                     # 10 x 30 held-out fields, prints the section
+    python tools/bench_fields.py                     # 18 x 30 held-out fields, prints the section
     python tools/bench_fields.py --seeds 0-29        # fields the constants were tuned on
     python tools/bench_fields.py --out docs/benchmarks.md   # also replace its "## Random fields" section
 
@@ -11,7 +11,7 @@ their own generators. The screening's constants were chosen on seeds 0-29 and 10
 segment graph's (mavplan/planning/segment_graph.py) on those, 2000-2029 and 3000-3059, the
 basin hops' (mavplan/planning/basin.py) on those, 4000-4029 and 6000-6029; seeds 8000-8029 to
 15000-15029 were used to choose nothing of the default (2000-2029 were, until the segment
-graph, and 6000-6029 until the hops). The paper start's constants
+graph, and 6000-6029 until the hops), nor were 16000-16999 and 17000-17029 to 23000-23029. The paper start's constants
 (mavplan/planning/paper_start.py; in the default plan, ``--no-paper-start`` leaves it out) were
 chosen on seeds 500-999 and the 300 held-out fields. Each group of 30 seeds is one row of
 targets. For each field: the default plan, the plan with ``--no-paper-start``, the default of
@@ -37,7 +37,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tools"))
 
-from bench import restarts_reference  # noqa: E402
+from bench import restarts_reference, timed_options  # noqa: E402
 from doc_section import replace_section  # noqa: E402
 from make_scenarios import random_field, scenario_dict  # noqa: E402
 
@@ -50,7 +50,7 @@ SECTION = "## Random fields"
 SINGLE = PlanOptions(screen=1, rescan=False, segment_graph=False)  # the default plan before issue 12
 NO_PAPER_START = PlanOptions(paper_start=False)  # the default without the paper's start (--no-paper-start)
 #: fields where only "worse than --paper" is counted (no restarts reference): 500 more
-PAPER_SEEDS = "500-999"
+PAPER_SEEDS = "500-999,16030-16999"
 #: "worse than --paper" counts a J higher by more than this: none (the default makes --paper's
 #: plan too; the plan without it is counted by the same rule)
 PAPER_TOL = 0.0
@@ -59,7 +59,8 @@ PAPER_TOL = 0.0
 SINGLE_TOL = 1e-3
 PAPER = PlanOptions(paper=True)
 HELD_OUT = (
-    "2000-2029,6000-6029,8000-8029,9000-9029,10000-10029,11000-11029,12000-12029,13000-13029,14000-14029,15000-15029"
+    "2000-2029,6000-6029,8000-8029,9000-9029,10000-10029,11000-11029,12000-12029,13000-13029,14000-14029,15000-15029,"
+    "16000-16029,17000-17029,18000-18029,19000-19029,20000-20029,21000-21029,22000-22029,23000-23029"
 )
 
 
@@ -114,17 +115,6 @@ class Row(NamedTuple):
     j_nops: float
     hops: int
     t_nops: float
-
-
-def timed_options(s, reps, *options):
-    """Median seconds of a plan with each of ``options``, interleaved; the last results."""
-    times, results = [[] for _ in options], [None] * len(options)
-    for _ in range(reps):
-        for k, o in enumerate(options):
-            t = time.perf_counter()
-            results[k] = plan(s, o)
-            times[k].append(time.perf_counter() - t)
-    return [statistics.median(t) for t in times], results
 
 
 def run(seeds, restarts, reps):

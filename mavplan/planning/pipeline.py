@@ -24,7 +24,7 @@ import numpy as np
 from .basin import escape_hops, escape_rescan
 from .beside import start_helper
 from .options import DEFAULT_SCREEN, PlanOptions
-from .paper_start import begin_paper_plan
+from .paper_start import begin_paper_plan, pruned_and_polished
 from .polyline import distinct, distinct_lowest
 from .prune import prune
 from .results import PlanResult, RouteEval
@@ -285,14 +285,12 @@ class RoutePlanner:
         (:func:`~mavplan.planning.basin.drop_rescan`) and a polish, taken only when they lower J,
         and the lowest route gets the options' basin hops
         (:func:`~mavplan.planning.basin.basin_hop`) and a polish, taken likewise. With
-        ``paper_start`` (and the moves; the default) ``--paper``'s plan is made too, in the
-        helper process when there is one (:mod:`~mavplan.planning.paper_start`,
-        :mod:`~mavplan.planning.beside`), and kept when it ends lower than the others' best:
-        never worse than ``--paper`` (in fields where it is made). The lowest J is kept: not
-        worse than Dijkstra's route alone but for a route left out beside a lower one (150
-        paper-like fields: worse on 1, by 0.003). In the result
-        ``starts``: the step 1 routes tried; ``refined``: those planned through; ``rescans``,
-        ``hops``: the moves and the basin hops taken on the route kept."""
+        ``paper_start`` (and the moves) ``--paper``'s plan is made too (in the helper process
+        if one runs, :mod:`~mavplan.planning.paper_start`) and kept, pruned and polished, when
+        it ends lowest: never worse than ``--paper``. The lowest J is kept: not worse than
+        Dijkstra's route alone but for a route left out beside a lower one (150 paper-like
+        fields: worse on 1, by 0.003). In the result ``starts``: the step 1 routes tried;
+        ``refined``: those planned through; ``rescans``, ``hops``: the moves and hops taken."""
         opts = self.opts
         search = opts.search if search is None else search
         lam = float(opts.length_weight if length_weight is None else length_weight)
@@ -350,12 +348,14 @@ class RoutePlanner:
             )
         initial_path = routes[best]
         path0, extra = (None, None) if paper is None else paper.result()
-        if extra is not None:
-            # --paper's plan is kept when it ends lower than the others after their moves and hops
+        if extra is not None:  # --paper's plan, kept when lower than the others after their moves and hops
             routes.append(path0)
             chosen.append(len(routes) - 1)
-            if extra[0] < cost:
-                (cost, path, sweeps, history, pruned), rescans, hops, initial_path = extra, 0, 0, path0
+            if extra[0] < cost:  # (then pruned and polished as the others were, when that is lower)
+                (cost, path, sweeps, history, _), rescans, hops, initial_path = extra, 0, 0, path0
+                cost, path, pruned = pruned_and_polished(
+                    path, cost, prune_tol=opts.prune_tol, **self._escape_args(lam, search)
+                )
         t2 = time.perf_counter()
         roadmap_s = 0.0 if self._charged else self.roadmap_s
         self._charged = True
