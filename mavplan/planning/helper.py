@@ -12,6 +12,25 @@ import signal
 from multiprocessing.connection import Connection
 
 
+def _warm_heap() -> None:
+    """``--paper``'s plan a few times on a paper-like field (100 threats in 400 km): the
+    allocator's heap grown to a plan's size before the first call (its first ten answers
+    took 1.3x as long otherwise)."""
+    import numpy as np
+
+    from .paper_start import paper_plan
+    from .roadmap import build_roadmap
+    from .survivability import ThreatField
+
+    rng = np.random.default_rng(0)
+    f = ThreatField.from_arrays(rng.uniform(0, 400, (100, 2)), rng.uniform(5, 20, 100), np.ones(100))
+    lo, hi = np.zeros(2), np.full(2, 400.0)
+    rm = build_roadmap(f.xy_km, lo, hi, (10.0, 10.0), (390.0, 390.0))
+    a, b = rm.nodes_km[rm.edges[:, 0]], rm.nodes_km[rm.edges[:, 1]]
+    for _ in range(5):
+        paper_plan(rm, np.hypot(*(b - a).T), f, lo, hi, worst=False, length_weight=0.0, rel_tol=1e-5, search="global")
+
+
 def serve(fd: int) -> int:
     """Answer calls on socket ``fd`` until its end of file: the exit code (0)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # (also set before the imports that lead here)
@@ -20,6 +39,7 @@ def serve(fd: int) -> int:
     from .pipeline import warm_up
 
     warm_up()
+    _warm_heap()
     try:
         conn.send(READY)
         while True:
