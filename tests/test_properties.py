@@ -30,7 +30,7 @@ from mavplan.planning.scenario import Origin
 from mavplan.planning.survivability import ThreatField, candidate_pairs, path_cost, segments_cost
 from mavplan.planning.vvco import vvco
 from mavplan.planning.vvco._local import _pairwise_sum, _total
-from mavplan.planning.vvco._scan import _scan_waypoint
+from mavplan.planning.vvco._scan import _point_bound, _scan_waypoint, _two_segment_cost
 
 LO, HI = np.array([0.0, 0.0]), np.array([100.0, 100.0])
 PROPS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -123,6 +123,20 @@ def test_the_scan_finds_the_grid_point_every_point_summed_in_full_finds(field, a
         assert f == np.inf
     else:
         assert (x, y) == at and f == best
+
+
+@PROPS
+@given(
+    fields(max_size=12), st.tuples(coord, coord), st.tuples(coord, coord), st.tuples(coord, coord), st.booleans(),
+    st.sampled_from([0.0, 0.01]),
+)  # fmt: skip
+def test_a_threats_term_at_the_waypoint_bounds_its_two_segments_cost_from_below(field, a, w, b, worst, lam):
+    # the scan skips a grid point when this bound is over the best (by 1e-9, for rounding): it
+    # must never be over the point's cost by more, or the scan could skip the best point
+    arrays = [np.ascontiguousarray(x, dtype=float) for x in (*field.sites_km, field.kappa, field.pk_max, field.qcut)]
+    cost, _ = _two_segment_cost(*a, *w, *b, *arrays, worst, lam, np.inf)
+    for m in range(len(field)):
+        assert _point_bound(*a, *w, *b, *arrays, m, lam) <= cost * (1.0 + 1e-9), m
 
 
 @PROPS

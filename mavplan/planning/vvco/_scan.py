@@ -16,7 +16,8 @@ from ._newton import _solve_waypoint, _waypoint_cost
 def _capped_cost(ax, ay, bx, by, cx, cy, ck, cp, cq, worst, f, cap):
     """``f`` plus the cost of segment a -> b over the candidates gathered in cx .. cq (their
     sites, kappa, pk_max and qcut, contiguous); stops summing as soon as the total exceeds
-    ``cap`` (every term is >= 0, so the rest cannot bring it back). The arithmetic of
+    ``cap`` (every term is >= 0, so the rest cannot bring it back): (total, the candidate whose
+    term took it over, or -1). The arithmetic of
     survivability's ``_pair_cost``, to the bit, with the segment's terms out of the loop (written
     out: on shared compiled helpers the plans took 1.04-1.10x as long, tools/bench_ab.py)."""
     ex = bx - ax
@@ -47,23 +48,43 @@ def _capped_cost(ax, ay, bx, by, cx, cy, ck, cp, cq, worst, f, cap):
         else:
             J += c
         if f + J > cap:
-            break
-    return f + J
+            return f + J, m
+    return f + J, -1
 
 
 @numba.njit(cache=True, nogil=True)
 def _two_segment_cost(ax, ay, wx, wy, bx, by, cx, cy, ck, cp, cq, worst, lam, cap):
     """Cost of a -> w -> b over the gathered candidates (one list for both segments), with the
-    length term; a value above ``cap`` is only known to be above it."""
+    length term; a value above ``cap`` is only known to be above it: (cost, the candidate whose
+    term took it over ``cap``, or -1)."""
     f = 0.0
     if lam > 0.0:
         f = lam * (np.hypot(wx - ax, wy - ay) + np.hypot(bx - wx, by - wy))
     if f > cap:
-        return f
-    f = _capped_cost(ax, ay, wx, wy, cx, cy, ck, cp, cq, worst, f, cap)
+        return f, -1
+    f, m = _capped_cost(ax, ay, wx, wy, cx, cy, ck, cp, cq, worst, f, cap)
     if f > cap:
-        return f
+        return f, m
     return _capped_cost(wx, wy, bx, by, cx, cy, ck, cp, cq, worst, f, cap)
+
+
+@numba.njit(cache=True, nogil=True)
+def _point_bound(ax, ay, wx, wy, bx, by, cx, cy, ck, cp, cq, m, lam):
+    """A lower bound of the cost of a -> w -> b: the length term and twice candidate m's term at
+    w itself (both segments pass w, so their closest approach to it is no farther, and its
+    term in each, summed or the worst, is no smaller)."""
+    f = 0.0
+    if lam > 0.0:
+        f = lam * (np.hypot(wx - ax, wy - ay) + np.hypot(bx - wx, by - wy))
+    dx = cx[m] - wx
+    dy = cy[m] - wy
+    q = ck[m] * (dx * dx + dy * dy)
+    if q > cq[m]:
+        return f
+    u = cp[m] * np.exp(-q)
+    if u > 1.0 - 1e-12:
+        u = 1.0 - 1e-12
+    return f + 2.0 * -np.log1p(-u)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -94,7 +115,10 @@ def _scan_waypoint(
     (x, y, cost); cost inf when no point is below ``cap``. The candidates idx[lo:hi] are
     gathered once, contiguous, for all the grid's points. A point is costed in index order (the
     sums of the other kernels) only once it is below the best in a costliest-first order: the
-    same points and costs (but for ties to the last bit), at half the terms a point."""
+    same points and costs (but for ties to the last bit), at half the terms a point. Before
+    that, a point is skipped when the threat whose term took the last point over the best
+    bounds it over the best too (:func:`_point_bound`): the same points again, and --paper's
+    VVCO in 0.84-0.91x the time."""
     x0 = max(min(ax, bx) - margin, xlo)
     x1 = min(max(ax, bx) + margin, xhi)
     y0 = max(min(ay, by) - margin, ylo)
@@ -125,6 +149,7 @@ def _scan_waypoint(
     best_y = ay
     best = cap
     found = False
+    hint = -1  # the candidate whose term took the last point over the best
     for i in range(nx):
         gx = min(max(x0 + (x1 - x0) * i / max(nx - 1, 1), xlo), xhi)
         for j in range(ny):
@@ -134,12 +159,18 @@ def _scan_waypoint(
                 t = min(1.0, max(0.0, ((gx - ax) * ex + (gy - ay) * ey) / L2))
             if np.hypot(gx - ax - t * ex, gy - ay - t * ey) > margin:
                 continue
-            # most points are above the best: the big terms first find that after a few
-            f = _two_segment_cost(ax, ay, gx, gy, bx, by, ox, oy, ok, op, oq, worst, lam, best)
+            # most points are above the best: the last point's deciding threat at the point
+            # itself (a bound from below, with a margin for rounding), then the big terms first
+            # find that after a few
+            if hint >= 0 and _point_bound(ax, ay, gx, gy, bx, by, ox, oy, ok, op, oq, hint, lam) > best * (1.0 + 1e-9):
+                continue
+            f, m = _two_segment_cost(ax, ay, gx, gy, bx, by, ox, oy, ok, op, oq, worst, lam, best)
             if not f < best:
+                if m >= 0:
+                    hint = m
                 continue
             # below it (in that order's rounding): the cost summed in index order, as ever
-            f = _two_segment_cost(ax, ay, gx, gy, bx, by, cx, cy, ck, cp, cq, worst, lam, best)
+            f, _ = _two_segment_cost(ax, ay, gx, gy, bx, by, cx, cy, ck, cp, cq, worst, lam, best)
             if f < best:
                 best = f
                 best_x = gx
