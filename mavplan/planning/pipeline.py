@@ -57,7 +57,7 @@ GRAPH_ONLY_STARTS = (1.0, 0.5)
 def warm_up(helper: bool = False, wait_s: float = 30.0) -> bool:
     """Load the compiled kernels (numba's on-disk cache) so that the first timed plan is not
     charged for it; about 0.2 s once per process. ``helper``: start the helper process too
-    (:func:`~mavplan.planning.beside.start_helper`: the paper's start on a second core, for a
+    (:func:`~mavplan.planning.beside.start_helper`: ``--paper``'s plan on a second core, for a
     caller that plans more than once) and wait up to ``wait_s`` seconds for it (some 1-2 s):
     whether it is ready."""
     if helper:
