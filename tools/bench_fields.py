@@ -185,8 +185,8 @@ def report(rows, restarts, seeds_text, load_before, load_after, paper400, wide, 
         f"`{cmd}` (seeds {seeds_text}; load average {load_before} before, {load_after} after, 2 cores shared).",
         "",
         "The paper-like generator: 100 threats uniform in 400 x 400 km, sigma U[5, 20] km, pk_max 1, start "
-        "(10, 10), goal (390, 390). *default*: the plan as `mavplan plan` makes it; *paper start*: the plan "
-        "with `--no-paper-start` (the default without the paper's start); *single*: the default before issue 12 "
+        "(10, 10), goal (390, 390). *default*: the plan as `mavplan plan` makes it; *--no-paper-start*: the "
+        "plan without `--paper`'s own plan; *single*: the default before issue 12 "
         f"(Dijkstra's route alone, no drop-and-rescan moves); *best*: the best J of {restarts} perturbed restarts "
         "(tools/bench.py). "
         "Gap = J - best (negative: better than every restart). Seeds 8000-8029 to 15000-15029 chose nothing "
