@@ -167,9 +167,6 @@ class Helper:
                 except (EOFError, OSError):
                     self._fail()
                     return None
-                except BaseException:  # (as in collect)
-                    self._fail()
-                    raise
                 self._pending = None
             seq = next(self._seq)
             try:
@@ -192,9 +189,6 @@ class Helper:
                 except (EOFError, OSError):
                     self._fail()
                     break
-                except BaseException:  # (Ctrl-C mid-answer: the rest of it would be read as the next)
-                    self._fail()
-                    raise
                 if got == seq:
                     self._pending = None
                     return _Done(value) if ok else _Done(error=value)
