@@ -222,6 +222,13 @@ def start_helper(wait_s: float = 30.0) -> bool:
     return _HELPER.start(wait_s)
 
 
+def stop_helper() -> None:
+    """End this process's helper (a later :func:`start_helper` does not start another)."""
+    with _HELPER._lock:
+        _HELPER._dead = True
+        _HELPER.stop()
+
+
 def helper_pid() -> int | None:
     """The process id of this process's helper while it runs, else None."""
     return _HELPER.pid

@@ -18,18 +18,17 @@ def _warm_heap() -> None:
     took 1.3x as long otherwise)."""
     import numpy as np
 
-    from .options import PlanOptions
     from .paper_start import paper_plan
-    from .pipeline import RoutePlanner
+    from .roadmap import build_roadmap
     from .survivability import ThreatField
 
     rng = np.random.default_rng(0)
     f = ThreatField.from_arrays(rng.uniform(0, 400, (100, 2)), rng.uniform(5, 20, 100), np.ones(100))
-    no_paper = PlanOptions(paper_start=False)  # (its roadmap and edge lengths only)
-    p = RoutePlanner(f, (0.0, 0.0), (400.0, 400.0), (10.0, 10.0), (390.0, 390.0), options=no_paper)
+    lo, hi = np.zeros(2), np.full(2, 400.0)
+    rm = build_roadmap(f.xy_km, lo, hi, (10.0, 10.0), (390.0, 390.0))
+    a, b = rm.nodes_km[rm.edges[:, 0]], rm.nodes_km[rm.edges[:, 1]]
     for _ in range(5):
-        paper_plan(p.roadmap, p.edge_length_km, f, p.lo, p.hi, worst=False, length_weight=0.0, rel_tol=1e-5,
-                   search="global")  # fmt: skip
+        paper_plan(rm, np.hypot(*(b - a).T), f, lo, hi, worst=False, length_weight=0.0, rel_tol=1e-5, search="global")
 
 
 def serve(fd: int) -> int:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from .basin import HOP_MAX_THREATS
 from .beside import beside
+from .prune import prune
 from .roadmap import shortest_route
 from .survivability import ThreatField, path_cost
 from .vvco import vvco
@@ -58,3 +59,27 @@ def begin_paper_plan(roadmap, edge_length_km, field: ThreatField, lower_km, uppe
     if len(field) > HOP_MAX_THREATS:
         return None
     return beside(paper_plan, roadmap, edge_length_km, field, lower_km, upper_km, **kw)
+
+
+def pruned_and_polished(path_km, cost, field: ThreatField, lower_km, upper_km, *, worst, length_weight, rel_tol,
+                        prune_tol, search):  # fmt: skip
+    """``--paper``'s route ``path_km`` (of J ``cost``) pruned and polished by VVCO with
+    ``search``, as the default's own routes are, when it has ended lowest: (J, path, waypoints
+    pruned) of the polished route when it is lower, else ``(cost, path_km, 0)``.
+
+    >>> import numpy as np
+    >>> f = ThreatField.from_arrays([[50.0, 50.0]], [10.0], [0.9])
+    >>> P = np.array([[0.0, 50.0], [30.0, 20.0], [50.0, 15.0], [70.0, 20.0], [100.0, 50.0]])
+    >>> J = path_cost(P, f)
+    >>> J2, path, pruned = pruned_and_polished(P, J, f, [0, 0], [100, 100], worst=False, length_weight=0.0,
+    ...                                        rel_tol=1e-5, prune_tol=1e-3, search="global")
+    >>> J2 < J, len(path) == len(P) - pruned
+    (True, True)
+    """
+    kw = dict(worst=worst, length_weight=float(length_weight))
+    r = prune(path_km, field, lower_km, upper_km, tol=prune_tol, rel_tol=rel_tol, **kw)
+    if not r.removed:
+        return cost, path_km, 0
+    v = vvco(r.path_km, field, lower_km, upper_km, rel_tol=rel_tol, search=search, **kw)
+    J = path_cost(v.path_km, field, worst, length_weight)
+    return (J, v.path_km, r.removed) if J < cost else (cost, path_km, 0)

@@ -24,7 +24,7 @@ import numpy as np
 from .basin import escape_hops, escape_rescan
 from .beside import start_helper
 from .options import DEFAULT_SCREEN, PlanOptions
-from .paper_start import begin_paper_plan
+from .paper_start import begin_paper_plan, pruned_and_polished
 from .polyline import distinct, distinct_lowest
 from .prune import prune
 from .results import PlanResult, RouteEval
@@ -55,10 +55,11 @@ GRAPH_ONLY_STARTS = (1.0, 0.5)
 
 
 def warm_up(helper: bool = False, wait_s: float = 30.0) -> bool:
-    """Load the compiled kernels (numba's on-disk cache): the first timed plan is not charged
-    for them (some 0.2 s a process). ``helper``: start the helper process too (``--paper``'s plan
-    on a second core, :func:`~mavplan.planning.beside.start_helper`, for a caller that plans
-    again) and wait up to ``wait_s`` seconds (some 1-2 s) for it: whether it is ready."""
+    """Load the compiled kernels (numba's on-disk cache) so that the first timed plan is not
+    charged for it; about 0.2 s once per process. ``helper``: start the helper process too
+    (:func:`~mavplan.planning.beside.start_helper`: ``--paper``'s plan on a second core, for a
+    caller that plans more than once) and wait up to ``wait_s`` seconds for it (some 1-2 s):
+    whether it is ready."""
     if helper:
         start_helper(0.0)  # (it loads its kernels while this process loads its own)
     f = ThreatField.from_arrays([[5.0, 5.0], [3.0, 7.0], [7.0, 2.0]], [1.0, 1.5, 2.0], [0.9, 0.5, 0.7])
@@ -184,12 +185,10 @@ class RoutePlanner:
         else:
             res = simultaneous(initial_path, field, lo, hi, worst=worst, length_weight=lam, jac=opts.slsqp_jac)
             path, sweeps, history = res.path_km, res.iterations, ()
-        return initial_path, path, sweeps, history, (self._prune(path, lam) if opts.prune else None)
-
-    def _prune(self, path_km, lam: float):
-        """:func:`~mavplan.planning.prune.prune` with this plan's field, bounds and tolerances."""
-        return prune(path_km, self.field, self.lo, self.hi, worst=self.worst, length_weight=lam,
-                     tol=self.opts.prune_tol, rel_tol=self.opts.rel_tol)  # fmt: skip
+        pr = None
+        if opts.prune:
+            pr = prune(path, field, lo, hi, worst=worst, length_weight=lam, tol=opts.prune_tol, rel_tol=opts.rel_tol)
+        return initial_path, path, sweeps, history, pr
 
     def _polish(self, optimised, lam: float, search: str):
         """The pruned route of :meth:`_optimise` polished by VVCO with ``search`` (when pruning
@@ -353,9 +352,10 @@ class RoutePlanner:
             routes.append(path0)
             chosen.append(len(routes) - 1)
             if extra[0] < cost:  # (then pruned and polished as the others were, when that is lower)
-                (cost, path, sweeps, history, pruned), rescans, hops, initial_path = extra, 0, 0, path0
-                if (pr := self._prune(path, lam)).removed:
-                    path, _, _, pruned = self._polish((path, path, sweeps, history, pr), lam, search)
+                (cost, path, sweeps, history, _), rescans, hops, initial_path = extra, 0, 0, path0
+                cost, path, pruned = pruned_and_polished(
+                    path, cost, prune_tol=opts.prune_tol, **self._escape_args(lam, search)
+                )
         t2 = time.perf_counter()
         roadmap_s = 0.0 if self._charged else self.roadmap_s
         self._charged = True
