@@ -150,7 +150,7 @@ class Replanner:
     def start(self) -> None:
         """Plan, ask for telemetry, upload (verified), check the vehicle's home against the
         route's start, arm and start the mission (:func:`mavplan.mavlink.commands.start_flight`)."""
-        warm_up(helper=True, wait_s=0.0)  # (replans use the helper once it is up: --paper's plan on a second core)
+        warm_up()  # (no helper process here: with one, a SIGINT mid-flight could hang the exit; see docs/benchmarks.md)
         s = self.scenario
         options, limit_km = self._plan_options()
         if self.mission_plan is None:
